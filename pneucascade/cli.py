@@ -1,0 +1,103 @@
+"""The ``pneucascade`` command line.
+
+This module only parses arguments and dispatches: each sub-command's work lives in
+``pneucascade/commands/<name>.py`` (a ``run(args) -> int`` function), imported lazily so that
+``--help`` stays fast. Any :class:`~pneucascade.errors.UserError` becomes one line on stderr and
+exit code 2; so does a command-line mistake.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+from . import __version__
+from .errors import UserError
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (no usage dump) and exit code 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def _add_config(p: argparse.ArgumentParser, *, optional: bool = False, many: bool = False) -> None:
+    if many:
+        p.add_argument("configs", nargs="*", metavar="CONFIG", help="TOML config files (default: the shipped configs)")
+    elif optional:
+        p.add_argument("config", nargs="?", metavar="CONFIG", help="TOML config file (default: every shipped config)")
+    else:
+        p.add_argument("config", metavar="CONFIG", help="TOML config file, e.g. configs/paper_rodless.toml")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a config value, e.g. --set controller.gpc.lambda=1e-5 (repeatable)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="pneucascade", description=(
+        "GPC / H-infinity cascade position control of pneumatic cylinders: symbolic model, "
+        "LMI synthesis, static C generation and co-simulation of the generated C."))
+    parser.add_argument("--version", action="version", version=f"pneucascade {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    p = sub.add_parser("model", help="validate a config and summarise the plant model and valve fit")
+    _add_config(p)
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+
+    p = sub.add_parser("synth", help="synthesise the H-infinity inner loop and the GPC outer loop")
+    _add_config(p)
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+
+    p = sub.add_parser("generate", help="generate the static C controller into generated/NAME")
+    _add_config(p, optional=True)
+    p.add_argument("--out", metavar="DIR", help="output folder (default: generated/NAME)")
+    p.add_argument("--check", action="store_true",
+                   help="regenerate and compare with the committed files; fail naming the files that differ")
+
+    p = sub.add_parser("simulate", help="co-simulate the generated C controller against the nonlinear testbed")
+    _add_config(p)
+    p.add_argument("--scenario", required=True, metavar="NAME",
+                   help="pulse, high-gain-step, load-step, chirp or unmodeled-mass")
+    p.add_argument("--controller", default="cascade", choices=("cascade", "sliding-mode", "pid"))
+    p.add_argument("--impl", default="generated-c", choices=("generated-c", "python"),
+                   help="run the generated C (default) or the Python reference of the cascade")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--plot", metavar="FILE.png", help="write a PNG plot of the run")
+
+    p = sub.add_parser("report", help="run every scenario for every controller and write an HTML report")
+    _add_config(p, many=True)
+    p.add_argument("--out", required=True, metavar="DIR", help="folder for index.html and its plots")
+    p.add_argument("--robustness-samples", type=int, default=0, metavar="N",
+                   help="also run N Monte-Carlo robustness samples per config (default 0)")
+
+    p = sub.add_parser("robustness", help="Monte-Carlo robustness of the cascade over plant variations")
+    _add_config(p)
+    p.add_argument("--samples", type=int, required=True, metavar="N")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--jobs", type=int, default=0, metavar="J", help="worker processes (default: all cores)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--out", metavar="DIR", help="write the histogram PNG and results JSON here")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 2
+    module = importlib.import_module(f"pneucascade.commands.{args.command}")
+    try:
+        return int(module.run(args) or 0)
+    except UserError as err:
+        print(f"pneucascade {args.command}: error: {err}", file=sys.stderr)
+        return err.exit_code
+    except KeyboardInterrupt:
+        print(f"pneucascade {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

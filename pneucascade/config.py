@@ -1,0 +1,388 @@
+"""Testbed configuration: one TOML file describes one testbed and its controller.
+
+Every section is a frozen dataclass below; the dataclasses are the schema. Every physical key is
+in SI and names its unit in its name (``bore_m``, ``pressure_Pa``) or in its field ``spec``.
+Loading rejects unknown, missing and mistyped keys and non-physical values with a
+:class:`~pneucascade.errors.ConfigError` whose message is one line naming file, key and what is
+allowed.
+
+Conventions
+-----------
+* Pressures are absolute, in Pa.
+* The cylinder position ``s`` [m] is zero at mid-stroke and positive towards chamber 2, so that
+  chamber 1 grows: ``V1(s) = V1_0 + A1*s`` and ``V2(s) = V2_0 - A2*s`` with
+  ``Vi_0 = dead_volume_i + Ai*stroke/2``.
+* For a rotary arm the load coordinate is the arm angle ``theta = s / arm.pulley_radius_m``
+  [rad]; for a linear axis it is ``s`` [m].
+* Keys under ``[plant]`` change only the simulated plant, never the controller design.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+from . import schema
+from .errors import ConfigError
+from .schema import at_least, between, nonnegative, positive, spec
+
+G_ACCEL = 9.80665  # m/s^2, standard gravity
+
+
+@dataclass(frozen=True)
+class Cylinder:
+    """The pneumatic cylinder. Chamber 1 is the cap (full-bore) side."""
+
+    type: Literal["rodless", "double_acting"]
+    model: str = field(metadata=spec(doc="catalogue designation, informative"))
+    bore_m: float = field(metadata=positive("m"))
+    rod_diameter_m: float = field(metadata=nonnegative("m", doc="0 for a rodless cylinder"))
+    stroke_m: float = field(metadata=positive("m"))
+    dead_volume_1_m3: float = field(metadata=positive("m^3", doc="chamber 1 at its end of stroke, plus tubing"))
+    dead_volume_2_m3: float = field(metadata=positive("m^3"))
+    moving_mass_kg: float = field(metadata=positive("kg", doc="piston and rod, or carriage"))
+    end_stop_stiffness_N_per_m: float = field(metadata=positive("N/m"))
+    end_stop_damping_N_s_per_m: float = field(metadata=nonnegative("N s/m"))
+
+    @property
+    def area_1_m2(self) -> float:
+        return math.pi * self.bore_m**2 / 4.0
+
+    @property
+    def area_2_m2(self) -> float:
+        return math.pi * (self.bore_m**2 - self.rod_diameter_m**2) / 4.0
+
+    def validate(self) -> tuple[str, str] | None:
+        if self.type == "rodless" and self.rod_diameter_m != 0.0:
+            return "rod_diameter_m", f"must be 0 for a rodless cylinder (got {self.rod_diameter_m:g})"
+        if self.type == "double_acting" and self.rod_diameter_m <= 0.0:
+            return "rod_diameter_m", f"must be > 0 m for a double-acting cylinder (got {self.rod_diameter_m:g})"
+        if self.area_2_m2 <= 0.0:
+            return ("rod_diameter_m", f"must be < bore_m = {self.bore_m:g} m so that the annulus "
+                    f"area A2 > 0 (got {self.rod_diameter_m:g})")
+        return None
+
+
+@dataclass(frozen=True)
+class Valve:
+    """A 5/3-way proportional flow valve (FESTO MPYE-5 family), per ISO 6358."""
+
+    model: str = field(metadata=spec(doc="catalogue designation, informative"))
+    sonic_conductance_m3_per_s_Pa: float = field(metadata=positive("m^3/(s Pa)", doc="C of one metering edge, fully open"))
+    critical_pressure_ratio: float = field(metadata=between(0.0, 1.0, lo_open=True, hi_open=True))
+    laminar_pressure_ratio: float = field(metadata=between(0.0, 1.0, lo_open=True, hi_open=True))
+    leakage_conductance_m3_per_s_Pa: float = field(metadata=nonnegative("m^3/(s Pa)", doc="each edge, spool centred"))
+    neutral_voltage_V: float = field(metadata=spec("V"))
+    min_voltage_V: float = field(metadata=spec("V"))
+    max_voltage_V: float = field(metadata=spec("V"))
+    spool_model: Literal["first_order", "second_order"]
+    spool_bandwidth_Hz: float = field(metadata=positive("Hz"))
+    spool_damping_ratio: float = field(metadata=positive())
+    fit_order: int = field(metadata=between(1, 9, doc="order of the phi, psi polynomials (paper: 5)"))
+
+    def validate(self) -> tuple[str, str] | None:
+        if not self.min_voltage_V < self.neutral_voltage_V < self.max_voltage_V:
+            return ("neutral_voltage_V", f"must lie strictly between min_voltage_V = {self.min_voltage_V:g} V "
+                    f"and max_voltage_V = {self.max_voltage_V:g} V (got {self.neutral_voltage_V:g})")
+        if self.laminar_pressure_ratio <= self.critical_pressure_ratio:
+            return ("laminar_pressure_ratio", f"must be > critical_pressure_ratio = "
+                    f"{self.critical_pressure_ratio:g} (got {self.laminar_pressure_ratio:g})")
+        return None
+
+
+@dataclass(frozen=True)
+class Supply:
+    pressure_Pa: float = field(metadata=positive("Pa", doc="absolute supply pressure"))
+    atmospheric_Pa: float = field(metadata=positive("Pa"))
+
+    def validate(self) -> tuple[str, str] | None:
+        if self.pressure_Pa <= self.atmospheric_Pa:
+            return ("pressure_Pa", f"must be above atmospheric_Pa = {self.atmospheric_Pa:g} Pa "
+                    f"(absolute pressure; got {self.pressure_Pa:g})")
+        return None
+
+
+@dataclass(frozen=True)
+class Air:
+    temperature_K: float = field(metadata=positive("K"))
+    gas_constant_J_per_kg_K: float = field(metadata=positive("J/(kg K)"))
+    polytropic_index: float = field(metadata=between(1.0, 1.4, doc="1 isothermal .. 1.4 adiabatic"))
+    reference_density_kg_per_m3: float = field(metadata=positive("kg/m^3", doc="ANR density of ISO 8778"))
+    reference_temperature_K: float = field(metadata=positive("K"))
+
+
+@dataclass(frozen=True)
+class Arm:
+    """The load. A rotary arm is driven through a pulley of radius r: theta = s / r."""
+
+    type: Literal["rotary", "linear"]
+    pulley_radius_m: float = field(metadata=positive("m"))
+    inertia_kg_m2: float = field(metadata=nonnegative("kg m^2", doc="arm about its pivot"))
+    mass_kg: float = field(metadata=nonnegative("kg"))
+    com_distance_m: float = field(metadata=nonnegative("m", doc="pivot to arm centre of mass"))
+    tip_distance_m: float = field(metadata=positive("m", doc="pivot to the tool point"))
+    plane_inclination_rad: float = field(metadata=between(0.0, math.pi / 2, "rad", doc="0: horizontal plane, pi/2: vertical"))
+    zero_angle_from_down_rad: float = field(metadata=between(-math.pi, math.pi, "rad", doc="arm at theta=0, from hanging down"))
+
+
+@dataclass(frozen=True)
+class Load:
+    tip_mass_kg: float = field(metadata=nonnegative("kg", doc="mass at the arm tip known to the controller design"))
+
+
+@dataclass(frozen=True)
+class Friction:
+    """Cylinder friction (simulation only; the design model neglects it, as the paper does)."""
+
+    static_N: float = field(metadata=nonnegative("N"))
+    coulomb_N: float = field(metadata=nonnegative("N"))
+    viscous_N_s_per_m: float = field(metadata=nonnegative("N s/m"))
+    stribeck_velocity_m_per_s: float = field(metadata=positive("m/s"))
+
+    def validate(self) -> tuple[str, str] | None:
+        if self.static_N < self.coulomb_N:
+            return "static_N", f"must be >= coulomb_N = {self.coulomb_N:g} N (got {self.static_N:g})"
+        return None
+
+
+@dataclass(frozen=True)
+class Sensors:
+    encoder_resolution: float = field(metadata=positive(doc="rad per count for an arm, m for a linear axis"))
+    pressure_noise_std_Pa: float = field(metadata=nonnegative("Pa"))
+    pressure_offset_Pa: float = field(metadata=spec("Pa"))
+    dac_bits: int = field(metadata=between(4, 24))
+
+
+@dataclass(frozen=True)
+class Region:
+    """One LMI region of the complex plane (s-plane); a list of them is their intersection.
+
+    kind = "disk": centre ``center`` (real, rad/s) and ``radius``; "halfplane": Re z < -``alpha``;
+    "sector": damping >= ``min_damping``; "vstrip": ``left`` < Re z < ``right``;
+    "hstrip": |Im z| < ``half_width``.
+    """
+
+    kind: Literal["disk", "halfplane", "sector", "vstrip", "hstrip"]
+    center: float | None = field(default=None, metadata=spec("rad/s"))
+    radius: float | None = field(default=None, metadata=positive("rad/s"))
+    alpha: float | None = field(default=None, metadata=spec("rad/s"))
+    min_damping: float | None = field(default=None, metadata=between(0.0, 1.0, lo_open=True, hi_open=True))
+    left: float | None = field(default=None, metadata=spec("rad/s"))
+    right: float | None = field(default=None, metadata=spec("rad/s"))
+    half_width: float | None = field(default=None, metadata=positive("rad/s"))
+
+    _NEEDS = {"disk": ("center", "radius"), "halfplane": ("alpha",), "sector": ("min_damping",),
+              "vstrip": ("left", "right"), "hstrip": ("half_width",)}
+
+    def validate(self) -> tuple[str, str] | None:
+        needs = self._NEEDS[self.kind]
+        for name in ("center", "radius", "alpha", "min_damping", "left", "right", "half_width"):
+            present = getattr(self, name) is not None
+            if name in needs and not present:
+                return name, f"missing key (a {self.kind} region needs {', '.join(needs)})"
+            if name not in needs and present:
+                return name, f"unknown key for a {self.kind} region (it takes {', '.join(needs)})"
+        if self.kind == "vstrip" and not self.left < self.right:
+            return "right", f"must be > left = {self.left:g} (got {self.right:g})"
+        return None
+
+
+@dataclass(frozen=True)
+class Hinf:
+    """Inner pressure (or force) loop: H-infinity synthesis with an LMI pole region."""
+
+    source: Literal["synthesize", "published"] = field(metadata=spec(doc="'published' uses num/den below"))
+    region: tuple[Region, ...]
+    weight_performance: float = field(metadata=positive(doc="scale of the tracking-error output y"))
+    weight_control: float = field(metadata=positive(doc="scale of the control output u"))
+    weight_disturbance: float = field(metadata=positive(doc="scale of the load disturbance b"))
+    weight_noise: float = field(metadata=positive(doc="scale of the measurement noise v"))
+    solver: Literal["clarabel", "scs"]
+    discretization: Literal["tustin", "zoh"]
+    published_num: tuple[float, ...] = field(default=(), metadata=spec(doc="K(s) numerator, descending powers of s"))
+    published_den: tuple[float, ...] = field(default=(), metadata=spec(doc="K(s) denominator, descending powers of s"))
+
+    def validate(self) -> tuple[str, str] | None:
+        if not self.region:
+            return "region", "must list at least one region"
+        if self.source == "published" and (not self.published_num or not self.published_den):
+            return "published_num", "must be given (with published_den) when source = 'published'"
+        return None
+
+
+@dataclass(frozen=True)
+class Gpc:
+    """Outer position loop: Generalized Predictive Control on the CARIMA model."""
+
+    N1: int = field(metadata=at_least(1))
+    N2: int = field(metadata=at_least(1))
+    Nu: int = field(metadata=at_least(1))
+    lambda_: float = field(metadata=nonnegative(key="lambda", doc="control-increment weight"))
+    delta: float = field(metadata=positive(doc="tracking-error weight"))
+
+    def validate(self) -> tuple[str, str] | None:
+        if self.N2 < self.N1:
+            return "N2", f"must be >= N1 = {self.N1} (got {self.N2})"
+        if self.Nu > self.N2:
+            return "Nu", f"must be <= N2 = {self.N2} (got {self.Nu})"
+        return None
+
+
+@dataclass(frozen=True)
+class Controller:
+    sample_time_s: float = field(metadata=positive("s", doc="outer (GPC) sample time"))
+    inner_rate_multiple: int = field(metadata=between(1, 100, doc="inner loop runs this many times per outer sample"))
+    velocity_cutoff_Hz: float = field(metadata=positive("Hz", doc="filtered differentiator for the encoder"))
+    min_linearizing_gain: float = field(metadata=positive(doc="guard on f2, as a fraction of its nominal value"))
+    hinf: Hinf
+    gpc: Gpc
+
+    @property
+    def inner_sample_time_s(self) -> float:
+        return self.sample_time_s / self.inner_rate_multiple
+
+    def validate(self) -> tuple[str, str] | None:
+        nyquist = 0.5 / self.inner_sample_time_s
+        if self.velocity_cutoff_Hz >= nyquist:
+            return ("velocity_cutoff_Hz", f"must be below the inner Nyquist frequency {nyquist:g} Hz "
+                    f"(got {self.velocity_cutoff_Hz:g})")
+        return None
+
+
+@dataclass(frozen=True)
+class Codegen:
+    precision: Literal["float", "double"]
+
+
+@dataclass(frozen=True)
+class Plant:
+    """Deviations of the simulated plant from the design (robustness tests); design ignores them."""
+
+    added_tip_mass_kg: float = field(default=0.0, metadata=nonnegative("kg"))
+    supply_pressure_offset_Pa: float = field(default=0.0, metadata=spec("Pa"))
+    friction_scale: float = field(default=1.0, metadata=nonnegative())
+    valve_flow_scale: float = field(default=1.0, metadata=positive())
+    dead_volume_scale: float = field(default=1.0, metadata=positive())
+    pressure_noise_scale: float = field(default=1.0, metadata=nonnegative())
+
+
+@dataclass(frozen=True)
+class Config:
+    name: str = field(metadata=spec(doc="C prefix of the generated code"))
+    description: str
+    cylinder: Cylinder
+    valve: Valve
+    supply: Supply
+    air: Air
+    arm: Arm
+    load: Load
+    friction: Friction
+    sensors: Sensors
+    controller: Controller
+    codegen: Codegen
+    plant: Plant = field(default_factory=Plant)
+
+    def validate(self) -> tuple[str, str] | None:
+        if not self.name.isidentifier() or not self.name.isascii() or self.name != self.name.lower():
+            return "name", f"must be a lower-case C identifier such as paper_rodless (got {self.name!r})"
+        if self.supply.pressure_Pa + self.plant.supply_pressure_offset_Pa <= self.supply.atmospheric_Pa:
+            return ("plant.supply_pressure_offset_Pa", "must keep the simulated supply above atmospheric "
+                    f"({self.supply.atmospheric_Pa:g} Pa)")
+        return None
+
+    @property
+    def uname(self) -> str:
+        """The prefix in upper case, for C macros."""
+        return self.name.upper()
+
+
+# ----------------------------------------------------------------------------------------------
+# Loading
+
+
+def _parse_override(text: str) -> tuple[list[str], Any]:
+    if "=" not in text:
+        raise ConfigError("--set", text, "must be dotted.key=value")
+    key, raw = text.split("=", 1)
+    key = key.strip()
+    path = key.split(".")
+    if not key or any(not p for p in path):
+        raise ConfigError("--set", key or text, "must be dotted.key=value")
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw.strip()  # a bare word is a string: --set cylinder.type=rodless
+    return path, value
+
+
+def apply_overrides(table: dict, overrides: list[str], source: str) -> dict:
+    """Return a copy of the raw TOML ``table`` with ``dotted.key=value`` overrides applied."""
+    table = copy.deepcopy(table)
+    for text in overrides:
+        path, value = _parse_override(text)
+        node = table
+        for i, part in enumerate(path[:-1]):
+            child = node.get(part)
+            if child is None:
+                child = node[part] = {}
+            if not isinstance(child, dict):
+                raise ConfigError(f"{source} (--set)", ".".join(path[: i + 1]), "is not a table; cannot set a key below it")
+            node = child
+        node[path[-1]] = value
+    return table
+
+
+def load_config(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> Config:
+    """Read, override and validate a config file.
+
+    Raises
+    ------
+    ConfigError
+        With a one-line message naming the file, the key and what is allowed.
+    """
+    path = Path(path)
+    source = str(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(source, "(file)", "no such config file") from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise ConfigError(source, "(file)", f"cannot be read ({err.__class__.__name__})") from None
+    try:
+        table = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(source, "(syntax)", f"not valid TOML: {err}") from None
+    table = apply_overrides(table, list(overrides), source)
+    return schema.build(Config, table, source)
+
+
+def config_to_dict(cfg: Config) -> dict:
+    """The resolved config as plain data, keyed by TOML names."""
+    return schema.to_plain(cfg)
+
+
+def config_hash(cfg: Config) -> str:
+    """SHA-256 of the canonical JSON of the resolved config (stamped into generated code)."""
+    blob = json.dumps(config_to_dict(cfg), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(blob.encode()).hexdigest()
+
+
+def design_config(cfg: Config) -> dict:
+    """The part of the resolved config the controller design depends on (everything but [plant])."""
+    d = config_to_dict(cfg)
+    d.pop("plant", None)
+    return d
+
+
+SHIPPED_CONFIGS = ("paper_rodless", "paper_double_acting", "paper_published")
+
+
+def configs_dir() -> Path:
+    """The folder of shipped configs (the repository's configs/)."""
+    return Path(__file__).resolve().parent.parent / "configs"
