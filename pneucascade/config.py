@@ -383,6 +383,12 @@ def design_config(cfg: Config) -> dict:
 SHIPPED_CONFIGS = ("paper_rodless", "paper_double_acting", "paper_published")
 
 
+def repo_root() -> Path:
+    """The repository checkout: next to the package in an editable install, else the cwd."""
+    here = Path(__file__).resolve().parent.parent
+    return here if (here / "configs").is_dir() else Path.cwd()
+
+
 def configs_dir() -> Path:
     """The folder of shipped configs (the repository's configs/)."""
-    return Path(__file__).resolve().parent.parent / "configs"
+    return repo_root() / "configs"

@@ -1,0 +1,61 @@
+"""A fresh venv imports the package after both `pip install .` and `pip install -e .`.
+
+The fresh venv is made without pip's network access: the runtime dependencies are borrowed from
+the project venv through a .pth line (appended after the fresh venv's own site-packages, so
+the freshly installed pneucascade is the one imported), and the build uses the fresh venv's own
+setuptools without build isolation.
+"""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+import sysconfig
+from pathlib import Path
+
+import pytest
+
+from conftest import REPO
+
+STAGES = ("model", "synthesis", "codegen", "cosim")
+
+
+def _site_packages(python: Path) -> Path:
+    out = subprocess.run([str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                         capture_output=True, text=True, check=True)
+    return Path(out.stdout.strip())
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("editable", [False, True], ids=["pip-install", "pip-install-e"])
+def test_fresh_venv_imports_the_package(tmp_path: Path, editable: bool) -> None:
+    src = tmp_path / "src"
+    # Install from a clean copy of the tracked sources, as a user's checkout would be.
+    files = subprocess.run(["git", "ls-files", "-z"], cwd=REPO, capture_output=True, text=True, check=True)
+    for name in filter(None, files.stdout.split("\0")):
+        if (REPO / name).is_file():
+            (src / name).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(REPO / name, src / name)
+    venv = tmp_path / "venv"
+    subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
+    python = venv / "bin" / "python"
+    site = _site_packages(python)
+    (site / "zz_project_deps.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
+    cmd = [str(python), "-m", "pip", "install", "-q", "--no-deps", "--no-build-isolation", "--no-index"]
+    cmd += ["-e", str(src)] if editable else [str(src)]
+    subprocess.run(cmd, check=True, capture_output=True, text=True, cwd=tmp_path)
+
+    probe = ("import importlib, pneucascade; "
+             "mods = [importlib.import_module('pneucascade.' + s) for s in %r]; "
+             "print(pneucascade.__file__); [print(m.__file__) for m in mods]") % (STAGES,)
+    out = subprocess.run([str(python), "-c", probe], cwd=tmp_path, capture_output=True, text=True, check=True)
+    paths = [Path(p) for p in out.stdout.split()]
+    assert len(paths) == 1 + len(STAGES)
+    for stage, path in zip(STAGES, paths[1:]):
+        if editable:  # the stage folders themselves are imported
+            assert path == src / stage / "__init__.py", path
+        else:  # a copy in the fresh venv's site-packages, mapped under pneucascade/
+            assert path == site / "pneucascade" / stage / "__init__.py", path
+    cli = subprocess.run([str(venv / "bin" / "pneucascade"), "--help"], capture_output=True, text=True, check=True)
+    assert "synth" in cli.stdout and "generate" in cli.stdout
