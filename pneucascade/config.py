@@ -85,11 +85,16 @@ class Valve:
     spool_bandwidth_Hz: float = field(metadata=positive("Hz"))
     spool_damping_ratio: float = field(metadata=positive())
     fit_order: int = field(metadata=between(1, 9, doc="order of the phi, psi polynomials (paper: 5)"))
+    fit_voltage_span_V: float = field(metadata=positive("V", doc="phi, psi are fitted for |u| <= this, u rel. neutral"))
 
     def validate(self) -> tuple[str, str] | None:
         if not self.min_voltage_V < self.neutral_voltage_V < self.max_voltage_V:
             return ("neutral_voltage_V", f"must lie strictly between min_voltage_V = {self.min_voltage_V:g} V "
                     f"and max_voltage_V = {self.max_voltage_V:g} V (got {self.neutral_voltage_V:g})")
+        span = min(self.max_voltage_V - self.neutral_voltage_V, self.neutral_voltage_V - self.min_voltage_V)
+        if self.fit_voltage_span_V > span:
+            return ("fit_voltage_span_V", f"must be <= {span:g} V, the smaller side of the voltage range "
+                    f"about neutral_voltage_V (got {self.fit_voltage_span_V:g})")
         if self.laminar_pressure_ratio <= self.critical_pressure_ratio:
             return ("laminar_pressure_ratio", f"must be > critical_pressure_ratio = "
                     f"{self.critical_pressure_ratio:g} (got {self.laminar_pressure_ratio:g})")
@@ -144,6 +149,7 @@ class Friction:
     coulomb_N: float = field(metadata=nonnegative("N"))
     viscous_N_s_per_m: float = field(metadata=nonnegative("N s/m"))
     stribeck_velocity_m_per_s: float = field(metadata=positive("m/s"))
+    smoothing_velocity_m_per_s: float = field(metadata=positive("m/s", doc="tanh scale replacing sign(v)"))
 
     def validate(self) -> tuple[str, str] | None:
         if self.static_N < self.coulomb_N:
@@ -237,17 +243,22 @@ class Gpc:
 @dataclass(frozen=True)
 class Controller:
     sample_time_s: float = field(metadata=positive("s", doc="outer (GPC) sample time"))
-    inner_rate_multiple: int = field(metadata=between(1, 100, doc="inner loop runs this many times per outer sample"))
+    inner_sample_time_s: float = field(metadata=positive("s", doc="inner (H-inf) sample time; divides sample_time_s"))
     velocity_cutoff_Hz: float = field(metadata=positive("Hz", doc="filtered differentiator for the encoder"))
     min_linearizing_gain: float = field(metadata=positive(doc="guard on f2, as a fraction of its nominal value"))
     hinf: Hinf
     gpc: Gpc
 
     @property
-    def inner_sample_time_s(self) -> float:
-        return self.sample_time_s / self.inner_rate_multiple
+    def inner_rate_multiple(self) -> int:
+        """How many inner (H-inf) samples per outer (GPC) sample."""
+        return round(self.sample_time_s / self.inner_sample_time_s)
 
     def validate(self) -> tuple[str, str] | None:
+        m = self.sample_time_s / self.inner_sample_time_s
+        if abs(m - round(m)) > 1e-9 * m or round(m) < 1 or round(m) > 100:
+            return ("inner_sample_time_s", f"must divide sample_time_s = {self.sample_time_s:g} s "
+                    f"into 1 to 100 whole inner samples (got {self.inner_sample_time_s:g} s, ratio {m:.6g})")
         nyquist = 0.5 / self.inner_sample_time_s
         if self.velocity_cutoff_Hz >= nyquist:
             return ("velocity_cutoff_Hz", f"must be below the inner Nyquist frequency {nyquist:g} Hz "
