@@ -205,12 +205,17 @@ class Hinf:
 
     source: Literal["synthesize", "published"] = field(metadata=spec(doc="'published' uses num/den below"))
     region: tuple[Region, ...]
-    weight_performance: float = field(metadata=positive(doc="scale of the tracking-error output y"))
-    weight_control: float = field(metadata=positive(doc="scale of the control output u"))
-    weight_disturbance: float = field(metadata=positive(doc="scale of the load disturbance b"))
-    weight_noise: float = field(metadata=positive(doc="scale of the measurement noise v"))
+    # Generalized plant (docs/design-notes.md), y in Pa or N ("unit of y"), u = u_aux = dy/dt:
+    #   dy/dt = weight_disturbance b + u,  e = [weight_direct b - weight_performance y, weight_control u],
+    #   measured y + weight_noise v.  Only the ratios matter: w_p/w_u and w_b/w_v are frequencies.
+    weight_performance: float = field(metadata=positive("1/y", doc="e1 = -weight_performance y (+ direct term)"))
+    weight_control: float = field(metadata=positive("s/y", doc="e2 = weight_control u_aux"))
+    weight_disturbance: float = field(metadata=positive("y/s", doc="b enters dy/dt scaled by this"))
+    weight_noise: float = field(metadata=positive("y", doc="v enters the measurement scaled by this"))
     solver: Literal["clarabel", "scs"]
     discretization: Literal["tustin", "zoh"]
+    weight_direct: float = field(default=0.0, metadata=spec(doc="D11[0,0], b -> e1; 1 is eq. (39) as printed"))
+    gamma_max: float | None = field(default=None, metadata=positive(doc="fail when the optimal gamma exceeds it"))
     published_num: tuple[float, ...] = field(default=(), metadata=spec(doc="K(s) numerator, descending powers of s"))
     published_den: tuple[float, ...] = field(default=(), metadata=spec(doc="K(s) denominator, descending powers of s"))
 
@@ -219,6 +224,9 @@ class Hinf:
             return "region", "must list at least one region"
         if self.source == "published" and (not self.published_num or not self.published_den):
             return "published_num", "must be given (with published_den) when source = 'published'"
+        if self.published_den and (self.published_den[0] == 0.0 or len(self.published_num) > len(self.published_den)):
+            return ("published_den", "must have a non-zero leading coefficient and degree >= that of "
+                    "published_num (a proper K(s))")
         return None
 
 
@@ -231,6 +239,8 @@ class Gpc:
     Nu: int = field(metadata=at_least(1))
     lambda_: float = field(metadata=nonnegative(key="lambda", doc="control-increment weight"))
     delta: float = field(metadata=positive(doc="tracking-error weight"))
+    equivalent_mass_kg: float | None = field(default=None, metadata=positive(
+        "kg", doc="M of G_position = G_cl/(M s^2), at the cylinder; default: computed from the arm and load"))
 
     def validate(self) -> tuple[str, str] | None:
         if self.N2 < self.N1:
@@ -268,7 +278,19 @@ class Controller:
 
 @dataclass(frozen=True)
 class Codegen:
-    precision: Literal["float", "double"]
+    """Options of the generated C (codegen/); the plausibility limits define UNAME_STATUS_BAD_INPUT."""
+
+    precision: Literal["float", "double"] = field(metadata=spec(doc="NAME_real_t (overridable by the UNAME_USE_DOUBLE macro)"))
+    position_margin: float = field(default=0.1, metadata=between(0.0, 1.0, doc=(
+        "a position beyond (1 + margin) * stroke/2 from mid-stroke is physically impossible")))
+    pressure_min_Pa: float = field(default=1.0e4, metadata=positive("Pa", doc="absolute; a lower reading is a sensor fault"))
+    pressure_max_Pa: float = field(default=1.5e6, metadata=positive("Pa", doc="absolute; a higher reading is a sensor fault"))
+
+    def validate(self) -> tuple[str, str] | None:
+        if self.pressure_max_Pa <= self.pressure_min_Pa:
+            return ("pressure_max_Pa", f"must be > pressure_min_Pa = {self.pressure_min_Pa:g} Pa "
+                    f"(got {self.pressure_max_Pa:g})")
+        return None
 
 
 @dataclass(frozen=True)
@@ -281,6 +303,41 @@ class Plant:
     valve_flow_scale: float = field(default=1.0, metadata=positive())
     dead_volume_scale: float = field(default=1.0, metadata=positive())
     pressure_noise_scale: float = field(default=1.0, metadata=nonnegative())
+
+
+@dataclass(frozen=True)
+class SlidingMode:
+    """Sliding-mode position baseline (cosim only), in the cylinder coordinate s [m].
+
+    Surface ``sigma = e'' + 2 lam e' + lam^2 e`` (``integral = false``) or
+    ``sigma = e'' + 3 lam e' + 3 lam^2 e + lam^3 int(e)`` (``integral = true``), e = s - s_ref;
+    the law imposes ``sigma' = -k sat(sigma / phi)`` through the model's linearizing law.
+    """
+
+    bandwidth_rad_per_s: float = field(default=30.0, metadata=positive("rad/s", doc="lam, the surface's pole"))
+    switching_gain_m_per_s3: float = field(default=5.0, metadata=nonnegative("m/s^3", doc="k"))
+    boundary_layer_m_per_s2: float = field(default=1.0, metadata=positive("m/s^2", doc="phi"))
+    integral: bool = False
+
+
+@dataclass(frozen=True)
+class Pid:
+    """PID position baseline (cosim only): volts rel. neutral from the load-coordinate error."""
+
+    kp_V_per_rad: float = field(default=20.0, metadata=nonnegative("V/rad"))
+    ki_V_per_rad_s: float = field(default=0.0, metadata=nonnegative("V/(rad s)"))
+    kd_V_s_per_rad: float = field(default=0.5, metadata=nonnegative("V s/rad"))
+    derivative_cutoff_Hz: float = field(default=30.0, metadata=positive("Hz"))
+
+
+@dataclass(frozen=True)
+class Simulation:
+    """Co-simulation settings and the baselines' gains; never part of the controller design."""
+
+    plant_substeps: int = field(default=20, metadata=between(1, 1000, doc="fixed-step RK4 steps per controller sample"))
+    seed: int = field(default=0, metadata=at_least(0, doc="seed of the sensor-noise generator"))
+    sliding_mode: SlidingMode = field(default_factory=SlidingMode)
+    pid: Pid = field(default_factory=Pid)
 
 
 @dataclass(frozen=True)
@@ -298,6 +355,7 @@ class Config:
     controller: Controller
     codegen: Codegen
     plant: Plant = field(default_factory=Plant)
+    simulation: Simulation = field(default_factory=Simulation)
 
     def validate(self) -> tuple[str, str] | None:
         if not self.name.isidentifier() or not self.name.isascii() or self.name != self.name.lower():
@@ -385,9 +443,10 @@ def config_hash(cfg: Config) -> str:
 
 
 def design_config(cfg: Config) -> dict:
-    """The part of the resolved config the controller design depends on (everything but [plant])."""
+    """The part of the resolved config the controller design depends on (all but [plant], [simulation])."""
     d = config_to_dict(cfg)
     d.pop("plant", None)
+    d.pop("simulation", None)
     return d
 
 
