@@ -34,6 +34,21 @@ from .schema import at_least, between, nonnegative, positive, spec
 
 G_ACCEL = 9.80665  # m/s^2, standard gravity
 
+# Plausibility ranges that catch unit mistakes (a value in mm, bar, litres, degrees Celsius, ms).
+# Pneumatic cylinders: ISO 15552 / ISO 6432 bores run from 8 to 320 mm (FESTO catalogue: 2.5 mm
+# micro cylinders up); rodless strokes reach a few metres.
+BORE_RANGE_M = (2.0e-3, 0.5)
+STROKE_RANGE_M = (1.0e-3, 10.0)
+# Each dead volume (end cap plus tubing) as a multiple of its chamber's swept volume A*stroke:
+# the shipped testbeds are at 0.05 (1.2e-5 m^3 against 2.4e-4 m^3).
+DEAD_VOLUME_RATIO = (1.0e-3, 10.0)
+TEMPERATURE_RANGE_K = (200.0, 400.0)       # absolute: -73 to +127 degrees Celsius
+ATMOSPHERIC_RANGE_PA = (5.0e4, 1.1e5)      # sea level is 101325 Pa; 5e4 Pa is about 5.5 km altitude
+SUPPLY_MAX_PA = 2.0e6                      # absolute; industrial pneumatics run at most 16 bar gauge
+# Sonic conductance of one metering edge: 1e-3 to 1e2 l/(s bar) (MPYE-5 sizes: about 0.5 to 10).
+SONIC_CONDUCTANCE_RANGE = (1.0e-11, 1.0e-6)
+MAX_SAMPLE_TIME_S = 0.1                    # the paper samples at 5 ms
+
 
 @dataclass(frozen=True)
 class Cylinder:
@@ -66,6 +81,17 @@ class Cylinder:
         if self.area_2_m2 <= 0.0:
             return ("rod_diameter_m", f"must be < bore_m = {self.bore_m:g} m so that the annulus "
                     f"area A2 > 0 (got {self.rod_diameter_m:g})")
+        # plausibility: catches unit mistakes (a bore in mm, a stroke in mm, a volume in litres)
+        for key, value, lo, hi in (("bore_m", self.bore_m, *BORE_RANGE_M), ("stroke_m", self.stroke_m, *STROKE_RANGE_M)):
+            if not lo <= value <= hi:
+                return key, f"must be in [{lo:g}, {hi:g}] m for a pneumatic cylinder (got {value:g}; a value in mm?)"
+        for i, dead, area in ((1, self.dead_volume_1_m3, self.area_1_m2), (2, self.dead_volume_2_m3, self.area_2_m2)):
+            swept = area * self.stroke_m
+            lo, hi = DEAD_VOLUME_RATIO[0] * swept, DEAD_VOLUME_RATIO[1] * swept
+            if not lo <= dead <= hi:
+                return (f"dead_volume_{i}_m3", f"must be {DEAD_VOLUME_RATIO[0]:g} to {DEAD_VOLUME_RATIO[1]:g} times "
+                        f"the swept volume A{i}*stroke_m = {swept:.4g} m^3, i.e. in [{lo:.4g}, {hi:.4g}] m^3 "
+                        f"(got {dead:g})")
         return None
 
 
@@ -98,6 +124,10 @@ class Valve:
         if self.laminar_pressure_ratio <= self.critical_pressure_ratio:
             return ("laminar_pressure_ratio", f"must be > critical_pressure_ratio = "
                     f"{self.critical_pressure_ratio:g} (got {self.laminar_pressure_ratio:g})")
+        lo, hi = SONIC_CONDUCTANCE_RANGE
+        if not lo <= self.sonic_conductance_m3_per_s_Pa <= hi:
+            return ("sonic_conductance_m3_per_s_Pa", f"must be in [{lo:g}, {hi:g}] m^3/(s Pa) "
+                    f"(got {self.sonic_conductance_m3_per_s_Pa:g}; 1 l/(s bar) = 1e-08 m^3/(s Pa))")
         return None
 
 
@@ -110,6 +140,11 @@ class Supply:
         if self.pressure_Pa <= self.atmospheric_Pa:
             return ("pressure_Pa", f"must be above atmospheric_Pa = {self.atmospheric_Pa:g} Pa "
                     f"(absolute pressure; got {self.pressure_Pa:g})")
+        lo, hi = ATMOSPHERIC_RANGE_PA
+        if not lo <= self.atmospheric_Pa <= hi:
+            return "atmospheric_Pa", f"must be in [{lo:g}, {hi:g}] Pa (got {self.atmospheric_Pa:g}; a value in bar?)"
+        if self.pressure_Pa > SUPPLY_MAX_PA:
+            return "pressure_Pa", f"must be <= {SUPPLY_MAX_PA:g} Pa absolute (got {self.pressure_Pa:g}; a value in mbar?)"
         return None
 
 
@@ -120,6 +155,13 @@ class Air:
     polytropic_index: float = field(metadata=between(1.0, 1.4, doc="1 isothermal .. 1.4 adiabatic"))
     reference_density_kg_per_m3: float = field(metadata=positive("kg/m^3", doc="ANR density of ISO 8778"))
     reference_temperature_K: float = field(metadata=positive("K"))
+
+    def validate(self) -> tuple[str, str] | None:
+        lo, hi = TEMPERATURE_RANGE_K
+        for key, value in (("temperature_K", self.temperature_K), ("reference_temperature_K", self.reference_temperature_K)):
+            if not lo <= value <= hi:
+                return key, f"must be in [{lo:g}, {hi:g}] K, absolute (got {value:g}; 20 degrees Celsius is 293.15 K)"
+        return None
 
 
 @dataclass(frozen=True)
@@ -265,6 +307,9 @@ class Controller:
         return round(self.sample_time_s / self.inner_sample_time_s)
 
     def validate(self) -> tuple[str, str] | None:
+        if self.sample_time_s > MAX_SAMPLE_TIME_S:
+            return ("sample_time_s", f"must be in (0, {MAX_SAMPLE_TIME_S:g}] s (got {self.sample_time_s:g}; "
+                    "a value in ms?)")
         m = self.sample_time_s / self.inner_sample_time_s
         if abs(m - round(m)) > 1e-9 * m or round(m) < 1 or round(m) > 100:
             return ("inner_sample_time_s", f"must divide sample_time_s = {self.sample_time_s:g} s "
