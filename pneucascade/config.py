@@ -379,7 +379,7 @@ class Pid:
 class Simulation:
     """Co-simulation settings and the baselines' gains; never part of the controller design."""
 
-    plant_substeps: int = field(default=20, metadata=between(1, 1000, doc="fixed-step RK4 steps per controller sample"))
+    plant_substeps: int = field(default=20, metadata=between(1, 1000, doc="fixed-step RK4 steps per outer controller sample (sample_time_s)"))
     seed: int = field(default=0, metadata=at_least(0, doc="seed of the sensor-noise generator"))
     sliding_mode: SlidingMode = field(default_factory=SlidingMode)
     pid: Pid = field(default_factory=Pid)

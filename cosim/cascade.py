@@ -1,0 +1,156 @@
+"""The cascade controller in the loop: the generated C through ctypes, or its Python reference.
+
+``generated-c``: the committed generated/NAME is used when its embedded numbers equal those of a
+fresh design of the (scenario-overridden) config; otherwise (``high-gain-step``, or a
+``--set controller.*``) the sources are rendered afresh into the cache folder. Either way they
+are compiled by ``codegen.build.build_shared_library`` in the config's precision (or the one
+asked for) and driven through ``codegen.ctypes_binding.Controller``: one foreign call per
+sample. ``python``: ``codegen.reference.ReferenceController`` (float64) with the same numbers.
+
+The design always sees ``[plant]`` at its defaults: plant deviations never change the design.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import hashlib
+import json
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+
+from pneucascade.config import Config, Plant, config_hash
+
+from .plant import cache_dir
+from .scenarios import Scenario
+
+Precision = Literal["float", "double"]
+REPO = Path(__file__).resolve().parent.parent
+_IGNORED = ("config_hash", "tool_version", "description")
+
+
+def design_view(cfg: Config) -> Config:
+    """``cfg`` as the controller design sees it: ``[plant]`` at its defaults."""
+    return dataclasses.replace(cfg, plant=Plant())
+
+
+@functools.lru_cache(maxsize=8)
+def _design(cfg_hash: str, cfg: Config):
+    from pneucascade.codegen.spec import controller_spec
+    from pneucascade.synthesis.pipeline import synthesize
+
+    from .run import plant_model
+
+    plant = plant_model(cfg)
+    syn = synthesize(cfg)
+    return plant, syn, controller_spec(cfg, plant, syn)
+
+
+def design(cfg: Config):
+    """(PlantModel, Synthesis, ControllerSpec) of the design config (cached)."""
+    cfg = design_view(cfg)
+    return _design(config_hash(cfg), cfg)
+
+
+def _same_numbers(a: dict, b: dict) -> bool:
+    clean = (lambda d: json.dumps({k: v for k, v in d.items() if k not in _IGNORED}, sort_keys=True))
+    return clean(a) == clean(b)
+
+
+def generated_dir(cfg: Config) -> tuple[Path, dict, bool]:
+    """(folder with the C sources, manifest-like dict, whether it is the committed generated/NAME)."""
+    plant, syn, spec = design(cfg)
+    committed = REPO / "generated" / spec.name
+    man_path = committed / "manifest.json"
+    if man_path.exists():
+        man = json.loads(man_path.read_text())
+        if man.get("precision") == spec.precision and _same_numbers(man.get("embedded", {}), spec.to_json()):
+            return committed, man, True
+    from pneucascade.codegen.generate import render_sources
+
+    files = render_sources(spec, plant, str(getattr(syn.hinf, "method", "tustin")))
+    digest = hashlib.sha256("".join(f"{k}\0{files[k]}" for k in sorted(files)).encode()).hexdigest()[:20]
+    out = cache_dir() / f"gen-{digest}" / spec.name
+    if not (out / f"{spec.name}.c").exists():
+        tmp = out.parent / f".tmp-{spec.name}"
+        tmp.mkdir(parents=True, exist_ok=True)
+        for fname, text in files.items():
+            (tmp / fname).write_text(text, encoding="utf-8", newline="\n")
+        tmp.rename(out)
+    return out, {"name": spec.name, "horizon": spec.horizon, "embedded": spec.to_json()}, False
+
+
+def shared_library(gen_dir: Path, precision: Precision) -> Path:
+    """The compiled controller of ``gen_dir``, cached under a hash of its sources."""
+    from pneucascade.codegen.build import build_shared_library, sources
+
+    h = hashlib.sha256(precision.encode())
+    for src in sorted(Path(gen_dir).glob("*")):
+        if src.suffix in (".c", ".h"):
+            h.update(src.name.encode() + b"\0" + src.read_bytes())
+    out_dir = cache_dir() / f"ctrl-{h.hexdigest()[:20]}"
+    name = gen_dir.name
+    lib = out_dir / f"lib{name}_{precision}.so"
+    if not lib.exists():
+        sources(gen_dir)  # raises on an incomplete folder
+        build_shared_library(gen_dir, precision, out_dir)
+    return lib
+
+
+class CascadeInLoop:
+    """Adapter from :class:`cosim.loop.LoopController` to the generated C or its reference.
+
+    ``ref_ext`` is the reference in the load coordinate on the loop's time grid, extended by the
+    preview horizon (held at its last value); ``ref[i]`` of sample k is the reference at
+    ``t_k + (i + 1) Ts_outer``, i.e. ``ref_ext[k + (i + 1) m]`` with m the inner rate multiple.
+    """
+
+    name = "cascade"
+
+    def __init__(self, backend, impl: str, ref_ext: np.ndarray, horizon: int, multiple: int) -> None:
+        self.backend, self.impl = backend, impl
+        self.ref_ext, self.h, self.m = ref_ext, horizon, multiple
+        self.status_or = 0
+
+    def reset(self, position: float) -> None:
+        self.backend.init()
+        self.backend.reset(position)
+        self.status_or = 0
+
+    def step(self, k: int, position: float, p1: float, p2: float) -> tuple[float, float]:
+        m = self.m
+        window = self.ref_ext[k + m: k + m * (self.h + 1): m]
+        out = self.backend.step(position, p1, p2, window)
+        if self.impl == "python":
+            self.status_or |= out.status
+            return out.valve_voltage, out.dp_ref
+        self.status_or |= out[3]
+        return out[0], out[1]
+
+
+def cascade_controller(cfg: Config, scenario: Scenario, n: int, impl: str,
+                       precision: Precision | None = None) -> CascadeInLoop:
+    """The cascade for ``scenario`` (``cfg`` already carries its design overrides).
+
+    ``precision`` of the C build defaults to the config's ``codegen.precision``.
+    """
+    from .loop import angle_to_load
+
+    plant, syn, spec = design(cfg)
+    m = spec.inner_rate_multiple
+    ts = spec.step_period_s
+    t_ext = np.arange(n + m * (spec.horizon + 1)) * ts
+    ref_ext = scenario.reference(t_ext) * angle_to_load(cfg)
+    if impl == "python":
+        from pneucascade.codegen.reference import ReferenceController
+
+        backend = ReferenceController(spec, plant.law, plant.gain)
+    else:
+        from pneucascade.codegen.ctypes_binding import Controller
+
+        gen_dir, manifest, _ = generated_dir(cfg)
+        prec = precision or cfg.codegen.precision
+        backend = Controller(shared_library(gen_dir, prec), manifest, prec)
+    return CascadeInLoop(backend, impl, ref_ext, spec.horizon, m)

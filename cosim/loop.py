@@ -1,0 +1,146 @@
+"""The sampled closed loop: plant, sensors, controller, DAC, one-sample computation delay.
+
+Timing of sample ``k`` (``t_k = k Ts``):
+
+1. the sensors read the plant state at ``t_k``: the encoder (quantised angle), both pressure
+   sensors (noise and offset, drawn from the seeded generator);
+2. the controller computes its voltage ``V_k`` from these readings and the reference preview;
+3. the valve receives, over ``[t_k, t_{k+1})``, the DAC output of ``V_{k-1}``, computed one
+   sample earlier (one-sample computation delay; ``V_{-1}`` is the neutral voltage);
+4. the plant advances one sample (compiled RK4, :mod:`cosim.plant`).
+
+The logged output is the true plant state at ``t_k``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Literal, Protocol
+
+import casadi as ca
+import numpy as np
+
+from pneucascade.config import Config
+
+from .plant import CompiledPlant
+from .scenarios import Scenario
+from .sensors import SensorModel
+
+Impl = Literal["generated-c", "python"]
+
+
+class LoopController(Protocol):
+    """A controller in the loop. Positions in the load coordinate [rad or m], pressures [Pa abs]."""
+
+    name: str
+    impl: Impl
+
+    def reset(self, position: float) -> None:
+        """Start from rest at ``position``."""
+
+    def step(self, k: int, position: float, p1: float, p2: float) -> tuple[float, float]:
+        """Sample ``k``: return (valve voltage [V, absolute], inner reference or NaN)."""
+
+
+@dataclass(frozen=True)
+class SimResult:
+    """The logged trajectories of one run, one row per controller sample.
+
+    ``theta`` [rad] is the true arm angle (``s / r``; for a linear axis ``s`` [m] divided by the
+    pulley radius, so that metrics in degrees stay comparable), ``reference`` the same unit.
+    ``y`` is the linearized output (``p1 - p2`` [Pa] or ``A1 p1 - A2 p2`` [N]) of the true
+    pressures, ``y_ref`` the controller's inner reference (NaN for the baselines), ``volts`` the
+    commanded and ``volts_applied`` the DAC output applied over the sample [V, absolute].
+    """
+
+    t: np.ndarray
+    reference: np.ndarray
+    theta: np.ndarray
+    theta_measured: np.ndarray
+    p1: np.ndarray
+    p2: np.ndarray
+    y: np.ndarray
+    y_ref: np.ndarray
+    volts: np.ndarray
+    volts_applied: np.ndarray
+    tip_mass_kg: np.ndarray
+    y_unit: str
+    wall_seconds: float
+
+    @property
+    def realtime_factor(self) -> float:
+        """Simulated time over wall time."""
+        dur = float(self.t[-1] - self.t[0]) + float(self.t[1] - self.t[0])
+        return dur / self.wall_seconds if self.wall_seconds > 0 else math.inf
+
+
+def angle_to_load(cfg: Config) -> float:
+    """Load-coordinate units per rad of arm angle: 1 for an arm, the pulley radius [m] for a
+    linear axis (whose scenarios are the arm's, scaled by ``s = r theta``)."""
+    return 1.0 if cfg.arm.type == "rotary" else cfg.arm.pulley_radius_m
+
+
+def balanced_rest_state(cfg: Config, sim_ode: ca.Function, x_rest: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """``x_rest`` with p1, p2 moved apart (sum kept) so the net force at rest is zero.
+
+    The acceleration is affine in (p1, p2), so one secant step is exact; friction is zero at rest
+    in the smoothed model and the end stops are not touched at mid-stroke.
+    """
+    x = np.array(x_rest, dtype=float)
+    a0 = float(sim_ode(x, 0.0, p)[1])
+    dx = x.copy()
+    dx[2] += 1.0e4
+    dx[3] -= 1.0e4
+    a1 = float(sim_ode(dx, 0.0, p)[1])
+    d = -a0 / (a1 - a0) * 1.0e4
+    x[2] += d
+    x[3] -= d
+    return x
+
+
+def run_loop(cfg: Config, plant: CompiledPlant, sim_ode: ca.Function, x0: np.ndarray, p_nominal: np.ndarray,
+             scenario: Scenario, controller: LoopController, sensors: SensorModel, seed: int,
+             linearized_output: Literal["pressure_difference", "force"]) -> SimResult:
+    """Run ``scenario`` in closed loop with ``controller``; see the module docstring for timing."""
+    ts = cfg.controller.inner_sample_time_s
+    n = int(round(scenario.duration_s / ts))
+    t = np.arange(n) * ts
+    scale = cfg.arm.pulley_radius_m      # theta = s / r
+    coord = angle_to_load(cfg)
+    reference = scenario.reference(t)
+    # plant parameters per sample: the scenario's tip mass on top of [plant].added_tip_mass_kg
+    tip = np.array([scenario.tip_mass(tk) for tk in t])
+    params = np.repeat(p_nominal[None, :].astype(float), n, axis=0)
+    params[:, 0] += tip
+    params = np.ascontiguousarray(params)
+    noise = sensors.pressure_noise(n, seed)
+    x = np.ascontiguousarray(balanced_rest_state(cfg, sim_ode, x0, params[0]), dtype=float)
+    a1, a2 = cfg.cylinder.area_1_m2, cfg.cylinder.area_2_m2
+    c1, c2 = (1.0, 1.0) if linearized_output == "pressure_difference" else (a1, a2)
+    neutral = cfg.valve.neutral_voltage_V
+    log = np.empty((n, 7))   # theta, theta_meas, p1, p2, y_ref, volts, volts_applied
+    advance, h, n_sub = plant.advance_ptr()
+    p_addr, p_stride = params.ctypes.data, params.strides[0]
+    x_addr = x.ctypes.data
+    encoder, dac = sensors.encoder, sensors.dac
+    step = controller.step
+    theta0 = x[0] / scale
+    controller.reset(encoder(theta0 * coord))
+    v_applied = dac(neutral)
+    start = time.perf_counter()
+    for k in range(n):
+        s, p1, p2 = x[0], x[2], x[3]
+        pos = encoder(s / scale * coord)
+        volts, y_ref = step(k, pos, p1 + noise[k, 0], p2 + noise[k, 1])
+        log[k] = (s / scale, pos / coord, p1, p2, y_ref, volts, v_applied)
+        if advance(x_addr, v_applied - neutral, p_addr + k * p_stride, h, n_sub):
+            raise FloatingPointError(f"the plant state became non-finite at t = {t[k]:.4f} s")
+        v_applied = dac(volts)
+    wall = time.perf_counter() - start
+    p1s, p2s = log[:, 2], log[:, 3]
+    return SimResult(t=t, reference=reference, theta=log[:, 0], theta_measured=log[:, 1], p1=p1s, p2=p2s,
+                     y=c1 * p1s - c2 * p2s, y_ref=log[:, 4], volts=log[:, 5], volts_applied=log[:, 6],
+                     tip_mass_kg=params[:, 0] - p_nominal[0] + cfg.plant.added_tip_mass_kg + cfg.load.tip_mass_kg,
+                     y_unit="Pa" if linearized_output == "pressure_difference" else "N", wall_seconds=wall)

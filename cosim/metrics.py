@@ -1,0 +1,139 @@
+"""Performance metrics of one co-simulation run, in the paper's terms.
+
+Definitions (each edge is a set-point change of the reference; a plateau is the stretch after an
+edge, or after the end of a chirp, until the next change):
+
+* ``rise_time_s``: 10 % to 90 % of the step, first crossings, linearly interpolated between
+  samples; the worst (largest) over the edges.
+* ``settling_time_s``: from the edge until the output last leaves the band of +-2 % of the step
+  around the new set-point (interpolated); worst over the edges; ``inf`` if never settled.
+* ``overshoot_pct``: largest excursion beyond the new set-point, in % of the step; worst.
+* ``steady_state_error_deg``: ``|mean(reference - output)|`` over the last ``WINDOW_S`` of each
+  plateau; worst over the plateaus.
+* ``limit_cycle_deg``: half the peak-to-peak output over the same windows; worst.
+* ``rms_error_deg``, ``max_error_deg``: over the whole run (reference steps included).
+* ``saturation_fraction``: share of samples whose commanded voltage is at a valve limit.
+
+Step metrics are ``None`` for a run without edges (the chirp). The output is the true arm angle
+of the simulated plant, not the quantised encoder reading.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+WINDOW_S = 0.5      # s, steady-state window at the end of each plateau
+BAND = 0.02         # settling band, fraction of the step
+RAD2DEG = 180.0 / math.pi
+
+
+@dataclass(frozen=True)
+class EdgeMetrics:
+    """The response to one set-point change at ``t_s`` [s] of ``step_deg``."""
+
+    t_s: float
+    step_deg: float
+    rise_time_s: float
+    settling_time_s: float
+    overshoot_pct: float
+
+
+@dataclass(frozen=True)
+class Metrics:
+    """The metrics of one run (names as in ``pneucascade simulate --json``)."""
+
+    rise_time_s: float | None
+    settling_time_s: float | None
+    overshoot_pct: float | None
+    steady_state_error_deg: float | None
+    rms_error_deg: float
+    max_error_deg: float
+    saturation_fraction: float
+    limit_cycle_deg: float | None
+    edges: tuple[EdgeMetrics, ...] = ()
+    plateau_errors_deg: tuple[float, ...] = ()
+
+    def to_json(self) -> dict:
+        d = asdict(self)
+        d.pop("edges")
+        d.pop("plateau_errors_deg")
+        return d
+
+
+def _crossing(t: np.ndarray, y: np.ndarray, level: float) -> float:
+    """First time ``y`` reaches ``level`` from below (y rising), interpolated; inf if never."""
+    idx = np.nonzero(y >= level)[0]
+    if idx.size == 0:
+        return math.inf
+    i = int(idx[0])
+    if i == 0:
+        return float(t[0])
+    y0, y1 = y[i - 1], y[i]
+    return float(t[i - 1] + (level - y0) / (y1 - y0) * (t[i] - t[i - 1]))
+
+
+def edge_metrics(t: np.ndarray, y: np.ndarray, t0: float, t_end: float, y_from: float, y_to: float
+                 ) -> EdgeMetrics:
+    """Rise, settling and overshoot of ``y`` [any unit] for a step from ``y_from`` to ``y_to`` at ``t0``."""
+    step = y_to - y_from
+    sel = (t >= t0 - 1e-12) & (t < t_end - 1e-12)
+    ts, z = t[sel], (y[sel] - y_from) / step          # normalised: 0 -> 1
+    rise = _crossing(ts, z, 0.9) - _crossing(ts, z, 0.1)
+    out = np.nonzero(np.abs(z - 1.0) > BAND)[0]
+    if out.size == 0:
+        settle = 0.0
+    elif out[-1] == z.size - 1:
+        settle = math.inf
+    else:
+        i = int(out[-1])
+        e0, e1 = abs(z[i] - 1.0), abs(z[i + 1] - 1.0)
+        frac = (e0 - BAND) / (e0 - e1) if e0 != e1 else 0.0
+        settle = float(ts[i] + frac * (ts[i + 1] - ts[i]) - t0)
+    overshoot = max(0.0, float(np.max(z) - 1.0)) * 100.0 if z.size else math.nan
+    return EdgeMetrics(t_s=t0, step_deg=step * RAD2DEG, rise_time_s=float(rise), settling_time_s=settle,
+                       overshoot_pct=overshoot)
+
+
+def compute_metrics(t: np.ndarray, reference: np.ndarray, output: np.ndarray, volts: np.ndarray,
+                    v_min: float, v_max: float, edges: list[tuple[float, float, float]],
+                    plateau_starts: list[float]) -> Metrics:
+    """Metrics of a run.
+
+    Parameters
+    ----------
+    t : (n,) sample times [s]
+    reference, output : (n,) reference and true output angle [rad]
+    volts : (n,) commanded valve voltage [V, absolute]
+    v_min, v_max : valve voltage limits [V]
+    edges : (time_s, from_rad, to_rad) set-point changes
+    plateau_starts : times [s] at which a constant-reference plateau starts (after an edge or a
+        chirp); each lasts until the next start or the end of the run
+    """
+    err = reference - output
+    rms = float(np.sqrt(np.mean(err**2))) * RAD2DEG
+    mx = float(np.max(np.abs(err))) * RAD2DEG
+    tol = 1e-9 * (v_max - v_min)
+    sat = float(np.mean((volts <= v_min + tol) | (volts >= v_max - tol)))
+    t_end = float(t[-1]) + (float(t[1] - t[0]) if t.size > 1 else 0.0)
+    ems = []
+    for i, (t0, a, b) in enumerate(edges):
+        nxt = edges[i + 1][0] if i + 1 < len(edges) else t_end
+        ems.append(edge_metrics(t, output, t0, nxt, a, b))
+    starts = sorted(plateau_starts)
+    sse, lc = [], []
+    for i, t0 in enumerate(starts):
+        t1 = starts[i + 1] if i + 1 < len(starts) else t_end
+        sel = (t >= max(t0, t1 - WINDOW_S) - 1e-12) & (t < t1 - 1e-12)
+        if np.count_nonzero(sel) < 2:
+            continue
+        sse.append(abs(float(np.mean(err[sel]))) * RAD2DEG)
+        lc.append(0.5 * float(np.ptp(output[sel])) * RAD2DEG)
+    worst = (lambda xs: max(xs) if xs else None)
+    return Metrics(
+        rise_time_s=worst([e.rise_time_s for e in ems]), settling_time_s=worst([e.settling_time_s for e in ems]),
+        overshoot_pct=worst([e.overshoot_pct for e in ems]), steady_state_error_deg=worst(sse),
+        rms_error_deg=rms, max_error_deg=mx, saturation_fraction=sat, limit_cycle_deg=worst(lc),
+        edges=tuple(ems), plateau_errors_deg=tuple(sse))

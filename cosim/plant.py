@@ -1,0 +1,147 @@
+"""The simulated testbed, compiled: model/'s ``sim_ode`` integrated by fixed-step RK4 in C.
+
+Integrator: classical 4th-order Runge-Kutta with a fixed step ``h = Ts / n_sub`` and the valve
+command held over the controller sample (zero-order hold, as the DAC does). One RK4 step is
+generated from the CasADi SX expression of ``sim_ode`` with CasADi's CodeGenerator;
+``csrc/plant_advance.c`` loops over the ``n_sub`` substeps, so each controller sample costs one
+ctypes call. The shared library is cached under a hash of its C sources and flags.
+
+Why RK4 at a fixed step: the stiffest modes of the testbed are the smoothed friction at rest
+(``Fs / v_eps / M``, about 2.5e3 1/s), the chamber pressure near a laminar valve edge at the end
+of stroke and the 90 Hz spool; RK4's real stability bound is ``|lambda| h < 2.78``. The step is
+chosen by the halving test in tests/test_cosim_plant.py (see docs/cosim.md).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from pneucascade.errors import ToolMissingError
+
+CSRC = Path(__file__).resolve().parent / "csrc"
+CFLAGS = ("-O2", "-std=c99", "-fPIC", "-shared")
+
+
+def cache_dir() -> Path:
+    """Folder for compiled co-simulation libraries (``$PNEUCASCADE_CACHE`` or the temp folder)."""
+    base = os.environ.get("PNEUCASCADE_CACHE")
+    path = Path(base) if base else Path(tempfile.gettempdir()) / f"pneucascade-cache-{os.getuid()}"
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def rk4_step_function(sim_ode: ca.Function, name: str = "pc_rk4") -> ca.Function:
+    """``name(x, u, p, h) -> x_next``: one classical RK4 step of ``sim_ode`` (CasADi SX)."""
+    nx = sim_ode.size1_in(0)
+    x = ca.SX.sym("x", nx)
+    u = ca.SX.sym("u")
+    p = ca.SX.sym("p", sim_ode.size1_in(2))
+    h = ca.SX.sym("h")
+    k1 = sim_ode(x, u, p)
+    k2 = sim_ode(x + 0.5 * h * k1, u, p)
+    k3 = sim_ode(x + 0.5 * h * k2, u, p)
+    k4 = sim_ode(x + h * k3, u, p)
+    return ca.Function(name, [x, u, p, h], [x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)],
+                       ["x", "u", "p", "h"], ["x_next"])
+
+
+def compile_shared(sources: dict[str, str], defines: dict[str, str], stem: str) -> Path:
+    """Compile C ``sources`` (file name -> text) into a cached shared library; return its path."""
+    cc = shutil.which("gcc") or shutil.which("cc")
+    if cc is None:
+        raise ToolMissingError("no C compiler found (install gcc): the co-simulation compiles the plant")
+    flags = list(CFLAGS) + [f"-D{k}={v}" for k, v in sorted(defines.items())]
+    digest = hashlib.sha256()
+    for fname in sorted(sources):
+        digest.update(fname.encode() + b"\0" + sources[fname].encode() + b"\0")
+    digest.update(" ".join(flags).encode())
+    out = cache_dir() / f"{stem}-{digest.hexdigest()[:20]}.so"
+    if out.exists():
+        return out
+    with tempfile.TemporaryDirectory(prefix="pneucascade-cc-") as tmp:
+        for fname, text in sources.items():
+            (Path(tmp) / fname).write_text(text)
+        c_files = [f for f in sorted(sources) if f.endswith(".c")]
+        tmp_out = Path(tmp) / "lib.so"
+        subprocess.run([cc, *flags, "-o", str(tmp_out), *c_files, "-lm"], cwd=tmp, check=True,
+                       capture_output=True, text=True)
+        os.replace(tmp_out, out) if out.parent == tmp_out.parent else shutil.move(str(tmp_out), str(out))
+    return out
+
+
+@dataclass(frozen=True)
+class PlantSpec:
+    """What the compiled plant was built from."""
+
+    n_states: int
+    n_params: int
+    sample_time_s: float
+    substeps: int
+    library: Path
+
+    @property
+    def step_s(self) -> float:
+        """The RK4 step h [s]."""
+        return self.sample_time_s / self.substeps
+
+
+class CompiledPlant:
+    """The testbed ODE advanced one controller sample per call (RK4 in compiled C).
+
+    Parameters
+    ----------
+    sim_ode : casadi.Function
+        ``sim_ode(x, u, p) -> xdot`` from model/ (SX; x, p in model/'s documented order).
+    sample_time_s : float
+        The controller sample Ts [s].
+    substeps : int
+        RK4 steps per sample; ``h = Ts / substeps``.
+    """
+
+    def __init__(self, sim_ode: ca.Function, sample_time_s: float, substeps: int) -> None:
+        fn = rk4_step_function(sim_ode)
+        with tempfile.TemporaryDirectory(prefix="pneucascade-gen-") as tmp:
+            cg = ca.CodeGenerator("pc_plant.c", {"with_header": True, "casadi_real": "double"})
+            cg.add(fn)
+            cg.generate(tmp + os.sep)
+            sources = {name: (Path(tmp) / name).read_text() for name in ("pc_plant.c", "pc_plant.h")}
+        sources["plant_advance.c"] = (CSRC / "plant_advance.c").read_text()
+        nx = sim_ode.size1_in(0)
+        lib_path = compile_shared(sources, {"PC_NX": str(nx)}, "plant")
+        self._lib = ctypes.CDLL(str(lib_path))
+        self._lib.pc_advance.argtypes = (ctypes.c_void_p, ctypes.c_double, ctypes.c_void_p,
+                                         ctypes.c_double, ctypes.c_int)
+        self._lib.pc_advance.restype = ctypes.c_int
+        if self._lib.pc_check_work() != 0 or self._lib.pc_nx() != nx:
+            raise RuntimeError("generated plant work arrays exceed the static buffers of plant_advance.c")
+        self.spec = PlantSpec(n_states=nx, n_params=sim_ode.size1_in(2), sample_time_s=sample_time_s,
+                              substeps=substeps, library=lib_path)
+        self._h = sample_time_s / substeps
+        self._n = substeps
+        self._advance = self._lib.pc_advance
+
+    def advance(self, x: np.ndarray, u_V: float, p: np.ndarray) -> None:
+        """Advance ``x`` (float64, C-contiguous; updated in place) by one sample with the valve
+        command ``u_V`` [V rel. neutral] and the parameter vector ``p`` (float64) held.
+
+        Raises
+        ------
+        FloatingPointError
+            When the state becomes non-finite (a blown-up simulation).
+        """
+        if self._advance(x.ctypes.data, u_V, p.ctypes.data, self._h, self._n):
+            raise FloatingPointError("the plant state became non-finite")
+
+    def advance_ptr(self):
+        """The raw C function and its fixed arguments (h, n_sub), for the hot loop."""
+        return self._advance, self._h, self._n

@@ -1,0 +1,50 @@
+"""PNG plots of co-simulation runs (matplotlib, Agg backend, no display needed)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Sequence
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+RAD2DEG = 180.0 / math.pi
+COLORS = {"cascade": "tab:blue", "sliding-mode": "tab:red", "pid": "tab:green"}
+
+
+def plot_runs(runs: Sequence, path: str | Path, title: str | None = None) -> Path:
+    """Position with its reference, linearized output (with the inner reference) and valve voltage
+    of one or more runs of the same scenario, stacked on a shared time axis; writes ``path``."""
+    path = Path(path)
+    fig, (ax1, ax2, ax3) = plt.subplots(3, 1, figsize=(9, 8), sharex=True,
+                                        gridspec_kw={"height_ratios": [2, 1.3, 1]})
+    first = runs[0].result
+    ax1.plot(first.t, first.reference * RAD2DEG, color="k", lw=1.0, ls="--", label="reference")
+    scale = 1e-5 if first.y_unit == "Pa" else 1.0
+    yname = "p1 - p2 [bar]" if first.y_unit == "Pa" else "A1 p1 - A2 p2 [N]"
+    for run in runs:
+        r, c = run.result, COLORS.get(run.controller, None)
+        label = f"{run.controller} ({run.controller_impl})"
+        ax1.plot(r.t, r.theta * RAD2DEG, color=c, lw=1.2, label=label)
+        ax2.plot(r.t, r.y * scale, color=c, lw=1.0, label=f"{run.controller}: measured")
+        if np.any(np.isfinite(r.y_ref)):
+            ax2.plot(r.t, r.y_ref * scale, color=c, lw=0.8, ls=":", label=f"{run.controller}: inner reference")
+        ax3.plot(r.t, r.volts, color=c, lw=0.8, label=run.controller)
+    ax1.set_ylabel("arm angle [deg]")
+    ax2.set_ylabel(yname)
+    ax3.set_ylabel("valve command [V]")
+    ax3.set_xlabel("time [s]")
+    for ax in (ax1, ax2, ax3):
+        ax.grid(True, alpha=0.3)
+    ax1.legend(loc="best", fontsize=8)
+    ax2.legend(loc="best", fontsize=7)
+    if title:
+        ax1.set_title(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path

@@ -1,0 +1,155 @@
+"""The HTML report: every scenario for every controller, per config, beside the paper's numbers."""
+
+from __future__ import annotations
+
+import html
+import math
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from pneucascade.config import Config
+
+from .plots import plot_runs, plt
+from .run import CONTROLLERS, Run, simulate, with_overrides
+from .scenarios import SCENARIO_NAMES, get_scenario
+
+# The paper's measured values (section IV), per scenario: (metric key, text).
+PAPER = {
+    "pulse": {"rise_time_s": "0.045", "settling_time_s": "0.24", "steady_state_error_deg": "< 0.05 (neg.), < 0.2 (pos.)"},
+    "high-gain-step": {"steady_state_error_deg": "0.02", "limit_cycle_deg": "removed"},
+    "load-step": {"steady_state_error_deg": "< 0.1"},
+    "chirp": {"rms_error_deg": "cascade clearly below sliding mode (Fig. 10)"},
+    "unmodeled-mass": {"rms_error_deg": "cascade clearly below sliding mode (Fig. 11)"},
+}
+COLUMNS = (("rise_time_s", "rise [s]", ".4f"), ("settling_time_s", "settling 2 % [s]", ".3f"),
+           ("overshoot_pct", "overshoot [%]", ".1f"), ("steady_state_error_deg", "steady-state error [deg]", ".4f"),
+           ("limit_cycle_deg", "limit cycle [deg]", ".3f"), ("rms_error_deg", "RMS error [deg]", ".3f"),
+           ("max_error_deg", "max error [deg]", ".2f"), ("saturation_fraction", "valve saturated", ".1%"))
+
+
+def _fmt(v, spec: str) -> str:
+    if v is None:
+        return "–"
+    if isinstance(v, float) and not math.isfinite(v):
+        return "never"
+    return format(v, spec)
+
+
+def pole_map(cfg: Config, path: Path) -> Path:
+    """Fig. 7 style: the LMI region (shaded) and the inner loop's closed-loop poles."""
+    from .cascade import design
+
+    _, syn, _ = design(cfg)
+    hinf = syn.hinf
+    poles = np.asarray(hinf.poles).reshape(-1)
+    re_lo = min(-1.0, float(np.min(poles.real)) * 1.6)
+    span = max(abs(re_lo), 10.0)
+    xs = np.linspace(re_lo, 0.1 * span, 160)
+    ys = np.linspace(-0.5 * span, 0.5 * span, 120)
+    inside = np.array([[hinf.region.contains(complex(x, y)) for x in xs] for y in ys], dtype=float)
+    fig, ax = plt.subplots(figsize=(6, 4.2))
+    ax.contourf(xs, ys, inside, levels=[0.5, 1.5], colors=["tab:cyan"], alpha=0.35)
+    ax.contour(xs, ys, inside, levels=[0.5], colors=["tab:cyan"])
+    ax.plot(poles.real, poles.imag, "rx", ms=9, mew=2, label="closed-loop poles")
+    ax.axvline(0, color="k", lw=0.8)
+    ax.axhline(0, color="k", lw=0.5)
+    ax.set_xlabel("Re [rad/s]")
+    ax.set_ylabel("Im [rad/s]")
+    ax.set_title(f"{cfg.name}: inner-loop poles and LMI region")
+    ax.legend(loc="upper left", fontsize=8)
+    ax.grid(True, alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def inner_bode(cfg: Config, path: Path) -> Path:
+    """Bode plot of the inner loop: controller K(s) and closed loop y / y_ref."""
+    from scipy import signal
+
+    from .cascade import design
+
+    _, syn, _ = design(cfg)
+    h = syn.hinf
+    w = np.logspace(0, 4.5, 400)
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(6, 5), sharex=True)
+    for num, den, label in ((h.num, h.den, "K(s)"), (h.closed_loop_num, h.closed_loop_den, "closed loop y / y_ref")):
+        _, resp = signal.freqs(np.asarray(num, float), np.asarray(den, float), worN=w)
+        a1.semilogx(w, 20 * np.log10(np.abs(resp) + 1e-300), label=label)
+        a2.semilogx(w, np.degrees(np.unwrap(np.angle(resp))), label=label)
+    nyq = math.pi / cfg.controller.inner_sample_time_s
+    for ax in (a1, a2):
+        ax.axvline(nyq, color="gray", ls="--", lw=0.8)
+        ax.grid(True, which="both", alpha=0.3)
+    a1.set_ylabel("magnitude [dB]")
+    a2.set_ylabel("phase [deg]")
+    a2.set_xlabel("frequency [rad/s] (dashed: inner Nyquist)")
+    a1.legend(fontsize=8)
+    a1.set_title(f"{cfg.name}: inner loop")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def _synthesis_summary(cfg: Config) -> str:
+    from .cascade import design
+
+    _, syn, _ = design(cfg)
+    h, g = syn.hinf, syn.gpc
+    poles = ", ".join(f"{complex(p):.1f}" for p in np.asarray(h.poles).reshape(-1))
+    num = ", ".join(f"{v:.4g}" for v in np.asarray(h.num).reshape(-1))
+    den = ", ".join(f"{v:.4g}" for v in np.asarray(h.den).reshape(-1))
+    return (f"<p>K(s) = [{num}] / [{den}] (descending s); closed-loop poles {poles} rad/s; "
+            f"gamma (LMI) {h.gamma}, independent H-inf norm {h.hinf_norm:.4g}; GPC N2 = {g.N2}, "
+            f"lambda = {g.lambda_:g}, Ts = {g.Ts:g} s; inner sample {cfg.controller.inner_sample_time_s:g} s.</p>")
+
+
+def write_report(cfgs: Sequence[Config], out: Path) -> Path:
+    """Run everything and write ``out/index.html`` with its PNGs; returns the index path."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    parts = ["<!doctype html><html><head><meta charset='utf-8'><title>pneucascade co-simulation report</title>",
+             "<style>body{font-family:sans-serif;max-width:1200px;margin:auto}table{border-collapse:collapse;"
+             "font-size:13px}td,th{border:1px solid #bbb;padding:3px 6px;text-align:right}"
+             "th{background:#eee}td.l{text-align:left}img{max-width:100%}</style></head><body>",
+             "<h1>pneucascade: co-simulation of the generated C against the nonlinear testbed</h1>",
+             "<p>Chikh et al., section IV, Figs. 6-11. Plant: model/'s testbed ODE (physics valve with spool "
+             "dynamics, friction, gravity, end stops, added mass), RK4 in compiled C; encoder quantisation, "
+             "pressure noise, DAC quantisation and a one-sample computation delay (docs/cosim.md). The cascade "
+             "is the generated C called through ctypes; the baselines are Python.</p>"]
+    for cfg in cfgs:
+        parts.append(f"<h2>{html.escape(cfg.name)}</h2><p>{html.escape(cfg.description)}</p>")
+        parts.append("<h3>Synthesis summary</h3>")
+        pm = pole_map(cfg, out / f"{cfg.name}_poles.png")
+        bd = inner_bode(cfg, out / f"{cfg.name}_bode.png")
+        hg = with_overrides(cfg, get_scenario("high-gain-step").design_overrides)
+        pm2 = pole_map(hg, out / f"{cfg.name}_poles_high_gain.png")
+        parts.append(_synthesis_summary(cfg))
+        parts.append(f"<img src='{pm.name}' width='45%'> <img src='{pm2.name}' width='45%'> "
+                     f"<img src='{bd.name}' width='45%'>")
+        rows = []
+        for name in SCENARIO_NAMES:
+            sc = get_scenario(name)
+            runs: list[Run] = [simulate(cfg, name, c) for c in CONTROLLERS]
+            png = plot_runs(runs, out / f"{cfg.name}_{name}.png", f"{cfg.name}: {name} ({sc.figure})")
+            parts.append(f"<h3>{html.escape(name)} ({sc.figure}): {html.escape(sc.description)}</h3>"
+                         f"<img src='{png.name}'>")
+            for r in runs:
+                cells = "".join(f"<td>{_fmt(getattr(r.metrics, k), f)}</td>" for k, _, f in COLUMNS)
+                rows.append(f"<tr><td class='l'>{name}</td><td class='l'>{r.controller} ({r.controller_impl})</td>"
+                            f"{cells}<td>{r.result.realtime_factor:.0f}x</td></tr>")
+            paper = PAPER.get(name, {})
+            cells = "".join(f"<td>{html.escape(paper.get(k, ''))}</td>" for k, _, _ in COLUMNS)
+            rows.append(f"<tr style='background:#ffd'><td class='l'>{name}</td><td class='l'>paper (hardware)</td>"
+                        f"{cells}<td></td></tr>")
+        head = "".join(f"<th>{h}</th>" for _, h, _ in COLUMNS)
+        parts.append(f"<h3>Metrics beside the paper's measured values</h3><table><tr><th>scenario</th>"
+                     f"<th>controller</th>{head}<th>real time</th></tr>{''.join(rows)}</table>")
+    parts.append("</body></html>")
+    index = out / "index.html"
+    index.write_text("\n".join(parts), encoding="utf-8")
+    return index

@@ -1,0 +1,133 @@
+"""One co-simulation run, named: config + scenario + controller -> trajectories and metrics.
+
+This is what ``pneucascade simulate``, ``pneucascade report`` and the robustness command call.
+The stages it names: the scenario's design overrides (a fresh design for ``high-gain-step``) ->
+the plant model of the *simulated* config (``[plant]`` deviations included) -> the compiled
+plant -> the controller (generated C through ctypes, its Python reference, or a baseline) ->
+the loop -> the metrics.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+from pneucascade.config import Config, apply_overrides, config_hash, config_to_dict
+from pneucascade import schema
+from pneucascade.errors import ConfigError
+
+from .loop import Impl, SimResult, angle_to_load, run_loop
+from .metrics import Metrics, compute_metrics
+from .plant import CompiledPlant
+from .scenarios import Scenario, get_scenario
+from .sensors import sensor_model
+
+ControllerName = Literal["cascade", "sliding-mode", "pid"]
+CONTROLLERS: tuple[str, ...] = ("cascade", "sliding-mode", "pid")
+
+
+@dataclass(frozen=True)
+class Run:
+    """A finished run: what was simulated, its trajectories and its metrics."""
+
+    config_name: str
+    scenario: Scenario
+    controller: str
+    controller_impl: Impl
+    result: SimResult
+    metrics: Metrics
+    design_overrides: tuple[str, ...]
+
+    def to_json(self) -> dict:
+        return {"config": self.config_name, "scenario": self.scenario.name, "controller": self.controller,
+                "controller_impl": self.controller_impl, "design_overrides": list(self.design_overrides),
+                "metrics": self.metrics.to_json(), "wall_seconds": self.result.wall_seconds,
+                "realtime_factor": self.result.realtime_factor}
+
+
+def with_overrides(cfg: Config, overrides: tuple[str, ...], source: str = "scenario") -> Config:
+    """``cfg`` with ``--set`` style overrides applied and validated again."""
+    if not overrides:
+        return cfg
+    table = apply_overrides(config_to_dict(cfg), list(overrides), source)
+    return schema.build(Config, table, source)
+
+
+@functools.lru_cache(maxsize=16)
+def _plant_model(cfg_hash: str, cfg: Config):
+    from pneucascade.model.plant import build_plant
+
+    return build_plant(cfg)
+
+
+def plant_model(cfg: Config):
+    """``model.build_plant(cfg)``, cached per resolved config."""
+    return _plant_model(config_hash(cfg), cfg)
+
+
+@functools.lru_cache(maxsize=16)
+def _compiled(cfg_hash: str, cfg: Config) -> CompiledPlant:
+    c = cfg.controller
+    per_step = max(1, math.ceil(cfg.simulation.plant_substeps / c.inner_rate_multiple))
+    return CompiledPlant(plant_model(cfg).sim_ode, c.inner_sample_time_s, per_step)
+
+
+def compiled_plant(cfg: Config) -> CompiledPlant:
+    """The compiled testbed of ``cfg`` (cached per resolved config)."""
+    return _compiled(config_hash(cfg), cfg)
+
+
+def make_controller(cfg: Config, design_cfg: Config, scenario: Scenario, controller: ControllerName,
+                    impl: Impl, n: int, precision: Literal["float", "double"] | None = None):
+    """The controller object for the loop (see :class:`cosim.loop.LoopController`)."""
+    import numpy as np
+
+    ts = cfg.controller.inner_sample_time_s
+    t = np.arange(n) * ts
+    k = angle_to_load(cfg)
+    if controller == "cascade":
+        from .cascade import cascade_controller
+
+        return cascade_controller(design_cfg, scenario, n, impl, precision)
+    if impl != "python":
+        raise ConfigError("--impl", impl, f"the {controller} baseline exists only in Python (use --impl python)")
+    ref = scenario.reference(t) * k
+    der = scenario.reference_derivatives(t) * k
+    if controller == "pid":
+        from .pid import PidController
+
+        return PidController(cfg, ref, der[0])
+    if controller == "sliding-mode":
+        from .sliding_mode import SlidingModeController
+
+        return SlidingModeController(cfg, plant_model(design_cfg), ref, der)
+    raise ConfigError("--controller", controller, f"must be one of {', '.join(CONTROLLERS)}")
+
+
+def simulate(cfg: Config, scenario_name: str, controller: ControllerName = "cascade",
+             impl: Impl | None = None, precision: Literal["float", "double"] | None = None) -> Run:
+    """Run one scenario in closed loop.
+
+    ``cfg`` is the testbed as configured (its ``[plant]`` deviations affect only the simulated
+    plant). The controller is designed from ``cfg`` with the scenario's design overrides and with
+    ``[plant]`` reset to nominal. ``impl`` defaults to "generated-c" for the cascade and "python"
+    for the baselines; ``precision`` of the C build defaults to ``codegen.precision``.
+    """
+    scenario = get_scenario(scenario_name)
+    impl = impl or ("generated-c" if controller == "cascade" else "python")
+    design_cfg = with_overrides(cfg, scenario.design_overrides)
+    sim_cfg = design_cfg   # the loop runs at the design's sample times; [plant] is the user's
+    model = plant_model(sim_cfg)
+    plant = compiled_plant(sim_cfg)
+    n = int(round(scenario.duration_s / sim_cfg.controller.inner_sample_time_s))
+    ctrl = make_controller(sim_cfg, design_cfg, scenario, controller, impl, n, precision)
+    x0 = model.sim_rest_state(sim_cfg, 0.0, model.sim_nominal_parameters)
+    result = run_loop(sim_cfg, plant, model.sim_ode, x0, model.sim_nominal_parameters, scenario, ctrl,
+                      sensor_model(sim_cfg), sim_cfg.simulation.seed, model.linearized_output)
+    metrics = compute_metrics(result.t, result.reference, result.theta, result.volts,
+                              cfg.valve.min_voltage_V, cfg.valve.max_voltage_V, scenario.edges(),
+                              scenario.plateau_starts())
+    return Run(config_name=cfg.name, scenario=scenario, controller=controller, controller_impl=impl,
+               result=result, metrics=metrics, design_overrides=scenario.design_overrides)

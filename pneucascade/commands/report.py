@@ -1,0 +1,20 @@
+"""``pneucascade report [CONFIG ...] --out DIR``: every scenario, every controller, one HTML page."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from ..config import SHIPPED_CONFIGS, configs_dir, load_config
+
+
+def run(args: Any) -> int:
+    paths = args.configs or [str(configs_dir() / f"{n}.toml") for n in SHIPPED_CONFIGS[:2]]
+    cfgs = [load_config(p, args.overrides) for p in paths]
+    from ..cosim.report import write_report
+
+    if args.robustness_samples:
+        print("pneucascade report: --robustness-samples is not part of this report yet; ignored")
+    index = write_report(cfgs, Path(args.out))
+    print(f"report: {index}")
+    return 0

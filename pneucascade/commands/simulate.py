@@ -1,0 +1,38 @@
+"""``pneucascade simulate CONFIG --scenario NAME [--controller C] [--impl I] [--json] [--plot F]``."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from .common import config_from_args, print_json
+
+
+def run(args: Any) -> int:
+    from ..cosim.scenarios import get_scenario
+
+    get_scenario(args.scenario)          # an unknown name fails before any work
+    cfg = config_from_args(args)
+    from ..cosim.run import simulate
+
+    impl = args.impl if args.controller == "cascade" else "python"
+    result = simulate(cfg, args.scenario, args.controller, impl)
+    if args.plot:
+        from ..cosim.plots import plot_runs
+
+        plot_runs([result], args.plot, f"{cfg.name}: {args.scenario} ({result.scenario.figure})")
+    if args.json:
+        print_json(result.to_json())
+    else:
+        m = result.metrics
+        fmt = (lambda v, spec: "n/a" if v is None else format(v, spec))
+        print(f"{cfg.name} {args.scenario} ({result.scenario.figure}), {args.controller} [{result.controller_impl}]")
+        print(f"  rise time (10-90 %)   {fmt(m.rise_time_s, '.4f')} s")
+        print(f"  settling time (2 %)   {fmt(m.settling_time_s, '.4f')} s")
+        print(f"  overshoot             {fmt(m.overshoot_pct, '.2f')} %")
+        print(f"  steady-state error    {fmt(m.steady_state_error_deg, '.4f')} deg")
+        print(f"  limit cycle           {fmt(m.limit_cycle_deg, '.4f')} deg")
+        print(f"  RMS / max error       {m.rms_error_deg:.4f} / {m.max_error_deg:.4f} deg")
+        print(f"  valve saturated       {100 * m.saturation_fraction:.1f} % of samples")
+        print(f"  wall time             {result.result.wall_seconds:.3f} s "
+              f"({result.result.realtime_factor:.0f}x real time)")
+    return 0
