@@ -146,7 +146,7 @@ def cascade_controller(cfg: Config, scenario: Scenario, n: int, impl: str,
     if impl == "python":
         from pneucascade.codegen.reference import ReferenceController
 
-        backend = ReferenceController(spec, plant.law, plant.gain)
+        backend = ReferenceController(spec, plant)
     else:
         from pneucascade.codegen.ctypes_binding import Controller
 

@@ -1,0 +1,165 @@
+"""Compile generated controllers: host shared libraries (for ctypes), strict-warning objects,
+Cortex-M4F objects with their sizes, and bare-metal images for qemu (mps2-an386).
+
+Every compiler runs as ``subprocess.run([...], cwd=..., check=True)``; a missing tool raises
+:class:`~pneucascade.errors.ToolMissingError`.
+"""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+from pathlib import Path
+from typing import Literal
+
+from ..errors import ToolMissingError
+from .render import SUPPORT
+
+Precision = Literal["float", "double"]
+
+STRICT_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Wshadow", "-Wdouble-promotion",
+                "-Wconversion", "-Werror")
+M4_FLAGS = ("-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16", "-Os")
+ARM_GCC = "arm-none-eabi-gcc"
+
+
+def tool(name: str) -> str:
+    """The path of executable ``name``; raises ToolMissingError when it is not installed."""
+    path = shutil.which(name)
+    if path is None:
+        raise ToolMissingError(f"{name} is not installed (Debian: see the Makefile's DEBS)")
+    return path
+
+
+def controller_name(gen_dir: Path) -> str:
+    """NAME of the controller generated in ``gen_dir`` (the folder holding NAME.h and NAME_fl.h)."""
+    names = sorted(p.name[: -len("_fl.h")] for p in Path(gen_dir).glob("*_fl.h"))
+    if len(names) != 1 or not (Path(gen_dir) / f"{names[0]}.c").is_file():
+        raise ToolMissingError(f"{gen_dir}: no generated controller (expected NAME.h, NAME.c, NAME_fl.c)")
+    return names[0]
+
+
+def sources(gen_dir: Path) -> list[Path]:
+    """The C sources of the controller in ``gen_dir``, absolute."""
+    name = controller_name(gen_dir)
+    gen = Path(gen_dir).resolve()
+    return [gen / f"{name}.c", gen / f"{name}_fl.c"]
+
+
+def precision_define(gen_dir: Path, precision: Precision) -> str:
+    return f"-D{controller_name(gen_dir).upper()}_USE_DOUBLE={1 if precision == 'double' else 0}"
+
+
+def _run(cmd: list[str], cwd: Path) -> subprocess.CompletedProcess:
+    return subprocess.run(cmd, cwd=cwd, check=True, capture_output=True, text=True)
+
+
+def compile_objects(gen_dir: Path, out_dir: Path, *, cc: str = "gcc", precision: Precision = "float",
+                    flags: tuple[str, ...] = ("-O2",), strict: bool = True) -> list[Path]:
+    """Compile each source of ``gen_dir`` to ``out_dir/<stem>.o``; strict flags add -Werror.
+
+    Raises ``subprocess.CalledProcessError`` (with the compiler's stderr) on any warning.
+    """
+    out_dir = Path(out_dir).resolve()
+    out_dir.mkdir(parents=True, exist_ok=True)
+    exe = tool(cc)
+    objs = []
+    for src in sources(gen_dir):
+        obj = out_dir / (src.stem + ".o")
+        cmd = [exe, *(STRICT_FLAGS if strict else ("-std=c99",)), *flags, precision_define(gen_dir, precision),
+               "-I", str(src.parent), "-c", str(src), "-o", str(obj)]
+        _run(cmd, cwd=out_dir)
+        objs.append(obj)
+    return objs
+
+
+def build_shared_library(gen_dir: Path, precision: Precision, out_dir: Path) -> Path:
+    """Build ``out_dir/libNAME_<precision>.so`` from the sources in ``gen_dir`` (host gcc, -O2,
+    strict warnings) for :class:`codegen.ctypes_binding.Controller`."""
+    out_dir = Path(out_dir).resolve()
+    out_dir.mkdir(parents=True, exist_ok=True)
+    name = controller_name(gen_dir)
+    lib = out_dir / f"lib{name}_{precision}.so"
+    cmd = [tool("gcc"), *STRICT_FLAGS, "-O2", "-fPIC", "-shared", precision_define(gen_dir, precision),
+           "-I", str(Path(gen_dir).resolve()), *map(str, sources(gen_dir)), "-o", str(lib)]
+    _run(cmd, cwd=out_dir)
+    return lib
+
+
+def build_m4_objects(gen_dir: Path, out_dir: Path) -> list[Path]:
+    """Cross-compile the float build for the Cortex-M4F (strict warnings, -Os)."""
+    return compile_objects(gen_dir, out_dir, cc=ARM_GCC, precision="float",
+                           flags=(*M4_FLAGS, "-ffunction-sections", "-fdata-sections"))
+
+
+def object_sizes(objs: list[Path], size_tool: str = "arm-none-eabi-size") -> dict[str, int]:
+    """Summed ``text``, ``data`` and ``bss`` [bytes] of ``objs`` (Berkeley format of size(1))."""
+    res = _run([tool(size_tool), *map(str, objs)], cwd=Path(objs[0]).parent)
+    total = {"text": 0, "data": 0, "bss": 0}
+    for line in res.stdout.splitlines()[1:]:
+        parts = line.split()
+        total["text"] += int(parts[0])
+        total["data"] += int(parts[1])
+        total["bss"] += int(parts[2])
+    return total
+
+
+def defined_symbols(objs: list[Path], nm: str = "nm") -> list[str]:
+    """Sorted external symbols defined by ``objs``."""
+    res = _run([tool(nm), "-g", "--defined-only", *map(str, objs)], cwd=Path(objs[0]).parent)
+    syms = {line.split()[-1] for line in res.stdout.splitlines() if re.match(r"^[0-9a-fA-F]+ [A-Z] ", line)}
+    return sorted(syms)
+
+
+def undefined_symbols(objs: list[Path], nm: str = "arm-none-eabi-nm") -> list[str]:
+    """Sorted symbols ``objs`` together need from elsewhere (libgcc helpers, libm, libc)."""
+    res = _run([tool(nm), "-u", *map(str, objs)], cwd=Path(objs[0]).parent)
+    wanted = {line.split()[-1] for line in res.stdout.splitlines() if line.strip() and ":" not in line}
+    return sorted(wanted - set(defined_symbols(objs, nm=nm)))
+
+
+def build_qemu_image(gen_dir: Path, main_c: Path, out_dir: Path) -> Path:
+    """Link the float controller, ``main_c`` and the start-up of ``codegen/support`` into a
+    bare-metal ELF for qemu-system-arm -M mps2-an386 (no libc: semihosting by hand)."""
+    out_dir = Path(out_dir).resolve()
+    out_dir.mkdir(parents=True, exist_ok=True)
+    elf = out_dir / "qemu_test.elf"
+    cmd = [tool(ARM_GCC), *STRICT_FLAGS, *M4_FLAGS, "-ffp-contract=off", "-ffreestanding", "-nostdlib",
+           precision_define(gen_dir, "float"), "-I", str(Path(gen_dir).resolve()), "-I", str(SUPPORT),
+           "-T", str(SUPPORT / "mps2_an386.ld"), str(SUPPORT / "startup_m4.c"), str(SUPPORT / "semihost.c"),
+           str(Path(main_c).resolve()), *map(str, sources(gen_dir)), "-lgcc", "-o", str(elf)]
+    _run(cmd, cwd=out_dir)
+    return elf
+
+
+def run_qemu(elf: Path, timeout_s: float = 60.0) -> str:
+    """Run ``elf`` on qemu-system-arm -M mps2-an386 with semihosting; return its output
+    (stdout and stderr: filter the lines you expect).
+
+    Raises ``subprocess.CalledProcessError`` when the program exits with a failure.
+    """
+    cmd = [tool("qemu-system-arm"), "-M", "mps2-an386", "-cpu", "cortex-m4", "-nographic", "-monitor", "none",
+           "-serial", "none", "-semihosting-config", "enable=on,target=native", "-kernel", str(elf)]
+    res = subprocess.run(cmd, cwd=Path(elf).parent, check=True, capture_output=True, text=True,
+                         timeout=timeout_s)
+    return res.stdout + res.stderr  # qemu 7.2 writes semihosting output on stderr
+
+
+def build_host_replay(gen_dir: Path, main_c: Path, out_dir: Path, cc: str = "gcc") -> Path:
+    """The same replay main as :func:`build_qemu_image`, float build, for the host (-O2,
+    -ffp-contract=off like the M4 image, so that both round every operation the same way)."""
+    out_dir = Path(out_dir).resolve()
+    out_dir.mkdir(parents=True, exist_ok=True)
+    exe = out_dir / "host_replay"
+    cmd = [tool(cc), *STRICT_FLAGS, "-O2", "-ffp-contract=off", precision_define(gen_dir, "float"),
+           "-I", str(Path(gen_dir).resolve()), "-I", str(SUPPORT), str(SUPPORT / "semihost_host.c"),
+           str(Path(main_c).resolve()), *map(str, sources(gen_dir)), "-o", str(exe)]
+    _run(cmd, cwd=out_dir)
+    return exe
+
+
+def run_host(exe: Path, timeout_s: float = 60.0) -> str:
+    """Run a host executable; return its stdout (raises CalledProcessError on failure)."""
+    return subprocess.run([str(exe)], cwd=Path(exe).parent, check=True, capture_output=True, text=True,
+                          timeout=timeout_s).stdout

@@ -1,0 +1,101 @@
+"""The feedback-linearization law through CasADi's CodeGenerator (SX code, static work arrays).
+
+``casadi_sources(name, plant)`` emits two functions into one C file:
+
+* ``NAME_feedback_linearization(s, sdot, p1, p2, u_aux) -> u``: the model's ``law`` as it is
+  (V rel. neutral, unsaturated), the public entry point;
+* ``NAME_law_and_gain(s, sdot, p1, p2, u_aux) -> (u, f2)``: the same law together with the
+  model's ``gain`` f2, with common subexpressions shared (``casadi.cse``), which NAME_step
+  calls once per sample (about 60 % of the instructions of calling law and gain apart).
+
+Options: no ``with_mem`` (it pulls in malloc), no export attributes, ``casadi_real`` left to the
+including header (NAME_real_t), ``casadi_int`` = int, and no ``<math.h>`` of CasADi's own: the
+wrapper template includes it, mapped to the float functions, only when a libm call appears.
+
+CasADi writes every constant as a double literal, some of them inline (``a1=(2.*a1);`` for
+twice, ``(1./a1)`` for inv), which makes a float build compute in double. :func:`cast_literals`
+rewrites each floating literal of the SX statements ``aNN=...;`` into ``((casadi_real)LIT)``:
+a compile-time conversion, so the float build does single-precision arithmetic only (a test
+checks the Cortex-M4 objects with nm) and no -Wconversion warning remains to silence.
+"""
+
+from __future__ import annotations
+
+import re
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import casadi as ca
+
+# libm functions CasADi's SX code generation can call (casadi/core/casadi_calculus.hpp op names).
+_LIBM = ("sqrt", "pow", "exp", "log", "sin", "cos", "tan", "asin", "acos", "atan", "atan2", "sinh",
+         "cosh", "tanh", "fabs", "floor", "ceil", "fmin", "fmax", "fmod", "erf", "log1p", "expm1",
+         "copysign", "hypot", "asinh", "acosh", "atanh", "log10")
+
+
+_STATEMENT = re.compile(r"^\s+a\d+=.*;$")
+_FLOAT_LITERAL = re.compile(r"(?<![\w.])(?:\d+\.\d*|\.\d+)(?:[eE][+-]?\d+)?(?![\w.])|(?<![\w.])\d+[eE][+-]?\d+(?![\w.])")
+
+
+def cast_literals(source: str) -> str:
+    """Wrap every floating literal of CasADi's SX statements in ``((casadi_real)...)``."""
+    lines = []
+    for line in source.split("\n"):
+        if _STATEMENT.match(line):
+            line = _FLOAT_LITERAL.sub(lambda m: f"((casadi_real){m.group(0)})", line)
+        lines.append(line)
+    return "\n".join(lines)
+
+
+@dataclass(frozen=True)
+class CasadiSources:
+    """The CasADi output, as text, and what the wrapper needs to know about it."""
+
+    source: str        # the .c body
+    header: str        # the declarations and SZ_* macros
+    libm: tuple[str, ...]  # libm functions the body calls
+    casadi_version: str
+
+
+def _renamed(fn: ca.Function, name: str) -> ca.Function:
+    sx_in = fn.sx_in()
+    return ca.Function(name, sx_in, fn.call(sx_in), fn.name_in(), fn.name_out())
+
+
+def law_and_gain(plant: Any, name: str = "law_and_gain") -> ca.Function:
+    """``(s, sdot, p1, p2, u_aux) -> (u, f2)`` from the model's ``law`` and ``gain``, CSE'd.
+
+    The Python reference evaluates this same function, so both run one expression graph."""
+    x = plant.law.sx_in()
+    u = plant.law.call(x)[0]
+    f2 = plant.gain.call([x[0], x[2], x[3]])[0]
+    both = ca.cse(ca.vertcat(u, f2))
+    return ca.Function(name, x, [both[0], both[1]], plant.law.name_in(), ["u", "f2"])
+
+
+def casadi_sources(name: str, plant: Any) -> CasadiSources:
+    """Generate ``NAME_fl.c`` content with CasADi and return it as text.
+
+    Parameters
+    ----------
+    name:
+        The C prefix; CasADi derives its internal prefix ``NAME_fl_`` from the file name.
+    plant:
+        ``model.PlantModel`` (its SX functions ``law`` and ``gain``).
+    """
+    law = _renamed(plant.law, f"{name}_feedback_linearization")
+    both = law_and_gain(plant, f"{name}_law_and_gain")
+    with tempfile.TemporaryDirectory(prefix="pneucascade-casadi-") as tmp:
+        opts = {"with_header": True, "with_export": False, "with_mem": False, "include_math": False,
+                "casadi_real": f"{name}_real_t", "casadi_int": "int"}
+        cg = ca.CodeGenerator(f"{name}_fl.c", opts)
+        cg.add(law)
+        cg.add(both)
+        cg.generate(str(Path(tmp)) + "/")
+        source = cast_literals((Path(tmp) / f"{name}_fl.c").read_text())
+        header = (Path(tmp) / f"{name}_fl.h").read_text()
+    calls = tuple(f for f in _LIBM if re.search(rf"\b{f}\s*\(", source))
+    return CasadiSources(source=source.rstrip() + "\n", header=header.rstrip() + "\n", libm=calls,
+                         casadi_version=ca.__version__)

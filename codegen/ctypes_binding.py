@@ -1,0 +1,102 @@
+"""ctypes binding of a generated controller: NAME_init, NAME_reset and NAME_step.
+
+``Controller(lib, manifest, precision)`` loads a shared library built by
+:func:`codegen.build.build_shared_library` and mirrors NAME_t, NAME_in_t and NAME_out_t from
+the sizes in manifest.json ("embedded"). One in and one out struct are allocated once and
+reused, and the argument types are declared, so a :meth:`Controller.step` costs one foreign
+call plus a few field writes (a few microseconds): cheap enough for co-simulation at every
+sample. Units as in NAME.h: position [rad or m], pressures [Pa abs], ref [rad or m].
+
+Example::
+
+    lib = build_shared_library(Path("generated/paper_rodless"), "double", Path("build"))
+    ctl = Controller.from_dir(Path("generated/paper_rodless"), lib, "double")
+    ctl.reset(0.0)
+    volts, dp_ref, u_aux, status = ctl.step(theta, p1, p2, ref)   # ref: float or HORIZON floats
+"""
+
+from __future__ import annotations
+
+import ctypes
+import json
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+Precision = Literal["float", "double"]
+
+
+def struct_types(manifest: dict[str, Any], precision: Precision) -> tuple[type, type, type]:
+    """ctypes mirrors of (NAME_t, NAME_in_t, NAME_out_t) for one generated controller."""
+    real = ctypes.c_double if precision == "double" else ctypes.c_float
+    emb = manifest["embedded"]
+    n = len(emb["hinf_discrete"]["Bd"])
+    n_dtheta = len(emb["gpc_safe"]["c_dy"]) - 1
+    n_r = len(emb["gpc_safe"]["r"])
+    horizon = int(emb["horizon"])
+    state: list[tuple[str, Any]] = [("hinf_x", real * n), ("s_prev", real), ("velocity", real), ("theta_prev", real)]
+    if n_dtheta > 0:
+        state.append(("dtheta", real * n_dtheta))
+    if n_r > 0:
+        state.append(("ddp", real * n_r))
+    state += [("dp_ref", real), ("saturation", ctypes.c_int32), ("phase", ctypes.c_uint32)]
+
+    class State(ctypes.Structure):
+        _fields_ = state
+
+    class In(ctypes.Structure):
+        _fields_ = [("position", real), ("p1", real), ("p2", real), ("ref", real * horizon)]
+
+    class Out(ctypes.Structure):
+        _fields_ = [("valve_voltage", real), ("dp_ref", real), ("u_aux", real), ("status", ctypes.c_uint32)]
+
+    return State, In, Out
+
+
+class Controller:
+    """One NAME_t instance inside a loaded shared library."""
+
+    def __init__(self, lib_path: Path, manifest: dict[str, Any], precision: Precision) -> None:
+        self.name = manifest["name"]
+        self.precision = precision
+        self.horizon = int(manifest["horizon"])
+        self.lib = ctypes.CDLL(str(lib_path))
+        State, In, Out = struct_types(manifest, precision)
+        self.state, self.inp, self.out = State(), In(), Out()
+        self._real = ctypes.c_double if precision == "double" else ctypes.c_float
+        self._dtype = np.float64 if precision == "double" else np.float32
+        self._init = getattr(self.lib, f"{self.name}_init")
+        self._init.argtypes, self._init.restype = [ctypes.POINTER(State)], None
+        self._reset = getattr(self.lib, f"{self.name}_reset")
+        self._reset.argtypes, self._reset.restype = [ctypes.POINTER(State), self._real], None
+        self._step = getattr(self.lib, f"{self.name}_step")
+        self._step.argtypes = [ctypes.POINTER(State), ctypes.POINTER(In), ctypes.POINTER(Out)]
+        self._step.restype = None
+        self._pstate, self._pin, self._pout = ctypes.byref(self.state), ctypes.byref(self.inp), ctypes.byref(self.out)
+        self._ref = np.frombuffer(self.inp.ref, dtype=self._dtype)  # a view: writes go to the struct
+        self.init()
+
+    @classmethod
+    def from_dir(cls, gen_dir: Path, lib_path: Path, precision: Precision) -> "Controller":
+        """Bind ``lib_path`` using ``gen_dir/manifest.json``."""
+        manifest = json.loads((Path(gen_dir) / "manifest.json").read_text())
+        return cls(lib_path, manifest, precision)
+
+    def init(self) -> None:
+        self._init(self._pstate)
+
+    def reset(self, position: float) -> None:
+        """NAME_reset: at rest at ``position`` [rad or m]."""
+        self._reset(self._pstate, position)
+
+    def step(self, position: float, p1: float, p2: float, ref: Any) -> tuple[float, float, float, int]:
+        """NAME_step; returns (valve_voltage [V], dp_ref [Pa or N], u_aux, status).
+
+        ``ref`` is one set-point (fills every entry) or HORIZON future references."""
+        inp = self.inp
+        inp.position, inp.p1, inp.p2 = position, p1, p2
+        self._ref[:] = ref
+        self._step(self._pstate, self._pin, self._pout)
+        out = self.out
+        return out.valve_voltage, out.dp_ref, out.u_aux, out.status

@@ -1,0 +1,169 @@
+"""The code-generation stage: spec -> render -> (cross-)compile for the manifest -> move into place.
+
+``generate(cfg, out_dir)`` runs the real model and synthesis stages, renders every file into
+a temporary folder beside ``out_dir`` and replaces ``out_dir`` only when everything succeeded,
+so bad input never leaves a partial write. Output is byte-for-byte deterministic: no
+timestamps, no absolute paths; the tool version and the config hash are stamped instead.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import json
+import shutil
+import tempfile
+from pathlib import Path
+from typing import Any
+
+from ..config import Config
+from ..errors import ConfigError, ToolMissingError
+from . import build
+from .casadi_law import casadi_sources
+from .render import render
+from .spec import STATUS_BAD_INPUT, STATUS_SATURATED, STATUS_SINGULAR, ControllerSpec, controller_spec
+
+
+def file_names(name: str) -> list[str]:
+    """The files of one generated folder, in manifest order."""
+    return [f"{name}.h", f"{name}.c", f"{name}_fl.h", f"{name}_fl.c", f"{name}.mk", "CMakeLists.txt",
+            "manifest.json"]
+
+
+def template_context(spec: ControllerSpec, hinf_method: str) -> dict[str, Any]:
+    """The names every template sees: the spec's fields plus derived sizes."""
+    ctx = {k: getattr(spec, k) for k in spec.__dataclass_fields__}
+    ctx.update(version=spec.tool_version, hinf_order=spec.hinf_order, n_dtheta=len(spec.gpc_c_dy) - 1,
+               n_r=len(spec.gpc_r), hinf_method=hinf_method)
+    return ctx
+
+
+def render_sources(spec: ControllerSpec, plant: Any, hinf_method: str) -> dict[str, str]:
+    """Every generated file but manifest.json, as text."""
+    name, p = spec.name, spec.precision
+    ctx = template_context(spec, hinf_method)
+    law = casadi_sources(name, plant)
+    ctx.update(casadi_version=law.casadi_version, casadi_source=law.source, casadi_header=law.header,
+               libm=list(law.libm))
+    return {
+        f"{name}.h": render("header.h.j2", p, **ctx),
+        f"{name}.c": render("source.c.j2", p, **ctx),
+        f"{name}_fl.h": render("fl.h.j2", p, **ctx),
+        f"{name}_fl.c": render("fl.c.j2", p, **ctx),
+        f"{name}.mk": render("makefile.mk.j2", p, **ctx),
+        "CMakeLists.txt": render("CMakeLists.txt.j2", p, **ctx),
+    }
+
+
+def measure(gen_dir: Path) -> tuple[list[str], dict[str, Any]]:
+    """(C symbols, Cortex-M4F sizes) of the controller in ``gen_dir``; sizes None without the
+    cross compiler. Symbols come from the host gcc build."""
+    with tempfile.TemporaryDirectory(prefix="pneucascade-measure-") as tmp:
+        objs = build.compile_objects(gen_dir, Path(tmp) / "host")
+        symbols = build.defined_symbols(objs)
+        try:
+            m4 = build.build_m4_objects(gen_dir, Path(tmp) / "m4")
+            sizes: dict[str, Any] = build.object_sizes(m4)
+            sizes["static_ram"] = sizes["data"] + sizes["bss"]
+            sizes["tool"] = "arm-none-eabi-gcc " + " ".join(build.M4_FLAGS) + " (objects of NAME.c and NAME_fl.c)"
+            sizes["double_precision_symbols"] = [s for s in build.undefined_symbols(m4)
+                                                 if s.startswith("__aeabi_d") or s == "__aeabi_f2d"]
+        except ToolMissingError as err:
+            sizes = {"text": None, "data": None, "bss": None, "note": str(err)}
+    return symbols, sizes
+
+
+def _without_timings(obj: Any) -> Any:
+    """Drop wall-clock measurements (keys ending in ``_seconds``): the manifest must be deterministic."""
+    if isinstance(obj, dict):
+        return {k: _without_timings(v) for k, v in obj.items() if not str(k).endswith("_seconds")}
+    if isinstance(obj, (list, tuple)):
+        return [_without_timings(v) for v in obj]
+    return obj
+
+
+def manifest(cfg: Config, spec: ControllerSpec, plant: Any, synthesis: Any, files: dict[str, str],
+             symbols: list[str], sizes: dict[str, Any]) -> dict[str, Any]:
+    """The manifest.json content (plain data; see docs/firmware.md)."""
+    from ..commands.common import _clean
+
+    from .ctypes_binding import struct_types
+
+    fit = plant.valve_fit
+    layout = {"embedded": spec.to_json()}
+    structs = {n: ctypes.sizeof(s) for n, s in zip(("NAME_t", "NAME_in_t", "NAME_out_t"),
+                                                     struct_types(layout, spec.precision))}
+    return _clean({
+        "name": spec.name, "tool_version": spec.tool_version, "config_hash": spec.config_hash,
+        "precision": spec.precision,
+        "files": [{"name": n, "sha256": hashlib.sha256(files[n].encode()).hexdigest()} for n in sorted(files)],
+        "symbols": symbols,
+        "UNAME_HORIZON": spec.horizon, "horizon": spec.horizon, "Ts": spec.step_period_s,
+        "outer_Ts": spec.outer_period_s, "inner_rate_multiple": spec.inner_rate_multiple,
+        "status_flags": {"SATURATED": STATUS_SATURATED, "BAD_INPUT": STATUS_BAD_INPUT, "SINGULAR": STATUS_SINGULAR},
+        "sizes": {"cortex_m4_float": sizes,
+                  "struct_bytes": {**structs, "note": f"{spec.precision} build, 4-byte int32 alignment: "
+                                   "the same on x86-64 and the Cortex-M4"}},
+        "linearized_output": plant.linearized_output,
+        "plant": {"gamma": plant.polytropic_index, "r": plant.gas_constant, "T": plant.temperature_K,
+                  "A1": plant.A1, "A2": plant.A2, "V1_0": plant.V1_0, "V2_0": plant.V2_0,
+                  "units": "gamma 1, r J/(kg K), T K, A m^2, V m^3; V1 = V1_0 + A1 s, V2 = V2_0 - A2 s, "
+                           "s in m from mid-stroke"},
+        "valve": {"p_scale": fit.p_scale, "phi": list(fit.phi), "psi": list(fit.psi),
+                  "units": "q_m = phi(p/p_scale) + psi(p/p_scale) u, ascending powers, q_m kg/s, "
+                           "u V relative to neutral, p_scale Pa"},
+        # as `synth --json` prints them, minus solver wall times
+        **_without_timings(synthesis.to_json()),
+        "embedded": spec.to_json(),
+    })
+
+
+def write_tree(out_dir: Path, files: dict[str, str]) -> None:
+    """Write ``files`` into a fresh temporary sibling of ``out_dir``, then swap it into place."""
+    out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise ConfigError("--out", str(out_dir), "exists and is not a folder")
+    out_dir.parent.mkdir(parents=True, exist_ok=True)  # OSError: the generate command reports it
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.tmp-", dir=out_dir.parent))
+    try:
+        tmp.chmod(0o755)  # mkdtemp makes it private; the result is an ordinary folder
+        for fname, text in files.items():
+            (tmp / fname).write_text(text, encoding="utf-8", newline="\n")
+        old = None
+        if out_dir.exists():
+            old = out_dir.parent / f".{out_dir.name}.old-{tmp.name[-8:]}"
+            out_dir.rename(old)
+        tmp.rename(out_dir)
+        if old is not None:
+            shutil.rmtree(old)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
+def generate(cfg: Config, out_dir: Path, *, plant: Any = None, synthesis: Any = None) -> dict[str, str]:
+    """Generate the controller of ``cfg`` into ``out_dir``; returns the files written (name -> text).
+
+    ``plant`` and ``synthesis`` default to the real stages (``model.build_plant``,
+    ``synthesis.pipeline.synthesize``); passing them avoids recomputing.
+    """
+    if plant is None:
+        from ..model import build_plant
+
+        plant = build_plant(cfg)
+    if synthesis is None:
+        from ..synthesis.pipeline import synthesize
+
+        synthesis = synthesize(cfg)
+    spec = controller_spec(cfg, plant, synthesis)
+    files = render_sources(spec, plant, str(getattr(synthesis.hinf, "method", "tustin")))
+    with tempfile.TemporaryDirectory(prefix="pneucascade-gen-") as tmp:
+        stage = Path(tmp) / spec.name
+        stage.mkdir()
+        for fname, text in files.items():
+            (stage / fname).write_text(text, encoding="utf-8", newline="\n")
+        symbols, sizes = measure(stage)
+    files["manifest.json"] = json.dumps(manifest(cfg, spec, plant, synthesis, files, symbols, sizes),
+                                        indent=2, allow_nan=False) + "\n"
+    write_tree(out_dir, files)
+    return files

@@ -1,0 +1,142 @@
+"""Python float64 reference of NAME_step: the same algorithm, in the same order, as the C.
+
+Used by the codegen tests (C vs reference) and by cosim's ``--impl python``. It runs the
+model's CasADi ``law`` and ``gain`` (float64) where the C runs their CasADi-generated code.
+See ``codegen/templates/source.c.j2`` for the step-by-step description; numbers come from a
+:class:`~codegen.spec.ControllerSpec`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .spec import STATUS_BAD_INPUT, STATUS_SATURATED, STATUS_SINGULAR, ControllerSpec
+
+
+@dataclass(frozen=True)
+class StepOutput:
+    """NAME_out_t: valve_voltage [V abs], dp_ref [Pa or N], u_aux [Pa/s or N/s], status flags."""
+
+    valve_voltage: float
+    dp_ref: float
+    u_aux: float
+    status: int
+
+
+class ReferenceController:
+    """NAME_t and NAME_init / NAME_reset / NAME_step in float64.
+
+    Parameters
+    ----------
+    spec:
+        The embedded numbers (:func:`codegen.spec.controller_spec`).
+    plant:
+        ``model.PlantModel``: its ``law`` and ``gain`` run as the one CasADi function
+        :func:`codegen.casadi_law.law_and_gain` that the C also runs.
+    """
+
+    def __init__(self, spec: ControllerSpec, plant: Any) -> None:
+        from .casadi_law import law_and_gain
+
+        self.spec = spec
+        self._law_and_gain = law_and_gain(plant)
+        self._ad = np.array(spec.hinf_ad, dtype=float)
+        self._bd = np.array(spec.hinf_bd, dtype=float)
+        self._cd = np.array(spec.hinf_cd, dtype=float)
+        self.init()
+
+    def init(self) -> None:
+        self.reset(0.0)
+
+    def reset(self, position: float) -> None:
+        """At rest at ``position`` [load unit]; a NaN or implausible position counts as 0."""
+        sp = self.spec
+        if not (-sp.position_limit <= position <= sp.position_limit):
+            position = 0.0
+        self.hinf_x = np.zeros(sp.hinf_order)
+        self.dtheta = [0.0] * (len(sp.gpc_c_dy) - 1)
+        self.ddp = [0.0] * len(sp.gpc_r)
+        self.s_prev = sp.s_per_load * position
+        self.velocity = 0.0
+        self.theta_prev = float(position)
+        self.dp_ref = 0.0
+        self.saturation = 0
+        self.phase = 0
+
+    def _bad(self) -> StepOutput:
+        return StepOutput(self.spec.neutral_V, self.dp_ref, 0.0, STATUS_BAD_INPUT)
+
+    def step(self, position: float, p1: float, p2: float, ref: Any) -> StepOutput:
+        """One call: ``position`` [load unit], ``p1``, ``p2`` [Pa abs], ``ref`` [load unit],
+        ``ref[i]`` = reference at t + (i+1) outer periods (a scalar fills every entry)."""
+        sp = self.spec
+        theta = float(position)
+        if not (-sp.position_limit <= theta <= sp.position_limit
+                and sp.pressure_min_Pa <= p1 <= sp.pressure_max_Pa
+                and sp.pressure_min_Pa <= p2 <= sp.pressure_max_Pa):
+            return self._bad()
+        s = sp.s_per_load * theta
+        gpc_call = self.phase == 0
+        dp, ddp, dtheta0 = self.dp_ref, 0.0, 0.0
+        if gpc_call:
+            refs = np.broadcast_to(np.asarray(ref, dtype=float), (sp.horizon,))
+            dtheta0 = theta - self.theta_prev
+            acc = [0.0, 0.0, 0.0, 0.0]  # four partial sums, as the C (it vectorises them)
+            n4 = sp.horizon - sp.horizon % 4
+            for i in range(n4):
+                acc[i % 4] += sp.gpc_ke[i] * (refs[i] - theta)
+            for i in range(n4, sp.horizon):
+                acc[0] += sp.gpc_ke[i] * (refs[i] - theta)
+            preview = (acc[0] + acc[1]) + (acc[2] + acc[3])
+            if not (-sp.preview_limit <= preview <= sp.preview_limit):
+                return self._bad()
+            past = sp.gpc_c_dy[0] * dtheta0
+            for k, dth in enumerate(self.dtheta):
+                past += sp.gpc_c_dy[k + 1] * dth
+            ddp = preview - past
+            if self.ddp:
+                past = 0.0
+                for r, d in zip(sp.gpc_r, self.ddp):
+                    past += r * d
+                ddp -= past
+            if (self.saturation > 0 and ddp > 0) or (self.saturation < 0 and ddp < 0):
+                ddp = 0.0
+            dp = min(max(self.dp_ref + ddp, sp.ref_min), sp.ref_max)
+            ddp = dp - self.dp_ref
+        y = p1 - p2 if sp.linearized_output == "pressure_difference" else sp.y_c1 * p1 - sp.y_c2 * p2
+        e = y - dp
+        u_aux = sp.hinf_dd * e + float(self._cd @ self.hinf_x)
+        x_new = self._bd * e + self._ad @ self.hinf_x
+        dx_u = float(self._cd @ (x_new - self.hinf_x))
+        v = sp.vel_a * self.velocity + sp.vel_b * (s - self.s_prev)
+        u_dm, f2_dm = self._law_and_gain(s, v, p1, p2, u_aux)
+        u, f2 = float(u_dm), float(f2_dm)
+        status, saturation, hold_x = 0, 0, False
+        if not (f2 >= sp.f2_guard or f2 <= -sp.f2_guard) or math.isnan(u):
+            # singular: neutral output, H-inf state held, GPC move dropped, u_aux reported 0
+            u_sat, status, hold_x, u_aux = 0.0, STATUS_SINGULAR, True, 0.0
+            dp, ddp = self.dp_ref, 0.0
+        elif u > sp.u_max_V:
+            u_sat, saturation, hold_x = sp.u_max_V, 1, dx_u * f2 > 0
+        elif u < sp.u_min_V:
+            u_sat, saturation, hold_x = sp.u_min_V, -1, dx_u * f2 < 0
+        else:
+            u_sat = u
+        if saturation:
+            status |= STATUS_SATURATED
+        if not hold_x:
+            self.hinf_x = x_new
+        self.velocity, self.s_prev, self.saturation = v, s, saturation
+        if gpc_call:
+            if self.dtheta:
+                self.dtheta = [dtheta0] + self.dtheta[:-1]
+            if self.ddp:
+                self.ddp = [ddp] + self.ddp[:-1]
+            self.theta_prev, self.dp_ref = theta, dp
+        if sp.inner_rate_multiple > 1:
+            self.phase = 0 if self.phase + 1 >= sp.inner_rate_multiple else self.phase + 1
+        return StepOutput(sp.neutral_V + u_sat, dp, u_aux, status)

@@ -1,0 +1,65 @@
+"""The jinja2 environment that renders every generated C file, and its one number filter.
+
+Templates live in ``codegen/templates/``, one per output file. The environment uses
+``StrictUndefined`` (a missing value is an error, never an empty string) and keeps the
+template's own line structure (``trim_blocks``, ``lstrip_blocks``, ``keep_trailing_newline``).
+"""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+from pathlib import Path
+from typing import Any, Literal
+
+import jinja2
+import numpy as np
+
+TEMPLATES = Path(__file__).resolve().parent / "templates"
+SUPPORT = Path(__file__).resolve().parent / "support"
+
+Precision = Literal["float", "double"]
+
+
+def c_number(value: float, precision: Precision) -> str:
+    """A C floating literal that round-trips ``value`` in ``precision``.
+
+    ``%.9g`` with an ``f`` suffix for float, printed from the value already rounded to IEEE
+    single (9 significant digits round-trip it, so the compiler gets the nearest float to
+    ``value``, not a double rounding of it); ``%.17g`` for double. Always has a decimal point or
+    exponent, so C reads it as floating.
+
+    Raises
+    ------
+    ValueError
+        For NaN or Inf (or a value beyond the float range in float): no table may hold one.
+    """
+    v = float(value)
+    if precision == "float" and math.isfinite(v):
+        v = float(np.float32(v)) if abs(v) <= float(np.finfo(np.float32).max) else math.inf
+    if not math.isfinite(v):
+        raise ValueError(f"non-finite coefficient {v!r} cannot be written to C")
+    text = f"{v:.9g}" if precision == "float" else f"{v:.17g}"
+    if not any(ch in text for ch in ".eE"):
+        text += ".0"
+    return text + ("f" if precision == "float" else "")
+
+
+@lru_cache(maxsize=4)
+def environment(precision: Precision) -> jinja2.Environment:
+    """The template environment for one precision; filter ``c`` formats a number."""
+    env = jinja2.Environment(
+        loader=jinja2.FileSystemLoader(str(TEMPLATES)),
+        undefined=jinja2.StrictUndefined,
+        keep_trailing_newline=True,
+        trim_blocks=True,
+        lstrip_blocks=True,
+        autoescape=False,
+    )
+    env.filters["c"] = lambda v: c_number(v, precision)
+    return env
+
+
+def render(template: str, number_precision: Precision, **context: Any) -> str:
+    """Render ``templates/<template>`` with ``context``."""
+    return environment(number_precision).get_template(template).render(**context)

@@ -1,0 +1,210 @@
+"""``controller_spec(cfg, plant, synthesis) -> ControllerSpec``: every number the C embeds.
+
+The spec is plain data (floats, ints, tuples). The templates render it, the Python reference
+(:mod:`codegen.reference`) runs it, and manifest.json records it, so all three see the same
+numbers. Units are SI; "y" is the linearized output (Pa for "pressure_difference", N for
+"force") and "load" the load coordinate (rad for a rotary arm, m for a linear axis).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+
+from .. import __version__
+from ..config import Config, config_hash
+from ..errors import ConfigError
+
+# Bit flags of NAME_out_t.status, shared by the templates and the reference.
+STATUS_SATURATED = 1
+STATUS_BAD_INPUT = 2
+STATUS_SINGULAR = 4
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """The generated controller, as data.
+
+    Attributes
+    ----------
+    step_period_s:
+        UNAME_TS: the period [s] at which NAME_step is called (the inner sample time).
+    inner_rate_multiple:
+        The GPC runs on every ``inner_rate_multiple``-th call (outer period = multiple * TS).
+    horizon, n1:
+        UNAME_HORIZON = N2; ``ref[i]`` is the reference ``w(t + 1 + i)``, i = 0..N2-1; the GPC
+        uses ``ref[n1-1 .. horizon-1]``.
+    s_per_load:
+        Cylinder position per load unit [m/rad or 1]: ``s = s_per_load * position``.
+    y_c1, y_c2:
+        ``y = y_c1 p1 - y_c2 p2`` (1, 1 for the pressure difference; A1, A2 [m^2] for the force).
+    position_limit:
+        [load unit]; ``|position|`` above it is BAD_INPUT (stroke/2 plus the config margin,
+        capped so that both chamber volumes stay above half their dead volume).
+    pressure_min_Pa, pressure_max_Pa:
+        Plausible absolute pressure readings.
+    neutral_V, u_min_V, u_max_V:
+        Neutral voltage [V] and the command range relative to neutral [V].
+    ref_min, ref_max:
+        Clamp of the inner reference dp_ref [y unit]: the output y reachable with the supply.
+    f2_guard:
+        ``|f2|`` below it is SINGULAR [y unit / (s V)].
+    vel_a, vel_b:
+        Filtered differentiator ``v(k) = vel_a v(k-1) + vel_b (s(k) - s(k-1))`` [1, 1/s]
+        (Tustin of ``wc s / (s + wc)``, wc = 2 pi velocity_cutoff_Hz).
+    hinf_ad, hinf_bd, hinf_cd, hinf_dd:
+        Discrete H-infinity controller at TS: ``x+ = Ad x + Bd e``, ``u_aux = Cd x + Dd e``,
+        ``e = y - dp_ref`` [y unit], u_aux [y unit/s]. ``hinf_ad`` row-major.
+    gpc_ke:
+        Preview gains [y unit / load unit], one per ``ref[i]`` (zero for i < n1 - 1).
+    gpc_c_dy:
+        Gains of ``dtheta(t), dtheta(t-1), ...`` [y unit / load unit].
+    gpc_r:
+        Gains of ``ddp_ref(t-1), ddp_ref(t-2), ...`` (dimensionless).
+    preview_limit:
+        ``sum |ke| * 2 position_limit`` [y unit]: a larger preview sum means an implausible ref.
+    """
+
+    name: str
+    uname: str
+    precision: Literal["float", "double"]
+    tool_version: str
+    config_hash: str
+    description: str
+    linearized_output: Literal["pressure_difference", "force"]
+    load_unit: str
+    ref_unit: str
+    step_period_s: float
+    outer_period_s: float
+    inner_rate_multiple: int
+    horizon: int
+    n1: int
+    s_per_load: float
+    y_c1: float
+    y_c2: float
+    position_limit: float
+    pressure_min_Pa: float
+    pressure_max_Pa: float
+    neutral_V: float
+    u_min_V: float
+    u_max_V: float
+    ref_min: float
+    ref_max: float
+    f2_guard: float
+    vel_a: float
+    vel_b: float
+    hinf_ad: tuple[tuple[float, ...], ...]
+    hinf_bd: tuple[float, ...]
+    hinf_cd: tuple[float, ...]
+    hinf_dd: float
+    gpc_ke: tuple[float, ...]
+    gpc_c_dy: tuple[float, ...]
+    gpc_r: tuple[float, ...]
+    preview_limit: float
+
+    @property
+    def hinf_order(self) -> int:
+        return len(self.hinf_bd)
+
+    def to_json(self) -> dict[str, Any]:
+        """The embedded numbers, for manifest.json."""
+        return {
+            "step_period_s": self.step_period_s, "outer_period_s": self.outer_period_s,
+            "inner_rate_multiple": self.inner_rate_multiple, "horizon": self.horizon, "n1": self.n1,
+            "s_per_load": self.s_per_load, "y": {"c1": self.y_c1, "c2": self.y_c2, "meaning": "y = c1 p1 - c2 p2"},
+            "limits": {"position": self.position_limit, "pressure_min_Pa": self.pressure_min_Pa,
+                       "pressure_max_Pa": self.pressure_max_Pa, "u_min_V": self.u_min_V,
+                       "u_max_V": self.u_max_V, "neutral_V": self.neutral_V, "ref_min": self.ref_min,
+                       "ref_max": self.ref_max, "f2_guard": self.f2_guard, "preview_limit": self.preview_limit},
+            "velocity_filter": {"a": self.vel_a, "b": self.vel_b,
+                                "recurrence": "v(k) = a v(k-1) + b (s(k) - s(k-1)), s in m, v in m/s"},
+            "hinf_discrete": {"Ad": [list(r) for r in self.hinf_ad], "Bd": list(self.hinf_bd),
+                              "Cd": list(self.hinf_cd), "Dd": self.hinf_dd,
+                              "recurrence": "x+ = Ad x + Bd e, u_aux = Cd x + Dd e, e = y - dp_ref"},
+            "gpc_safe": {"ke": list(self.gpc_ke), "c_dy": list(self.gpc_c_dy), "r": list(self.gpc_r),
+                         "ke_index": "ke[i] weights ref[i] = w(t+1+i)"},
+        }
+
+
+def _vec(a: Any) -> tuple[float, ...]:
+    return tuple(float(v) for v in np.asarray(a, dtype=float).ravel())
+
+
+def _check_finite(name: str, values: tuple[float, ...]) -> None:
+    if not all(math.isfinite(v) for v in values):
+        raise ConfigError("(synthesis)", name, "has a non-finite coefficient; cannot generate C")
+
+
+def controller_spec(cfg: Config, plant: Any, synthesis: Any) -> ControllerSpec:
+    """Collect the numbers of the generated controller from the config and the two stages.
+
+    Parameters
+    ----------
+    cfg:
+        The resolved config.
+    plant:
+        ``model.PlantModel``.
+    synthesis:
+        ``synthesis.pipeline.Synthesis`` (uses ``hinf.Ad, Bd, Cd, Dd`` and the GPC safe form
+        ``gpc.ke, c_dy, r, N1, N2``).
+
+    Raises
+    ------
+    ConfigError
+        When the plausibility limits of ``[codegen]`` contradict the supply pressures.
+    """
+    cg, ctl = cfg.codegen, cfg.controller
+    source = f"{cfg.name} [codegen]"
+    if cg.pressure_min_Pa >= plant.p_atm:
+        raise ConfigError(source, "codegen.pressure_min_Pa",
+                          f"must be below atmospheric {plant.p_atm:g} Pa (got {cg.pressure_min_Pa:g})")
+    if cg.pressure_max_Pa <= plant.p_supply:
+        raise ConfigError(source, "codegen.pressure_max_Pa",
+                          f"must be above the supply {plant.p_supply:g} Pa (got {cg.pressure_max_Pa:g})")
+    rotary = plant.load_type == "rotary"
+    s_per_load = float(plant.pulley_radius_m) if rotary else 1.0
+    dead1 = plant.V1_0 - plant.A1 * plant.stroke_m / 2
+    dead2 = plant.V2_0 - plant.A2 * plant.stroke_m / 2
+    s_lim = min((1.0 + cg.position_margin) * plant.stroke_m / 2,
+                plant.stroke_m / 2 + 0.5 * dead1 / plant.A1, plant.stroke_m / 2 + 0.5 * dead2 / plant.A2)
+    pos_lim = s_lim / s_per_load
+    force = plant.linearized_output == "force"
+    c1, c2 = (plant.A1, plant.A2) if force else (1.0, 1.0)
+    ps, pa = plant.p_supply, plant.p_atm
+    ref_max, ref_min = c1 * ps - c2 * pa, c1 * pa - c2 * ps
+
+    h = synthesis.hinf
+    Ad = np.atleast_2d(np.asarray(h.Ad, dtype=float))
+    n = Ad.shape[0]
+    Bd = np.asarray(h.Bd, dtype=float).reshape(n)
+    Cd = np.asarray(h.Cd, dtype=float).reshape(n)
+    Dd = float(np.asarray(h.Dd, dtype=float).reshape(()))
+    g = synthesis.gpc
+    N1, N2 = int(g.N1), int(g.N2)
+    ke = np.zeros(N2)
+    ke[N1 - 1:] = np.asarray(g.ke, dtype=float)
+    Tsi = ctl.inner_sample_time_s
+    wc = 2 * math.pi * ctl.velocity_cutoff_Hz
+    spec = ControllerSpec(
+        name=cfg.name, uname=cfg.uname, precision=cg.precision, tool_version=__version__,
+        config_hash=config_hash(cfg), description=cfg.description,
+        linearized_output=plant.linearized_output, load_unit="rad" if rotary else "m",
+        ref_unit="N" if force else "Pa", step_period_s=Tsi, outer_period_s=ctl.sample_time_s,
+        inner_rate_multiple=ctl.inner_rate_multiple, horizon=N2, n1=N1, s_per_load=s_per_load,
+        y_c1=float(c1), y_c2=float(c2), position_limit=float(pos_lim),
+        pressure_min_Pa=cg.pressure_min_Pa, pressure_max_Pa=cg.pressure_max_Pa,
+        neutral_V=cfg.valve.neutral_voltage_V, u_min_V=cfg.valve.min_voltage_V - cfg.valve.neutral_voltage_V,
+        u_max_V=cfg.valve.max_voltage_V - cfg.valve.neutral_voltage_V,
+        ref_min=float(ref_min), ref_max=float(ref_max), f2_guard=float(plant.f2_guard),
+        vel_a=(2 - wc * Tsi) / (2 + wc * Tsi), vel_b=2 * wc / (2 + wc * Tsi),
+        hinf_ad=tuple(_vec(r) for r in Ad), hinf_bd=_vec(Bd), hinf_cd=_vec(Cd), hinf_dd=Dd,
+        gpc_ke=_vec(ke), gpc_c_dy=_vec(g.c_dy), gpc_r=_vec(g.r),
+        preview_limit=float(np.sum(np.abs(ke)) * 2 * pos_lim),
+    )
+    for field_name in ("hinf_bd", "hinf_cd", "gpc_ke", "gpc_c_dy", "gpc_r"):
+        _check_finite(field_name, getattr(spec, field_name))
+    _check_finite("hinf_ad", tuple(v for r in spec.hinf_ad for v in r) + (spec.hinf_dd,))
+    return spec

@@ -1,0 +1,359 @@
+"""NAME_feedback_linearization and NAME_step (through ctypes) against the Python float64
+reference (codegen/reference.py, which runs the model's own CasADi law), and the controller's
+behaviour on bad, singular and saturating input.
+
+Independent references: the model's CasADi ``law`` / ``drift`` / ``gain`` functions evaluated by
+CasADi's virtual machine (f1 + f2 u = u_aux is eq. 9 solved, checked here on the C output);
+the GPC engineer's ``synthesis.gpc.FixedLaw`` (float64) for the outer loop; the closed-form
+Tustin differentiator for the velocity estimate.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+
+import numpy as np
+import pytest
+
+from pneucascade.codegen import build, harness
+from pneucascade.codegen.ctypes_binding import Controller
+from pneucascade.codegen.reference import ReferenceController
+from pneucascade.codegen.replay import record_closed_loop
+from pneucascade.codegen.spec import STATUS_BAD_INPUT, STATUS_SATURATED, STATUS_SINGULAR
+
+from conftest import CONFIGS, require_tool
+
+# Documented float-build bounds (docs/firmware.md), measured with margin on these tests:
+FLOAT_LAW_REL = 1e-4      # (measured 3.0e-5) |u_c - u_ref| <= FLOAT_LAW_REL * (|u_aux| + |f1|) / |f2|  [V]
+FLOAT_STEP_VOLT = 1e-4    # |valve_voltage| difference on a closed-loop recording [V] (measured 1.4e-5)
+DOUBLE_REL = 1e-12        # issue 5: double build against the float64 reference
+
+
+class Built:
+    def __init__(self, prepared, precision, tmp):
+        self.p = prepared
+        self.spec = prepared.spec
+        self.precision = precision
+        self.lib_path = build.build_shared_library(prepared.gen_dir, precision, tmp / "lib")
+        self.lib = ctypes.CDLL(str(self.lib_path))
+
+    def controller(self) -> Controller:
+        return Controller.from_dir(self.p.gen_dir, self.lib_path, self.precision)
+
+    def reference(self) -> ReferenceController:
+        return ReferenceController(self.spec, self.p.plant)
+
+
+def _prepare(tmp_path_factory, config, precision, *overrides):
+    require_tool("gcc")
+    tmp = tmp_path_factory.mktemp(f"{config}-{precision}")
+    p = harness.prepare(CONFIGS / f"{config}.toml", tmp, (f"codegen.precision={precision}", *overrides))
+    return Built(p, precision, tmp)
+
+
+@pytest.fixture(scope="module")
+def rodless_double(tmp_path_factory):
+    return _prepare(tmp_path_factory, "paper_rodless", "double")
+
+
+@pytest.fixture(scope="module")
+def rodless_float(tmp_path_factory):
+    return _prepare(tmp_path_factory, "paper_rodless", "float")
+
+
+@pytest.fixture(scope="module")
+def da_double(tmp_path_factory):
+    return _prepare(tmp_path_factory, "paper_double_acting", "double")
+
+
+def _work_arrays(b: Built, name: str, real):
+    """iw and w sized by the generated NAME_<fn>_work() (CasADi's own sizes, not sz_w())."""
+    sizes = [ctypes.c_int(0) for _ in range(4)]
+    fn = getattr(b.lib, f"{b.spec.name}_{name}_work")
+    assert fn(*[ctypes.byref(v) for v in sizes]) == 0
+    n_iw, n_w = sizes[2].value, sizes[3].value
+    return (ctypes.c_int * (n_iw + 1))(), (real * (n_w + 1))()
+
+
+def _law_c(b: Built, name: str, *args) -> np.ndarray:
+    """Call a CasADi-generated C function elementwise; args are arrays."""
+    real = ctypes.c_double if b.precision == "double" else ctypes.c_float
+    fn = getattr(b.lib, f"{b.spec.name}_{name}")
+    n_in = len(args)
+    out = np.empty(len(args[0]))
+    iw, w = _work_arrays(b, name, real)
+    r = real(0.0)
+    res = (ctypes.POINTER(real) * 1)(ctypes.pointer(r))
+    for k in range(len(out)):
+        vals = [real(a[k]) for a in args]
+        arg = (ctypes.POINTER(real) * n_in)(*[ctypes.pointer(v) for v in vals])
+        assert fn(arg, res, iw, w, 0) == 0
+        out[k] = r.value
+    return out
+
+
+def _law_c2(b: Built, *args) -> tuple[np.ndarray, np.ndarray]:
+    """NAME_law_and_gain elementwise: (u, f2)."""
+    real = ctypes.c_double if b.precision == "double" else ctypes.c_float
+    fn = getattr(b.lib, f"{b.spec.name}_law_and_gain")
+    u, f2 = np.empty(len(args[0])), np.empty(len(args[0]))
+    iw, w = _work_arrays(b, "law_and_gain", real)
+    r0, r1 = real(0.0), real(0.0)
+    res = (ctypes.POINTER(real) * 2)(ctypes.pointer(r0), ctypes.pointer(r1))
+    for k in range(len(u)):
+        vals = [real(a[k]) for a in args]
+        arg = (ctypes.POINTER(real) * 5)(*[ctypes.pointer(v) for v in vals])
+        assert fn(arg, res, iw, w, 0) == 0
+        u[k], f2[k] = r0.value, r1.value
+    return u, f2
+
+
+def _law_inputs(plant, n, seed, dtype=np.float64):
+    rng = np.random.default_rng(seed)
+    lim = 0.95 * plant.stroke_m / 2
+    x = [rng.uniform(-lim, lim, n), rng.uniform(-1.0, 1.0, n), rng.uniform(plant.p_atm, plant.p_supply, n),
+         rng.uniform(plant.p_atm, plant.p_supply, n), rng.uniform(-5e6, 5e6, n) * (plant.A1 if plant.linearized_output == "force" else 1.0)]
+    return [a.astype(dtype).astype(float) for a in x]
+
+
+@pytest.mark.parametrize("which", ["rodless_double", "da_double"])
+def test_feedback_linearization_double(which, request):
+    b = request.getfixturevalue(which)
+    pl = b.p.plant
+    s, sd, p1, p2, ua = _law_inputs(pl, 1500, seed=1)
+    u_c = _law_c(b, "feedback_linearization", s, sd, p1, p2, ua)
+    u_ref = np.asarray(pl.law.map(len(s))(s, sd, p1, p2, ua)).ravel()
+    rel = np.abs(u_c - u_ref) / np.abs(u_ref)
+    assert rel.max() <= DOUBLE_REL, rel.max()
+    # eq. (9) solved: f1 + f2 u = u_aux, with f1, f2 from the model's own drift and gain
+    f1 = np.asarray(pl.drift.map(len(s))(s, sd, p1, p2)).ravel()
+    f2 = np.asarray(pl.gain.map(len(s))(s, p1, p2)).ravel()
+    assert np.abs(f1 + f2 * u_c - ua).max() <= 1e-9 * np.max(np.abs(ua) + np.abs(f1))
+    # NAME_law_and_gain, what NAME_step calls: same u, and f2 = the model's gain
+    u2, f2_c = _law_c2(b, s, sd, p1, p2, ua)
+    assert np.max(np.abs(u2 - u_ref) / np.abs(u_ref)) <= DOUBLE_REL
+    assert np.max(np.abs(f2_c - f2) / np.abs(f2)) <= DOUBLE_REL
+
+
+def test_feedback_linearization_float_bound(rodless_float):
+    b = rodless_float
+    pl = b.p.plant
+    args = _law_inputs(pl, 1500, seed=2, dtype=np.float32)  # the float build's exact inputs
+    u_c = _law_c(b, "feedback_linearization", *args)
+    s, sd, p1, p2, ua = args
+    u_ref = np.asarray(pl.law.map(len(s))(*args)).ravel()
+    f1 = np.asarray(pl.drift.map(len(s))(s, sd, p1, p2)).ravel()
+    f2 = np.asarray(pl.gain.map(len(s))(s, p1, p2)).ravel()
+    scale = (np.abs(ua) + np.abs(f1)) / np.abs(f2)
+    err = np.abs(u_c - u_ref) / scale
+    assert err.max() <= FLOAT_LAW_REL, err.max()
+    assert err.max() > 0.0  # it really ran in float: single rounding is visible
+
+
+def _random_run(spec, n, seed, bad_every=0):
+    """Random, mostly plausible inputs; every bad_every-th sample a NaN/Inf/implausible one."""
+    rng = np.random.default_rng(seed)
+    lim = spec.position_limit
+    theta = np.clip(np.cumsum(rng.normal(0, 0.002, n)), -0.8 * lim, 0.8 * lim)
+    p1 = rng.uniform(1.5e5, 6.5e5, n)
+    p2 = rng.uniform(1.5e5, 6.5e5, n)
+    ref = np.repeat(rng.uniform(-0.5 * lim, 0.5 * lim, n // 50 + 1), 50)[:n]
+    rows = [[theta[k], p1[k], p2[k], ref[k]] for k in range(n)]
+    if bad_every:
+        bads = [[math.nan, 3e5, 3e5, 0.0], [0.0, math.inf, 3e5, 0.0], [0.0, 3e5, -1.0, 0.0],
+                [10 * lim, 3e5, 3e5, 0.0], [0.0, 3e5, 3e5, math.nan], [0.0, 3e5, 3e5, 1e30],
+                [0.0, 3e7, 3e5, 0.0], [-math.inf, 3e5, 3e5, 0.0]]
+        for i, k in enumerate(range(bad_every, n, bad_every)):
+            rows[k] = bads[i % len(bads)]
+    return rows
+
+
+def _compare(c, r, rows, rel, floors):
+    """Run both; assert |c - r| <= rel * max(|r|, floor) for (voltage, dp_ref, u_aux), same status."""
+    worst = np.zeros(3)
+    for row in rows:
+        oc = c.step(*row)
+        orf = r.step(*row)
+        assert oc[3] == orf.status, (row, oc, orf)
+        for i, (a, b_, fl) in enumerate(zip(oc[:3], (orf.valve_voltage, orf.dp_ref, orf.u_aux), floors)):
+            worst[i] = max(worst[i], abs(a - b_) / max(abs(b_), fl))
+    assert np.all(worst <= rel), worst
+    return worst
+
+
+@pytest.mark.parametrize("which", ["rodless_double", "da_double"])
+def test_step_double_matches_reference_random(which, request):
+    b = request.getfixturevalue(which)
+    c, r = b.controller(), b.reference()
+    rows = _random_run(b.spec, 3000, seed=3, bad_every=97)
+    # floors: 1 V, 1 unit of y, 1 unit of y/s (relative error of values that cross zero)
+    _compare(c, r, rows, DOUBLE_REL, (1.0, 1.0, 1.0))
+
+
+def test_step_double_matches_reference_closed_loop(rodless_double):
+    b = rodless_double
+    rec = record_closed_loop(b.spec, b.p.plant, n_steps=400)
+    rows = list(zip(rec.position, rec.p1, rec.p2, rec.setpoint))
+    c, r = b.controller(), b.reference()
+    _compare(c, r, rows, DOUBLE_REL, (1.0, 1.0, 1.0))
+
+
+def test_step_float_bound_closed_loop(rodless_float):
+    b = rodless_float
+    rec = record_closed_loop(b.spec, b.p.plant, n_steps=400)
+    c, r = b.controller(), b.reference()
+    worst = 0.0
+    for row in zip(rec.position, rec.p1, rec.p2, rec.setpoint):
+        row32 = [float(np.float32(v)) for v in row]
+        oc, orf = c.step(*row32), r.step(*row32)
+        worst = max(worst, abs(oc[0] - orf.valve_voltage))
+    assert 0.0 < worst <= FLOAT_STEP_VOLT, worst
+
+
+def test_gpc_matches_fixed_law(rodless_double):
+    """Outer loop against synthesis.gpc.FixedLaw (the GPC engineer's recurrence), no saturation."""
+    from pneucascade.synthesis.gpc import FixedLaw
+
+    b = rodless_double
+    rec = record_closed_loop(b.spec, b.p.plant, n_steps=300, amplitude=0.005)
+    c = b.controller()
+    law = FixedLaw(b.p.synthesis.gpc, form="safe", dtype=np.float64)
+    n1, n2 = b.spec.n1, b.spec.horizon
+    for row in zip(rec.position, rec.p1, rec.p2, rec.setpoint):
+        out = c.step(*row)
+        assert out[3] == 0, "this check needs an unsaturated run"
+        expected = law.step(row[0], np.full(n2 - n1 + 1, row[3]))
+        assert out[1] == pytest.approx(expected, rel=1e-10, abs=1e-6)
+
+
+def test_velocity_estimate_is_tustin_differentiator(rodless_double):
+    """Ramp input: v converges to the slope; state after one step = b * ds (closed form)."""
+    b = rodless_double
+    c = b.controller()
+    sp = b.spec
+    slope = 0.1 / sp.s_per_load  # 0.1 m/s of the cylinder
+    c.reset(0.0)
+    c.step(slope * sp.step_period_s, 3e5, 3e5, 0.0)
+    wc = 2 * math.pi * b.p.cfg.controller.velocity_cutoff_Hz
+    T = sp.step_period_s
+    assert c.state.velocity == pytest.approx(2 * wc / (2 + wc * T) * 0.1 * T, rel=1e-12)
+    for k in range(2, 400):
+        c.step(slope * k * T, 3e5, 3e5, 0.0)
+    assert c.state.velocity == pytest.approx(0.1, rel=1e-9)
+
+
+def test_bad_input_keeps_state_and_output_neutral(rodless_double):
+    b = rodless_double
+    c, twin = b.controller(), b.controller()
+    rows = _random_run(b.spec, 200, seed=4)
+    for row in rows[:150]:
+        c.step(*row)
+        twin.step(*row)
+    lim = b.spec.position_limit
+    h = b.spec.horizon
+    bads = [(math.nan, 3e5, 3e5, 0.0), (0.0, math.nan, 3e5, 0.0), (0.0, 3e5, math.inf, 0.0),
+            (1.5 * lim, 3e5, 3e5, 0.0), (0.0, 0.0, 3e5, 0.0), (0.0, 3e5, 1e8, 0.0),
+            (0.0, 3e5, 3e5, math.nan), (0.0, 3e5, 3e5, -math.inf), (0.0, 3e5, 3e5, 1e6 * lim),
+            (0.0, 3e5, 3e5, [0.0] * (h - 1) + [math.nan])]
+    for bad in bads:
+        before = bytes(c.state)
+        v, dp, ua, st = c.step(*bad)
+        assert st == STATUS_BAD_INPUT and v == b.spec.neutral_V and ua == 0.0, bad
+        assert bytes(c.state) == before, f"state changed by {bad}"
+    for row in rows[150:]:  # recovers exactly as if the bad samples never came
+        assert c.step(*row) == twin.step(*row)
+
+
+def test_state_carries_over_in_two_halves(rodless_double):
+    """All state lives in NAME_t: copying it mid-run into a fresh instance continues the run."""
+    b = rodless_double
+    rows = _random_run(b.spec, 400, seed=5)
+    whole = b.controller()
+    out_whole = [whole.step(*row) for row in rows]
+    first, second = b.controller(), b.controller()
+    out = [first.step(*row) for row in rows[:200]]
+    ctypes.memmove(ctypes.byref(second.state), ctypes.byref(first.state), ctypes.sizeof(first.state))
+    out += [second.step(*row) for row in rows[200:]]
+    assert out == out_whole
+
+
+def test_output_always_finite_and_in_range(rodless_float):
+    b = rodless_float
+    c = b.controller()
+    sp = b.spec
+    rng = np.random.default_rng(6)
+    specials = np.array([math.nan, math.inf, -math.inf, 0.0, -0.0, 1e-40, 3.4e38, -3.4e38, 1e5, 7e5])
+    seen = 0
+    for k in range(4000):
+        pick = rng.random(4) < 0.1
+        row = [rng.normal(0, sp.position_limit), rng.uniform(0, 1.2e6), rng.uniform(0, 1.2e6),
+               rng.normal(0, sp.position_limit)]
+        row = [float(rng.choice(specials)) if pk else v for v, pk in zip(row, pick)]
+        v, dp, ua, st = c.step(*row)
+        assert math.isfinite(v) and sp.neutral_V + sp.u_min_V <= v <= sp.neutral_V + sp.u_max_V, (row, v)
+        assert math.isfinite(dp) and sp.ref_min <= dp <= sp.ref_max
+        assert math.isfinite(ua)
+        seen |= st
+    assert seen & STATUS_BAD_INPUT and seen & STATUS_SATURATED
+
+
+def test_saturation_anti_windup(rodless_double):
+    """A far set-point saturates the valve; the GPC and H-inf states stay bounded and the
+    controller leaves saturation within a few samples once the error is gone."""
+    b = rodless_double
+    c = b.controller()
+    sp = b.spec
+    for _ in range(200):  # plant "stuck": position and pressures frozen, reference far away
+        v, dp, ua, st = c.step(0.0, 3e5, 3e5, 0.8 * sp.position_limit)
+    assert st & STATUS_SATURATED and v == sp.neutral_V + sp.u_max_V
+    frozen_x = float(c.state.hinf_x[0])
+    for _ in range(50):
+        c.step(0.0, 3e5, 3e5, 0.8 * sp.position_limit)
+    assert float(c.state.hinf_x[0]) == frozen_x  # held while saturated: no windup
+    assert abs(c.state.dp_ref) < sp.ref_max
+
+
+def test_singular_gain_gives_neutral(tmp_path_factory):
+    """min_linearizing_gain = 100 puts the guard above every reachable |f2|."""
+    b = _prepare(tmp_path_factory, "paper_rodless", "double", "controller.min_linearizing_gain=100")
+    c, r = b.controller(), b.reference()
+    for row in _random_run(b.spec, 100, seed=7):
+        f2 = float(b.p.plant.gain(b.spec.s_per_load * row[0], row[1], row[2]))
+        assert abs(f2) < b.spec.f2_guard
+        v, dp, ua, st = c.step(*row)
+        assert st == STATUS_SINGULAR and v == b.spec.neutral_V
+        assert r.step(*row).status == STATUS_SINGULAR
+    assert c.state.hinf_x[0] == 0.0 and c.state.dp_ref == 0.0
+
+
+def test_inner_rate_multiple(tmp_path_factory):
+    """multiple = 2: GPC on every other call (dp_ref constant in between); C = reference."""
+    b = _prepare(tmp_path_factory, "paper_rodless", "double", "controller.inner_sample_time_s=0.0025")
+    assert b.spec.step_period_s == pytest.approx(b.p.cfg.controller.sample_time_s / 2, rel=1e-15)
+    c, r = b.controller(), b.reference()
+    rows = _random_run(b.spec, 600, seed=8)
+    _compare(c, r, rows, DOUBLE_REL, (1.0, 1.0, 1.0))
+    c.reset(0.0)
+    outs = [c.step(*row)[1] for row in rows[:100]]
+    assert all(outs[k] == outs[k + 1] for k in range(0, 100, 2))
+    assert any(outs[k] != outs[k - 1] for k in range(2, 100, 2))
+
+
+def test_struct_layout_matches_header(rodless_double, tmp_path):
+    """sizeof / offsetof of NAME_t, NAME_in_t, NAME_out_t from the C compiler = the ctypes mirror."""
+    import subprocess
+
+    b = rodless_double
+    n = b.spec.name
+    c = b.controller()
+    probe = tmp_path / "probe.c"
+    probe.write_text(f'#include <stdio.h>\n#include <stddef.h>\n#include "{n}.h"\n'
+                     f"int main(void) {{ printf(\"%zu %zu %zu %zu %zu\\n\", sizeof({n}_t), sizeof({n}_in_t),"
+                     f" sizeof({n}_out_t), offsetof({n}_t, dp_ref), offsetof({n}_out_t, status)); return 0; }}\n")
+    exe = tmp_path / "probe"
+    subprocess.run(["gcc", "-std=c99", f"-D{n.upper()}_USE_DOUBLE=1", "-I", str(b.p.gen_dir), str(probe), "-o", str(exe)],
+                   check=True)
+    got = [int(v) for v in subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.split()]
+    st, inp, out = type(c.state), type(c.inp), type(c.out)
+    assert got == [ctypes.sizeof(st), ctypes.sizeof(inp), ctypes.sizeof(out), st.dp_ref.offset, out.status.offset]

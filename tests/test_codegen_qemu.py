@@ -1,0 +1,36 @@
+"""The float controller on an emulated Cortex-M4F (qemu-system-arm -M mps2-an386, semihosting)
+over a recorded closed-loop input sequence, against the host float build of the same code and
+the same replay main (reference: the host x86-64 SSE float arithmetic; both builds use
+-ffp-contract=off, so every operation rounds once and the outputs must be bit-identical),
+and against the float64 Python reference within the documented float bound."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pneucascade.codegen import build, harness, replay
+from pneucascade.codegen.reference import ReferenceController
+
+from conftest import CONFIGS, require_tool
+
+FLOAT_STEP_VOLT = 1e-4  # V, as in test_codegen_numerics.py and docs/firmware.md
+
+
+@pytest.mark.parametrize("config", ["paper_rodless", "paper_double_acting"])
+def test_m4_matches_host_bit_for_bit(config, tmp_path):
+    require_tool(build.ARM_GCC)
+    require_tool("qemu-system-arm")
+    p = harness.prepare(CONFIGS / f"{config}.toml", tmp_path)
+    rec = replay.as_float32(replay.record_closed_loop(p.spec, p.plant, n_steps=300))
+    main = tmp_path / "replay_main.c"
+    main.write_text(replay.replay_main_source(p.spec, rec))
+    m4 = replay.parse_replay_output(build.run_qemu(build.build_qemu_image(p.gen_dir, main, tmp_path / "m4")))
+    host = replay.parse_replay_output(build.run_host(build.build_host_replay(p.gen_dir, main, tmp_path / "host")))
+    assert m4.shape == (300, 4) and host.shape == (300, 4)
+    assert np.array_equal(m4, host), np.abs(m4 - host).max(axis=0)
+    # the run did something: the valve moved and the set-point steps were tracked
+    assert np.ptp(m4[:, 0]) > 1.0
+    ref = ReferenceController(p.spec, p.plant)
+    volts = np.array([ref.step(*row).valve_voltage for row in zip(rec.position, rec.p1, rec.p2, rec.setpoint)])
+    assert np.abs(m4[:, 0] - volts).max() <= FLOAT_STEP_VOLT
