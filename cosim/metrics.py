@@ -16,6 +16,11 @@ edge, or after the end of a chirp, until the next change):
 
 Step metrics are ``None`` for a run without edges (the chirp). The output is the true arm angle
 of the simulated plant, not the quantised encoder reading.
+
+A controller with reference preview (the GPC sees ``N2`` samples ahead) starts moving before an
+edge. Each edge's window and each plateau's window therefore end ``preview_s`` before the next
+set-point change, so that anticipation of the next edge is not counted as overshoot, lack of
+settling or steady-state error of the current one. The same windows are used for every controller.
 """
 
 from __future__ import annotations
@@ -99,7 +104,7 @@ def edge_metrics(t: np.ndarray, y: np.ndarray, t0: float, t_end: float, y_from: 
 
 def compute_metrics(t: np.ndarray, reference: np.ndarray, output: np.ndarray, volts: np.ndarray,
                     v_min: float, v_max: float, edges: list[tuple[float, float, float]],
-                    plateau_starts: list[float]) -> Metrics:
+                    plateau_starts: list[float], preview_s: float = 0.0) -> Metrics:
     """Metrics of a run.
 
     Parameters
@@ -111,6 +116,8 @@ def compute_metrics(t: np.ndarray, reference: np.ndarray, output: np.ndarray, vo
     edges : (time_s, from_rad, to_rad) set-point changes
     plateau_starts : times [s] at which a constant-reference plateau starts (after an edge or a
         chirp); each lasts until the next start or the end of the run
+    preview_s : how far ahead [s] the controller sees the reference; windows that end at a
+        following set-point change end this much earlier
     """
     err = reference - output
     rms = float(np.sqrt(np.mean(err**2))) * RAD2DEG
@@ -120,12 +127,12 @@ def compute_metrics(t: np.ndarray, reference: np.ndarray, output: np.ndarray, vo
     t_end = float(t[-1]) + (float(t[1] - t[0]) if t.size > 1 else 0.0)
     ems = []
     for i, (t0, a, b) in enumerate(edges):
-        nxt = edges[i + 1][0] if i + 1 < len(edges) else t_end
+        nxt = edges[i + 1][0] - preview_s if i + 1 < len(edges) else t_end
         ems.append(edge_metrics(t, output, t0, nxt, a, b))
     starts = sorted(plateau_starts)
     sse, lc = [], []
     for i, t0 in enumerate(starts):
-        t1 = starts[i + 1] if i + 1 < len(starts) else t_end
+        t1 = starts[i + 1] - preview_s if i + 1 < len(starts) else t_end
         sel = (t >= max(t0, t1 - WINDOW_S) - 1e-12) & (t < t1 - 1e-12)
         if np.count_nonzero(sel) < 2:
             continue

@@ -106,6 +106,12 @@ def make_controller(cfg: Config, design_cfg: Config, scenario: Scenario, control
     raise ConfigError("--controller", controller, f"must be one of {', '.join(CONTROLLERS)}")
 
 
+def preview_seconds(cfg: Config) -> float:
+    """How far ahead [s] the cascade's GPC sees the reference (N2 outer samples); the metric
+    windows end this much before each set-point change (see :mod:`cosim.metrics`)."""
+    return cfg.controller.gpc.N2 * cfg.controller.sample_time_s
+
+
 def simulate(cfg: Config, scenario_name: str, controller: ControllerName = "cascade",
              impl: Impl | None = None, precision: Literal["float", "double"] | None = None) -> Run:
     """Run one scenario in closed loop.
@@ -128,6 +134,6 @@ def simulate(cfg: Config, scenario_name: str, controller: ControllerName = "casc
                       sensor_model(sim_cfg), sim_cfg.simulation.seed, model.linearized_output)
     metrics = compute_metrics(result.t, result.reference, result.theta, result.volts,
                               cfg.valve.min_voltage_V, cfg.valve.max_voltage_V, scenario.edges(),
-                              scenario.plateau_starts())
+                              scenario.plateau_starts(), preview_s=preview_seconds(design_cfg))
     return Run(config_name=cfg.name, scenario=scenario, controller=controller, controller_impl=impl,
                result=result, metrics=metrics, design_overrides=scenario.design_overrides)
