@@ -16,6 +16,21 @@ from pneucascade.cosim.run import simulate
 REPO = Path(__file__).resolve().parent.parent
 
 
+def run() -> list[dict]:
+    """benchmarks/run protocol: one row per shipped config (7 runs after a warm-up)."""
+    rows = []
+    for name in ("paper_rodless", "paper_double_acting"):
+        cfg = load_config(REPO / "configs" / f"{name}.toml")
+        simulate(cfg, "pulse")
+        factors = [simulate(cfg, "pulse").result.realtime_factor for _ in range(7)]
+        med = statistics.median(factors)
+        rows.append({"name": f"{name}: co-simulation real-time factor (pulse)", "value": round(med, 1), "unit": "x",
+                     "target": "> 1", "ok": med > 1.0,
+                     "detail": f"median of 7 closed-loop runs (min {min(factors):.0f}x, max {max(factors):.0f}x), "
+                               f"{cfg.simulation.plant_substeps} RK4 substeps per sample, generated C via ctypes"})
+    return rows
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("config", nargs="?", default=str(REPO / "configs" / "paper_rodless.toml"))

@@ -1,0 +1,175 @@
+"""Hypothesis properties of the generated NAME_step through the ctypes binding (both shipped
+configs, float and double builds) - the same ground as the libFuzzer harness, from Python.
+
+Properties of every call (docs: generated NAME.h, status flags):
+  * valve_voltage is finite and within [valve.min_voltage_V, valve.max_voltage_V] of the config;
+  * a NaN, Inf or out-of-limit position/p1/p2, or a non-finite ref, gives status == BAD_INPUT,
+    the neutral voltage and leaves the state bytes unchanged;
+  * SINGULAR gives the neutral voltage, SATURATED exactly a rail;
+  * the state stays finite;
+  * recovery: after the sequence, valid samples are accepted (no BAD_INPUT), and every output
+    equals bit for bit that of a second controller that received only the accepted calls.
+The voltage range comes from the config (an independent source); the plausibility limits from
+manifest.json, rounded to float as the C literals are.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from conftest import CONFIGS, REPO, require_tool
+
+SHIPPED = ("paper_rodless", "paper_double_acting")
+SPECIALS = [math.nan, -math.nan, math.inf, -math.inf, 0.0, -0.0, 5e-324, 1.4e-45, -1.4e-45, 1e-40,
+            3.4028235e38, -3.4028235e38, 1e300, -1e300, 1e30]
+
+
+def _gen_dir(name: str, tmp_root: Path) -> Path:
+    committed = REPO / "generated" / name
+    if (committed / f"{name}.h").is_file() and (committed / "manifest.json").is_file():
+        return committed
+    from pneucascade.codegen.generate import generate
+    from pneucascade.config import load_config
+
+    generate(load_config(CONFIGS / f"{name}.toml"), tmp_root / name)
+    return tmp_root / name
+
+
+class Pair:
+    """A controller under test and its shadow (same library, two NAME_t instances)."""
+
+    def __init__(self, gen_dir: Path, lib: Path, precision: str, cfg) -> None:
+        from pneucascade.codegen.ctypes_binding import Controller
+
+        self.ctl = Controller.from_dir(gen_dir, lib, precision)
+        self.shadow = Controller.from_dir(gen_dir, lib, precision)
+        self.precision = precision
+        manifest = json.loads((gen_dir / "manifest.json").read_text())
+        lim = manifest["embedded"]["limits"]
+        self.pos_lim = float(np.float32(lim["position"]))
+        self.p_min = float(np.float32(lim["pressure_min_Pa"]))
+        self.p_max = float(np.float32(lim["pressure_max_Pa"]))
+        self.vmin, self.vmax = cfg.valve.min_voltage_V, cfg.valve.max_voltage_V
+        self.neutral = cfg.valve.neutral_voltage_V
+        flags = manifest["status_flags"]
+        self.SAT, self.BAD, self.SING = flags["SATURATED"], flags["BAD_INPUT"], flags["SINGULAR"]
+
+    def as_real(self, v: float) -> float:
+        """``v`` as the C real type holds it (float overflows to inf)."""
+        if self.precision == "double":
+            return v
+        with np.errstate(over="ignore"):
+            return float(np.float32(v))
+
+
+@pytest.fixture(scope="module")
+def pairs(tmp_path_factory) -> dict[tuple[str, str], Pair]:
+    require_tool("gcc")
+    from pneucascade.codegen.build import build_shared_library
+    from pneucascade.config import load_config
+
+    root = tmp_path_factory.mktemp("props")
+    out = {}
+    for name in SHIPPED:
+        gen = _gen_dir(name, root)
+        cfg = load_config(CONFIGS / f"{name}.toml")
+        for precision in ("float", "double"):
+            lib = build_shared_library(gen, precision, root / f"{name}_{precision}")
+            out[(name, precision)] = Pair(gen, lib, precision, cfg)
+    return out
+
+
+def state_bytes(ctl) -> bytes:
+    return ctypes.string_at(ctypes.addressof(ctl.state), ctypes.sizeof(ctl.state))
+
+
+def state_finite(ctl) -> bool:
+    return all(np.all(np.isfinite(np.asarray(getattr(ctl.state, f), dtype=float)))
+               for f, _ in ctl.state._fields_ if f not in ("saturation", "phase"))
+
+
+special = st.sampled_from(SPECIALS)
+positions = st.one_of(st.floats(-1.8, 1.8), special)
+pressures = st.one_of(st.floats(5.0e3, 1.6e6), st.floats(1.0e5, 7.0e5), special)
+refs = st.one_of(st.none(), st.floats(-1.8, 1.8), special,
+                 st.tuples(st.integers(0, 49), st.one_of(st.floats(-1e6, 1e6), special)))
+samples = st.tuples(positions, pressures, pressures, refs)
+
+
+@pytest.mark.parametrize("precision", ["float", "double"])
+@pytest.mark.parametrize("name", SHIPPED)
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(seq=st.lists(samples, min_size=1, max_size=40), tail_frac=st.floats(-0.95, 0.95))
+def test_step_properties(pairs, name: str, precision: str, seq, tail_frac: float) -> None:
+    with np.errstate(over="ignore"):  # 1e300 into a float32 is inf, as in C
+        pr = pairs[(name, precision)]
+        run_sequence(pr, seq, tail_frac * pr.pos_lim)  # the tail stays inside the position limit
+
+
+def run_sequence(pr: Pair, seq, tail_pos: float) -> None:
+    ctl, shadow = pr.ctl, pr.shadow
+    ctl.init()
+    shadow.init()
+    horizon = ctl.horizon
+    for k, (pos, p1, p2, ref) in enumerate(seq):
+        if ref is None:
+            ref_vec = np.full(horizon, pos)
+        elif isinstance(ref, tuple):
+            ref_vec = np.full(horizon, pos)
+            ref_vec[ref[0]] = ref[1]
+        else:
+            ref_vec = np.full(horizon, ref)
+        rpos, rp1, rp2 = pr.as_real(pos), pr.as_real(p1), pr.as_real(p2)
+        ref_real = np.array([pr.as_real(v) for v in ref_vec])
+        gpc_call = ctl.state.phase == 0
+        bad_expected = (not (-pr.pos_lim <= rpos <= pr.pos_lim) or not (pr.p_min <= rp1 <= pr.p_max)
+                        or not (pr.p_min <= rp2 <= pr.p_max) or (gpc_call and not np.all(np.isfinite(ref_real))))
+        before = state_bytes(ctl)
+        v, dp_ref, u_aux, status = ctl.step(pos, p1, p2, ref_vec)
+        where = f"call {k}: in={pos!r},{p1!r},{p2!r} -> V={v!r} status={status}"
+        assert math.isfinite(v) and pr.vmin <= v <= pr.vmax, where
+        if bad_expected:
+            assert status == pr.BAD, where
+        if status & pr.BAD:
+            assert status == pr.BAD and v == pr.neutral, where
+            assert state_bytes(ctl) == before, where + ": BAD_INPUT changed the state"
+        else:
+            got = shadow.step(pos, p1, p2, ref_vec)
+            assert got == (v, dp_ref, u_aux, status), where + ": the shadow disagrees"
+            assert state_bytes(ctl) == state_bytes(shadow), where
+        if status & pr.SING:
+            assert v == pr.neutral, where
+        if status & pr.SAT:
+            assert v in (pr.vmin, pr.vmax), where
+        assert state_finite(ctl), where
+    # recovery: valid samples at rest are accepted and match the shadow that never saw garbage
+    mid = 0.5 * (1.0e5 + 7.0e5)
+    for _ in range(20):
+        v, dp_ref, u_aux, status = ctl.step(tail_pos, mid, mid, tail_pos)
+        assert not status & pr.BAD and math.isfinite(v) and pr.vmin <= v <= pr.vmax
+        assert shadow.step(tail_pos, mid, mid, tail_pos) == (v, dp_ref, u_aux, status)
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_each_bad_value_is_flagged_alone(pairs, name: str) -> None:
+    """Each special value in each input, on its own, in an otherwise valid sample."""
+    pr = pairs[(name, "float")]
+    ctl = pr.ctl
+    for bad in (math.nan, math.inf, -math.inf, 1e300):
+        for which in range(4):
+            ctl.init()
+            args = [0.0, 4.0e5, 3.5e5, 0.0]
+            args[which] = bad
+            with np.errstate(over="ignore"):
+                v, _, _, status = ctl.step(*args)
+            assert status == pr.BAD and v == pr.neutral, (which, bad, status, v)
+            v, _, _, status = ctl.step(0.0, 4.0e5, 3.5e5, 0.0)
+            assert not status & pr.BAD and math.isfinite(v)
