@@ -108,7 +108,13 @@ class ReferenceController:
             dp = min(max(self.dp_ref + ddp, sp.ref_min), sp.ref_max)
             ddp = dp - self.dp_ref
         y = p1 - p2 if sp.linearized_output == "pressure_difference" else sp.y_c1 * p1 - sp.y_c2 * p2
-        e = y - dp
+        dp_in = dp
+        if sp.ff_force != 0.0:  # friction feedforward, as the C
+            refs_ff = np.broadcast_to(np.asarray(ref, dtype=float), (sp.horizon,))
+            vr = sp.ff_gain * (refs_ff[1] - refs_ff[0])
+            vr = 1.0 if vr > 1.0 else -1.0 if vr < -1.0 else 0.0 if math.isnan(vr) else vr
+            dp_in = dp + sp.ff_force * vr
+        e = y - dp_in
         u_aux = sp.hinf_dd * e + float(self._cd @ self.hinf_x)
         x_new = self._bd * e + self._ad @ self.hinf_x
         dx_u = float(self._cd @ (x_new - self.hinf_x))
@@ -120,6 +126,7 @@ class ReferenceController:
             # singular: neutral output, H-inf state held, GPC move dropped, u_aux reported 0
             u_sat, status, hold_x, u_aux = 0.0, STATUS_SINGULAR, True, 0.0
             dp, ddp = self.dp_ref, 0.0
+            dp_in = dp
         elif u > sp.u_max_V:
             u_sat, saturation, hold_x = sp.u_max_V, 1, dx_u * f2 > 0
         elif u < sp.u_min_V:
@@ -139,4 +146,4 @@ class ReferenceController:
             self.theta_prev, self.dp_ref = theta, dp
         if sp.inner_rate_multiple > 1:
             self.phase = 0 if self.phase + 1 >= sp.inner_rate_multiple else self.phase + 1
-        return StepOutput(sp.neutral_V + u_sat, dp, u_aux, status)
+        return StepOutput(sp.neutral_V + u_sat, dp_in, u_aux, status)

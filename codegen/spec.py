@@ -66,6 +66,11 @@ class ControllerSpec:
         Gains of ``ddp_ref(t-1), ddp_ref(t-2), ...`` (dimensionless).
     preview_limit:
         ``sum |ke| * 2 position_limit`` [y unit]: a larger preview sum means an implausible ref.
+    ff_force, ff_gain:
+        Friction feedforward ``ff = ff_force * clip(ff_gain * (ref[1] - ref[0]), -1, 1)`` [y unit],
+        added to the inner reference: ``ff_force`` is the Coulomb estimate in y units, ``ff_gain``
+        [1/load unit] turns the reference increment into the reference velocity over the ramp
+        velocity. ``ff_force = 0`` disables it.
     """
 
     name: str
@@ -104,6 +109,8 @@ class ControllerSpec:
     gpc_c_dy: tuple[float, ...]
     gpc_r: tuple[float, ...]
     preview_limit: float
+    ff_force: float
+    ff_gain: float
 
     @property
     def hinf_order(self) -> int:
@@ -126,6 +133,8 @@ class ControllerSpec:
                               "recurrence": "x+ = Ad x + Bd e, u_aux = Cd x + Dd e, e = y - dp_ref"},
             "gpc_safe": {"ke": list(self.gpc_ke), "c_dy": list(self.gpc_c_dy), "r": list(self.gpc_r),
                          "ke_index": "ke[i] weights ref[i] = w(t+1+i)"},
+            "friction_feedforward": {"force": self.ff_force, "gain": self.ff_gain,
+                                     "law": "ff = force * clip(gain * (ref[1] - ref[0]), -1, 1), e = y - (dp_ref + ff)"},
         }
 
 
@@ -188,6 +197,11 @@ def controller_spec(cfg: Config, plant: Any, synthesis: Any) -> ControllerSpec:
     ke[N1 - 1:] = np.asarray(g.ke, dtype=float)
     Tsi = ctl.inner_sample_time_s
     wc = 2 * math.pi * ctl.velocity_cutoff_Hz
+    if ctl.friction_feedforward_N > 0 and N2 < 2:
+        raise ConfigError(source, "controller.friction_feedforward_N",
+                          f"needs a preview of at least 2 samples (controller.gpc.N2 = {N2}); set it to 0 or raise N2")
+    ff_force = ctl.friction_feedforward_N / (1.0 if force else plant.A1)
+    ff_gain = s_per_load / (ctl.sample_time_s * ctl.friction_feedforward_velocity_m_per_s)
     spec = ControllerSpec(
         name=cfg.name, uname=cfg.uname, precision=cg.precision, tool_version=__version__,
         config_hash=config_hash(cfg), description=cfg.description,
@@ -203,6 +217,7 @@ def controller_spec(cfg: Config, plant: Any, synthesis: Any) -> ControllerSpec:
         hinf_ad=tuple(_vec(r) for r in Ad), hinf_bd=_vec(Bd), hinf_cd=_vec(Cd), hinf_dd=Dd,
         gpc_ke=_vec(ke), gpc_c_dy=_vec(g.c_dy), gpc_r=_vec(g.r),
         preview_limit=float(np.sum(np.abs(ke)) * 2 * pos_lim),
+        ff_force=float(ff_force), ff_gain=float(ff_gain),
     )
     for field_name in ("hinf_bd", "hinf_cd", "gpc_ke", "gpc_c_dy", "gpc_r"):
         _check_finite(field_name, getattr(spec, field_name))

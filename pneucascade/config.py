@@ -300,6 +300,10 @@ class Controller:
     min_linearizing_gain: float = field(metadata=positive(doc="guard on f2, as a fraction of its nominal value"))
     hinf: Hinf
     gpc: Gpc
+    friction_feedforward_N: float = field(default=0.0, metadata=nonnegative(
+        "N", doc="Coulomb friction estimate added to the inner reference along the reference velocity; 0: off"))
+    friction_feedforward_velocity_m_per_s: float = field(default=0.005, metadata=positive(
+        "m/s", doc="reference velocity at which the friction feedforward reaches its full value"))
 
     @property
     def inner_rate_multiple(self) -> int:

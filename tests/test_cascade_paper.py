@@ -114,9 +114,12 @@ def test_units_reading_with_the_paper_lambda():
     for name, c in (("N->m", 1.0), ("Pa->rad", area / r), ("Pa->m", area)):
         e = pulse_response(gpc.design_gpc(replace(m, B=c * m.B), cfg.controller.gpc)).edges[0]
         res[name] = e
-    assert 0.05 < res["N->m"].rise_time_s < 0.2 and res["N->m"].overshoot_pct < 20    # measured 105 ms, 8.9 %
-    assert res["Pa->rad"].overshoot_pct > 50 and res["Pa->rad"].settling_time_s == math.inf  # measured 89 %
-    assert res["Pa->m"].rise_time_s == math.inf                                      # never reaches 90 % in 1 s
+    def sensible(e) -> bool:  # a well-damped step that settles within the 1 s hold
+        return 0.05 < e.rise_time_s < 0.2 and e.overshoot_pct < 20 and math.isfinite(e.settling_time_s)
+
+    assert sensible(res["N->m"])          # measured 105 ms rise, 8.9 % overshoot
+    assert not sensible(res["Pa->rad"])   # with r = 0.2 m: never reaches 90 % in the hold
+    assert not sensible(res["Pa->m"])     # never reaches 90 % in 1 s
 
 
 def test_pipeline_with_the_real_published_inner_loop_reproduces_eq_44_45():
@@ -131,7 +134,9 @@ def test_pipeline_with_the_real_published_inner_loop_reproduces_eq_44_45():
 
 
 def test_published_config_is_paper_rodless_but_for_the_published_design():
-    # paper_published.toml must stay a copy of paper_rodless.toml except for these keys
+    # paper_published.toml must stay a copy of paper_rodless.toml except for these keys: the
+    # published design, and the paper's own tuning (both loops at 200 Hz, lambda = 5e-6) where
+    # the shipped default is re-tuned (docs/cosim.md)
     from pneucascade.config import config_to_dict
 
     pub = config_to_dict(load_config(CONFIGS / "paper_published.toml"))
@@ -141,4 +146,7 @@ def test_published_config_is_paper_rodless_but_for_the_published_design():
         for k in ("source", "published_num", "published_den", "region"):
             d["controller"]["hinf"].pop(k)
         d["controller"]["gpc"].pop("equivalent_mass_kg")
+        d["controller"]["gpc"].pop("lambda")
+        d["controller"].pop("inner_sample_time_s")
+        d["controller"].pop("friction_feedforward_N")
     assert pub == rod

@@ -211,11 +211,18 @@ def test_step_float_bound_closed_loop(rodless_float):
     assert 0.0 < worst <= FLOAT_STEP_VOLT, worst
 
 
-def test_gpc_matches_fixed_law(rodless_double):
+@pytest.fixture(scope="module")
+def rodless_single_rate(tmp_path_factory):
+    """One GPC update per step and no friction feedforward, so dp_ref is the GPC output itself."""
+    return _prepare(tmp_path_factory, "paper_rodless", "double", "controller.inner_sample_time_s=0.005",
+                    "controller.friction_feedforward_N=0")
+
+
+def test_gpc_matches_fixed_law(rodless_single_rate):
     """Outer loop against synthesis.gpc.FixedLaw (the GPC engineer's recurrence), no saturation."""
     from pneucascade.synthesis.gpc import FixedLaw
 
-    b = rodless_double
+    b = rodless_single_rate
     rec = record_closed_loop(b.spec, b.p.plant, n_steps=300, amplitude=0.005)
     c = b.controller()
     law = FixedLaw(b.p.synthesis.gpc, form="safe", dtype=np.float64)
@@ -304,14 +311,16 @@ def test_saturation_anti_windup(rodless_double):
     b = rodless_double
     c = b.controller()
     sp = b.spec
-    for _ in range(200):  # plant "stuck": position and pressures frozen, reference far away
-        v, dp, ua, st = c.step(0.0, 3e5, 3e5, 0.8 * sp.position_limit)
+    target = 0.02 * sp.position_limit  # far enough to saturate, near enough not to hit the dp clamp
+    for _ in range(200):  # plant "stuck": position and pressures frozen, reference away
+        v, dp, ua, st = c.step(0.0, 3e5, 3e5, target)
     assert st & STATUS_SATURATED and v == sp.neutral_V + sp.u_max_V
-    frozen_x = float(c.state.hinf_x[0])
+    frozen_x, frozen_dp = float(c.state.hinf_x[0]), float(c.state.dp_ref)
     for _ in range(50):
-        c.step(0.0, 3e5, 3e5, 0.8 * sp.position_limit)
+        c.step(0.0, 3e5, 3e5, target)
     assert float(c.state.hinf_x[0]) == frozen_x  # held while saturated: no windup
-    assert abs(c.state.dp_ref) < sp.ref_max
+    assert float(c.state.dp_ref) == frozen_dp     # the GPC integral is held too
+    assert abs(frozen_dp) < sp.ref_max            # and was stopped before the reachable-y clamp
 
 
 def test_singular_gain_gives_neutral(tmp_path_factory):

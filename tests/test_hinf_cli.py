@@ -43,7 +43,8 @@ def test_synth_json_hinf_member():
     ('controller.hinf.region=[{kind="disk",center=-450.0,radius=10.0}]', "inner_sample_time_s"),
 ], ids=["right-half-plane", "empty-intersection", "gamma-too-small", "discrete-unstable"])
 def test_infeasible_exits_2_with_one_line(override, words):
-    r = run_cli("synth", RODLESS, "--set", override, "--json")
+    # the paper's 200 Hz inner loop, at which poles at -450 rad/s cannot be discretised stably
+    r = run_cli("synth", RODLESS, "--set", "controller.inner_sample_time_s=0.005", "--set", override, "--json")
     assert r.returncode == 2
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and words in lines[0] and "Traceback" not in r.stderr

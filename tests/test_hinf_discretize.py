@@ -87,7 +87,7 @@ def test_tustin_prewarp_at_crossover():
 
 def test_inner_rate_multiple_moves_discrete_poles_towards_exp_sT():
     # At w Ts ~ 1.5 the discrete loop rings (a negative real pole); 5x faster it tracks e^(p Ts).
-    slow = hinf.design_inner(*_spec())
+    slow = hinf.design_inner(*_spec("controller.inner_sample_time_s=0.005"))
     fast = hinf.design_inner(*_spec("controller.inner_sample_time_s=0.001"))
     assert min(slow.discrete_poles.real) < 0.0
     err_fast = np.max(np.abs(np.sort_complex(fast.discrete_poles) - np.sort_complex(np.exp(fast.poles * 0.001))))
@@ -99,5 +99,6 @@ def test_high_gain_needs_faster_inner_loop():
     # Poles at -450 rad/s with the inner loop at 5 ms: ZOH integrator times gain ~440 gives
     # z = 1 - 440 * 0.005 = -1.2, unstable; the message says what to change.
     with pytest.raises(InfeasibleError, match="inner_sample_time_s") as err:
-        hinf.design_inner(*_spec('controller.hinf.region=[{kind="disk",center=-450.0,radius=10.0}]'))
+        hinf.design_inner(*_spec('controller.hinf.region=[{kind="disk",center=-450.0,radius=10.0}]',
+                                 "controller.inner_sample_time_s=0.005"))
     assert "\n" not in str(err.value)

@@ -15,16 +15,16 @@ RODLESS = CONFIGS / "paper_rodless.toml"
 
 
 def test_equivalent_mass_rotary_arm():
-    # by hand from configs/paper_rodless.toml: 0.85 kg + 0.0725 kg m^2 / (0.1 m)^2 = 8.10 kg
-    assert design_equivalent_mass_kg(load_config(RODLESS)) == pytest.approx(8.10, rel=1e-12)
-    # 1 kg at the 0.3 m tip adds 1 * 0.3^2 / 0.1^2 = 9 kg
+    # by hand from configs/paper_rodless.toml: 0.85 kg + 0.32 kg m^2 / (0.2 m)^2 = 8.85 kg
+    assert design_equivalent_mass_kg(load_config(RODLESS)) == pytest.approx(8.85, rel=1e-12)
+    # 1 kg at the 0.3 m tip adds 1 * 0.3^2 / 0.2^2 = 2.25 kg
     heavy = load_config(RODLESS, ["load.tip_mass_kg=1.0"])
-    assert design_equivalent_mass_kg(heavy) == pytest.approx(17.10, rel=1e-12)
+    assert design_equivalent_mass_kg(heavy) == pytest.approx(11.10, rel=1e-12)
 
 
 def test_equivalent_mass_linear_axis():
     cfg = load_config(RODLESS, ["arm.type=linear", "load.tip_mass_kg=0.5"])
-    assert design_equivalent_mass_kg(cfg) == pytest.approx(0.85 + 1.2 + 0.5, rel=1e-12)
+    assert design_equivalent_mass_kg(cfg) == pytest.approx(0.85 + 3.0 + 0.5, rel=1e-12)
 
 
 def test_gravity_is_minus_the_gradient_of_the_potential_energy():

@@ -87,7 +87,7 @@ def test_sim_parameters_act(rodless):
     half = np.asarray(p.sim_ode(x, 2.0, scaled)).ravel()
     assert half[2:4] == pytest.approx(0.5 * base[2:4], rel=1e-12)
     heavier = p.sim_nominal_parameters.copy()
-    heavier[0] = 1.0  # 1 kg at the tip: mass 8.1 -> 17.1 kg
+    heavier[0] = 1.0  # 1 kg at the tip: mass 8.85 -> 11.1 kg
     assert abs(np.asarray(p.sim_ode(x, 2.0, heavier)).ravel()[1]) < abs(base[1])
 
 
@@ -120,7 +120,7 @@ def test_sim_ode_integrates_with_rk4_at_half_a_millisecond(path):
 def test_model_command_prints_the_summary():
     r = run_cli("model", RODLESS)
     assert r.returncode == 0, r.stderr
-    for text in ("A1 = 0.000804248 m^2", "M = 8.1 kg", "valve fit", "f2 guard"):
+    for text in ("A1 = 0.000804248 m^2", "M = 8.85 kg", "valve fit", "f2 guard"):
         assert text in r.stdout
 
 
@@ -130,7 +130,7 @@ def test_model_command_json_matches_build_plant():
     d = json.loads(r.stdout)
     p = build_plant(load_config(DOUBLE, ["load.tip_mass_kg=1.0"]))
     assert d["linearized_output"] == "force" and d["output_unit"] == "N"
-    assert d["equivalent_mass_kg"] == pytest.approx(0.40 + (0.0725 + 0.09) / 0.01)  # by hand: 16.65 kg
+    assert d["equivalent_mass_kg"] == pytest.approx(0.40 + (0.32 + 0.09) / 0.04)  # by hand: 10.65 kg
     assert d["f2_guard"] == pytest.approx(p.f2_guard)
     assert d["valve_fit"]["psi_ascending_kg_per_s_V"] == pytest.approx(p.valve_fit.psi.tolist())
 
