@@ -108,8 +108,12 @@ def _synthesis_summary(cfg: Config) -> str:
             f"lambda = {g.lambda_:g}, Ts = {g.Ts:g} s; inner sample {cfg.controller.inner_sample_time_s:g} s.</p>")
 
 
-def write_report(cfgs: Sequence[Config], out: Path) -> Path:
-    """Run everything and write ``out/index.html`` with its PNGs; returns the index path."""
+def write_report(cfgs: Sequence[Config], out: Path, robustness_samples: int = 0) -> Path:
+    """Run everything and write ``out/index.html`` with its PNGs; returns the index path.
+
+    ``robustness_samples`` > 0 adds, per config, the Monte-Carlo robustness study of
+    :mod:`cosim.robustness` with its histogram.
+    """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     parts = ["<!doctype html><html><head><meta charset='utf-8'><title>pneucascade co-simulation report</title>",
@@ -149,6 +153,10 @@ def write_report(cfgs: Sequence[Config], out: Path) -> Path:
         head = "".join(f"<th>{h}</th>" for _, h, _ in COLUMNS)
         parts.append(f"<h3>Metrics beside the paper's measured values</h3><table><tr><th>scenario</th>"
                      f"<th>controller</th>{head}<th>real time</th></tr>{''.join(rows)}</table>")
+        if robustness_samples > 0:
+            from .robustness import report_section
+
+            parts.append(report_section(cfg, robustness_samples, out))
     parts.append("</body></html>")
     index = out / "index.html"
     index.write_text("\n".join(parts), encoding="utf-8")

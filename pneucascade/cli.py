@@ -69,8 +69,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("report", help="run every scenario for every controller and write an HTML report")
     _add_config(p, many=True)
     p.add_argument("--out", required=True, metavar="DIR", help="folder for index.html and its plots")
-    p.add_argument("--robustness-samples", type=int, default=0, metavar="N",
-                   help="also run N Monte-Carlo robustness samples per config (default 0)")
+    p.add_argument("--robustness-samples", type=int, default=200, metavar="N",
+                   help="Monte-Carlo robustness samples per config, with a histogram (default 200; 0: none)")
 
     p = sub.add_parser("robustness", help="Monte-Carlo robustness of the cascade over plant variations")
     _add_config(p)

@@ -6,6 +6,7 @@ from pathlib import Path
 from typing import Any
 
 from ..config import SHIPPED_CONFIGS, configs_dir, load_config
+from ..errors import ConfigError
 
 
 def run(args: Any) -> int:
@@ -13,8 +14,8 @@ def run(args: Any) -> int:
     cfgs = [load_config(p, args.overrides) for p in paths]
     from ..cosim.report import write_report
 
-    if args.robustness_samples:
-        print("pneucascade report: --robustness-samples is not part of this report yet; ignored")
-    index = write_report(cfgs, Path(args.out))
+    if args.robustness_samples < 0:
+        raise ConfigError("--robustness-samples", str(args.robustness_samples), "must be >= 0 (0: no robustness study)")
+    index = write_report(cfgs, Path(args.out), robustness_samples=args.robustness_samples)
     print(f"report: {index}")
     return 0

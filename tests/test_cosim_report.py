@@ -1,0 +1,72 @@
+"""`pneucascade report` renders: every scenario for every controller, plots, paper values,
+the synthesis summary (pole map, Bode) and the robustness histogram."""
+
+from __future__ import annotations
+
+import re
+from html.parser import HTMLParser
+
+from pneucascade.cosim.run import CONTROLLERS
+from pneucascade.cosim.scenarios import SCENARIO_NAMES
+
+from conftest import CONFIGS, run_cli
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+class _Collect(HTMLParser):
+    def __init__(self) -> None:
+        super().__init__()
+        self.images: list[str] = []
+        self.rows: list[list[str]] = []
+        self._row: list[str] | None = None
+        self._cell = False
+
+    def handle_starttag(self, tag, attrs):
+        if tag == "img":
+            self.images.append(dict(attrs)["src"])
+        elif tag == "tr":
+            self._row = []
+        elif tag in ("td", "th") and self._row is not None:
+            self._cell = True
+            self._row.append("")
+
+    def handle_endtag(self, tag):
+        if tag == "tr" and self._row is not None:
+            self.rows.append(self._row)
+            self._row = None
+        elif tag in ("td", "th"):
+            self._cell = False
+
+    def handle_data(self, data):
+        if self._cell and self._row:
+            self._row[-1] += data
+
+
+def test_report_renders_every_scenario_controller_and_figure(tmp_path):
+    out = tmp_path / "report"
+    proc = run_cli("report", CONFIGS / "paper_rodless.toml", "--out", out, "--robustness-samples", "4")
+    assert proc.returncode == 0, proc.stderr
+    page = (out / "index.html").read_text()
+    parsed = _Collect()
+    parsed.feed(page)
+
+    # every image the page shows exists and is a PNG
+    assert parsed.images, "no plots in the report"
+    for src in parsed.images:
+        assert (out / src).read_bytes()[:8] == PNG_MAGIC, src
+    names = set(parsed.images)
+    for scenario in SCENARIO_NAMES:
+        assert f"paper_rodless_{scenario}.png" in names
+    for figure in ("poles", "bode", "robustness"):
+        assert f"paper_rodless_{figure}.png" in names
+
+    # the metrics table: one row per scenario and controller, plus the paper's row per scenario
+    rows = [r for r in parsed.rows if len(r) > 2 and r[0] in SCENARIO_NAMES]
+    for scenario in SCENARIO_NAMES:
+        ctrl = {re.sub(r" \(.*\)$", "", r[1]) for r in rows if r[0] == scenario}
+        assert ctrl >= set(CONTROLLERS) | {"paper"}, (scenario, ctrl)
+    # the paper's measured values sit beside ours (section IV-A: rise 0.045 s, settling 0.24 s)
+    pulse_paper = next(r for r in rows if r[0] == "pulse" and r[1].startswith("paper"))
+    assert "0.045" in "".join(pulse_paper) and "0.24" in "".join(pulse_paper)
+    assert "meet the paper" in page  # the robustness section's goal fraction
