@@ -4,7 +4,10 @@ Fairness rules (docs/cosim.md): each baseline is tuned on the scenario it is com
 ``chirp``, nominal plant: the same knowledge of the load as the cascade's design) to minimise the
 RMS tracking error, with the same valve-voltage limit, the same sensors, noise and computation
 delay as the cascade. A candidate whose pulse run ends with a steady-state error above 1 deg, a
-limit cycle above 1 deg, or a non-finite state is rejected. The winners are written into the
+limit cycle above 1 deg, or a non-finite state is rejected, and so is one that commands a valve
+rail more than ``MAX_SATURATION`` of the time on the pulse or the chirp: rail-to-rail chattering
+at rest minimises the chirp RMS in simulation but would wear out a real valve (the cascade's
+default design saturates 2-8 % of the time on the pulse). The winners are written into the
 configs' ``[simulation.sliding_mode]`` and ``[simulation.pid]`` tables by
 ``benchmarks/tune_baselines.py``.
 """
@@ -32,6 +35,7 @@ GRIDS: dict[str, dict[str, tuple]] = {
             "kd_V_s_per_rad": (0.0, 0.05, 0.1, 0.2, 0.4),
             "ki_V_per_rad_s": (0.0, 10.0, 40.0)},
 }
+MAX_SATURATION = 0.10      # largest accepted fraction of samples at a valve rail
 REFINE = (0.7, 1.0, 1.4)   # multiplicative local refinement of each float gain, two rounds
 
 
@@ -67,8 +71,13 @@ def evaluate(cfg: Config, baseline: Baseline, params: dict) -> Trial:
     try:
         pulse = simulate(c, "pulse", baseline).metrics
         ok = (pulse.steady_state_error_deg is not None and pulse.steady_state_error_deg <= 1.0
-              and pulse.limit_cycle_deg is not None and pulse.limit_cycle_deg <= 1.0)
-        rms = simulate(c, "chirp", baseline).metrics.rms_error_deg if ok else math.inf
+              and pulse.limit_cycle_deg is not None and pulse.limit_cycle_deg <= 1.0
+              and pulse.saturation_fraction <= MAX_SATURATION)
+        rms = math.inf
+        if ok:
+            chirp = simulate(c, "chirp", baseline).metrics
+            ok = chirp.saturation_fraction <= MAX_SATURATION
+            rms = chirp.rms_error_deg if ok else math.inf
     except FloatingPointError:
         ok, rms = False, math.inf
     return Trial(params=dict(params), chirp_rms_deg=rms, accepted=ok)

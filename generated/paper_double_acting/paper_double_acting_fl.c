@@ -1,7 +1,7 @@
 /*
  * paper_double_acting_fl.c - the feedback-linearization law of config "paper_double_acting", emitted by the CasADi
  * 3.8.2 CodeGenerator (SX, no with_mem, so no heap) and wrapped by pneucascade 0.1.0
- * (config sha256 9c5a1bcf883d6fa2bacfea0da64e9f62a117501acd22bb9d4bba706bc37ca929). Do not edit.
+ * (config sha256 78e0e5bad4803426371d9e311a4c6c84d0b412ce1070569d44985aaefea423eb). Do not edit.
  *
  * Every floating literal CasADi wrote is cast to casadi_real (= paper_double_acting_real_t) by
  * pneucascade (codegen/casadi_law.py): a compile-time conversion, so a float build computes in

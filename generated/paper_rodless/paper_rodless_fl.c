@@ -1,7 +1,7 @@
 /*
  * paper_rodless_fl.c - the feedback-linearization law of config "paper_rodless", emitted by the CasADi
  * 3.8.2 CodeGenerator (SX, no with_mem, so no heap) and wrapped by pneucascade 0.1.0
- * (config sha256 52966b100ef11efe513e06755931346d8f956de4cffb1ebe45414cbf7124d1e8). Do not edit.
+ * (config sha256 2c6d55678e3bec10abd1c5668a87fc013aa19dbca417d96436f20fb5e6b9c710). Do not edit.
  *
  * Every floating literal CasADi wrote is cast to casadi_real (= paper_rodless_real_t) by
  * pneucascade (codegen/casadi_law.py): a compile-time conversion, so a float build computes in
