@@ -1,12 +1,14 @@
 """Benchmark of the generated controller (issue 5): instructions per NAME_step on x86-64 -O2
 (valgrind callgrind, which counts the same total on every run), beside a straightforward
 implementation that recomputes the GPC free response from the full prediction matrices at every
-call, and the Cortex-M4F sizes of the float build.
+GPC call, and the Cortex-M4F sizes of the float build.
 
     .venv/bin/python benchmarks/bench_codegen.py [CONFIG ...] [--json FILE]
 
-Each step count is the callgrind total collected inside the step function (callees included:
-the CasADi law) over a recorded closed-loop sequence, divided by the number of calls.
+Each count is collected inside the step function (callees included: the CasADi law) over a
+recorded closed-loop sequence (codegen.replay, every ref[i] = the current set-point, as
+recorded), one callgrind profile per call. Two numbers per implementation: the mean over all calls (the GPC runs on every
+INNER_RATE_MULTIPLE-th call only), and the worst call that runs the GPC.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ import re
 import subprocess
 import sys
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -30,16 +33,59 @@ from pneucascade.codegen.render import render  # noqa: E402
 STEPS = 400
 
 
-def callgrind_per_call(exe: Path, function: str, calls: int) -> float:
-    """Instructions collected inside ``function`` per call (callgrind --toggle-collect)."""
+@dataclass(frozen=True)
+class CallCounts:
+    """Callgrind instructions inside the step function: per call, and split by call kind."""
+
+    per_call: np.ndarray     # instructions of each call, in call order
+    gpc: np.ndarray          # bool per call: the call ran the GPC
+
+    @property
+    def mean(self) -> float:
+        return float(self.per_call.mean())
+
+    @property
+    def gpc_max(self) -> int:
+        return int(self.per_call[self.gpc].max())
+
+    @property
+    def gpc_mean(self) -> float:
+        return float(self.per_call[self.gpc].mean())
+
+    @property
+    def inner_max(self) -> int:
+        return int(self.per_call[~self.gpc].max())
+
+
+def callgrind_calls(exe: Path, function: str, gpc: np.ndarray) -> CallCounts:
+    """Instructions collected inside ``function`` for each of its calls: callgrind
+    --toggle-collect=function --dump-after=function writes one profile per call (the cost since
+    the previous dump, collected only inside the function); the final dump at exit is empty.
+    The per-call sum is checked against the run's "Collected" total."""
     out = exe.parent / f"{exe.name}.callgrind"
     res = subprocess.run([build.tool("valgrind"), "--tool=callgrind", f"--callgrind-out-file={out}",
-                          f"--toggle-collect={function}", str(exe)], cwd=exe.parent, check=True,
-                         capture_output=True, text=True)
+                          f"--toggle-collect={function}", f"--dump-after={function}", str(exe)], cwd=exe.parent,
+                         check=True, capture_output=True, text=True)
     m = re.search(r"Collected\s*:\s*([0-9]+)", res.stderr)
     if m is None:
         raise RuntimeError(f"no callgrind total in: {res.stderr[-500:]}")
-    return int(m.group(1)) / calls
+    dumps = sorted(exe.parent.glob(f"{out.name}.*"), key=lambda p: int(p.suffix[1:]))
+    counts = []
+    for dump in dumps:
+        text = dump.read_text()
+        total = re.search(r"^totals:\s*([0-9]+)", text, re.M) or re.search(r"^summary:\s*([0-9]+)", text, re.M)
+        counts.append(int(total.group(1)) if total else 0)
+        dump.unlink()
+    per_call = np.array(counts[:len(gpc)], dtype=float)
+    if len(per_call) != len(gpc) or any(counts[len(gpc):]) or per_call.sum() != int(m.group(1)):
+        raise RuntimeError(f"{len(counts)} callgrind dumps for {len(gpc)} calls do not add up to the total")
+    return CallCounts(per_call=per_call, gpc=np.asarray(gpc, dtype=bool))
+
+
+def parse_output(text: str) -> tuple[np.ndarray, np.ndarray]:
+    """(valve voltages [V], GPC-call flags) of the bench main's output lines."""
+    rows = [line.split() for line in text.splitlines() if not line.startswith("total")]
+    return np.array([float(r[0]) for r in rows]), np.array([r[1] == "1" for r in rows])
 
 
 def bench_config(config: Path, tmp: Path) -> dict:
@@ -61,17 +107,31 @@ def bench_config(config: Path, tmp: Path) -> dict:
                     str(gen / f"{spec.name}_fl.c"), "-o", str(gen_exe)], cwd=tmp, check=True)
     subprocess.run([build.tool("gcc"), *flags, "-DBENCH_STRAIGHTFORWARD", "-Wno-missing-prototypes", str(main),
                     str(gen / f"{spec.name}_fl.c"), "-o", str(sf_exe)], cwd=tmp, check=True)
-    v_gen = np.array([float(x) for x in build.run_host(gen_exe).split()[:-2]])
-    v_sf = np.array([float(x) for x in build.run_host(sf_exe).split()[:-2]])
+    v_gen, gpc_gen = parse_output(build.run_host(gen_exe))
+    v_sf, gpc_sf = parse_output(build.run_host(sf_exe))
+    if len(v_gen) != STEPS or not np.array_equal(gpc_gen, gpc_sf):
+        raise RuntimeError("the two implementations did not make the same calls")
     m4 = build.object_sizes(build.build_m4_objects(p.gen_dir, tmp / "m4"))
     return {
         "config": spec.name, "horizon": spec.horizon, "precision": spec.precision, "calls": STEPS,
-        "instructions_per_step_generated": callgrind_per_call(gen_exe, f"{spec.name}_step", STEPS),
-        "instructions_per_step_straightforward": callgrind_per_call(sf_exe, "sf_step", STEPS),
+        "inner_rate_multiple": spec.inner_rate_multiple, "gpc_calls": int(gpc_gen.sum()),
+        "generated": callgrind_calls(gen_exe, f"{spec.name}_step", gpc_gen),
+        "straightforward": callgrind_calls(sf_exe, "sf_step", gpc_sf),
         "max_valve_voltage_difference_V": float(np.max(np.abs(v_gen - v_sf))),
+        "valve_voltage_range_V": float(np.ptp(v_gen)),
         "cortex_m4_float": {**m4, "static_ram": m4["data"] + m4["bss"]},
         "struct_bytes": json.loads((p.gen_dir / "manifest.json").read_text())["sizes"]["struct_bytes"],
     }
+
+
+def as_json(r: dict) -> dict:
+    """``r`` with the call counts as numbers (for --json)."""
+    out = dict(r)
+    for impl in ("generated", "straightforward"):
+        c = r[impl]
+        out[impl] = {"instructions_per_step": c.mean, "instructions_gpc_call_max": c.gpc_max,
+                     "instructions_gpc_call_mean": c.gpc_mean, "instructions_inner_call_max": c.inner_max}
+    return out
 
 
 def run() -> list[dict]:
@@ -82,15 +142,26 @@ def run() -> list[dict]:
             d = Path(tmp) / name
             d.mkdir()
             r = bench_config(REPO / "configs" / f"{name}.toml", d)
-            gen, sf = r["instructions_per_step_generated"], r["instructions_per_step_straightforward"]
-            how = f"callgrind inside the step over {r['calls']} recorded closed-loop calls, gcc -O2, {r['precision']}"
-            rows.append({"name": f"{name}: instructions/step, generated controller", "value": round(gen, 1),
-                         "unit": "instr", "target": "", "ok": None, "detail": how})
-            rows.append({"name": f"{name}: instructions/step, straightforward (full matrices)", "value": round(sf, 1),
-                         "unit": "instr", "target": "same V as generated (1e-2)",
-                         "ok": r["max_valve_voltage_difference_V"] < 1e-2,
-                         "detail": f"{how}; free response recomputed from Fm, Gp each call; {sf / gen:.2f}x the "
-                                   f"generated; max |dV| vs generated {r['max_valve_voltage_difference_V']:.2g} V"})
+            gen, sf = r["generated"], r["straightforward"]
+            how = (f"callgrind inside the step, one profile per call, over {r['calls']} recorded closed-loop calls "
+                   f"({r['gpc_calls']} run the GPC: every {r['inner_rate_multiple']}th), gcc -O2 x86-64, "
+                   f"{r['precision']}")
+            dv = r["max_valve_voltage_difference_V"]
+            for label, c, extra in (("generated controller", gen, ""),
+                                    ("straightforward (full matrices)", sf,
+                                     f"; free response recomputed from Fm, Gp on each GPC call; max |dV| vs "
+                                     f"generated {dv:.2g} V (valve range used {r['valve_voltage_range_V']:.2g} V)")):
+                rows.append({"name": f"{name}: instructions/step (mean of all calls), {label}",
+                             "value": round(c.mean, 1), "unit": "instr", "target": "< 400", "ok": c.mean < 400,
+                             "detail": how + extra})
+                rows.append({"name": f"{name}: instructions of a GPC call (worst), {label}",
+                             "value": c.gpc_max, "unit": "instr", "target": "< 400", "ok": c.gpc_max < 400,
+                             "detail": f"{how}; max over the GPC calls (mean {c.gpc_mean:.1f}); worst call without "
+                                       f"the GPC {c.inner_max}"})
+            rows.append({"name": f"{name}: straightforward vs generated, same valve voltages", "value": dv,
+                         "unit": "V", "target": "< 1e-2", "ok": dv < 1e-2,
+                         "detail": f"max |dV| over {r['calls']} calls; mean-instruction ratio "
+                                   f"{sf.mean / gen.mean:.2f}x, GPC-call ratio {sf.gpc_max / gen.gpc_max:.2f}x"})
     return rows
 
 
@@ -106,15 +177,19 @@ def main() -> int:
             d = Path(tmp) / str(i)
             d.mkdir()
             rows.append(bench_config(Path(cfg), d))
-    print(f"{'config':22} {'N':>3} {'instr/step':>10} {'straightfwd':>11} {'ratio':>6} {'M4 text':>8} "
-          f"{'data+bss':>8} {'NAME_t':>6} {'max|dV|':>8}")
+    print(f"{'config':22} {'N':>3} {'impl':16} {'instr/step':>10} {'GPC call':>8} {'inner call':>10} "
+          f"{'M4 text':>8} {'data+bss':>8} {'NAME_t':>6} {'max|dV|':>8}")
     for r in rows:
-        gen, sf = r["instructions_per_step_generated"], r["instructions_per_step_straightforward"]
         m4 = r["cortex_m4_float"]
-        print(f"{r['config']:22} {r['horizon']:3d} {gen:10.1f} {sf:11.1f} {sf / gen:6.2f} {m4['text']:8d} "
-              f"{m4['static_ram']:8d} {r['struct_bytes']['NAME_t']:6d} {r['max_valve_voltage_difference_V']:8.2g}")
+        for impl in ("generated", "straightforward"):
+            c = r[impl]
+            print(f"{r['config']:22} {r['horizon']:3d} {impl:16} {c.mean:10.1f} {c.gpc_max:8d} {c.inner_max:10d} "
+                  f"{m4['text']:8d} {m4['static_ram']:8d} {r['struct_bytes']['NAME_t']:6d} "
+                  f"{r['max_valve_voltage_difference_V']:8.2g}")
+    print("instr/step: mean over all calls; GPC call / inner call: the worst call that runs / skips the GPC; "
+          "issue target < 400 instructions per NAME_step (x86-64, gcc -O2, callgrind)")
     if args.json:
-        Path(args.json).write_text(json.dumps(rows, indent=2) + "\n")
+        Path(args.json).write_text(json.dumps([as_json(r) for r in rows], indent=2) + "\n")
     return 0
 
 

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import ctypes
 import json
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
@@ -54,6 +55,27 @@ def struct_types(manifest: dict[str, Any], precision: Precision) -> tuple[type, 
     return State, In, Out
 
 
+@dataclass(frozen=True)
+class CHandles:
+    """What a C caller of NAME_step needs (cosim/csrc/loop.c): the address of NAME_step, of this
+    instance's NAME_t, NAME_in_t and NAME_out_t, the width of a real [bytes], the horizon, and
+    the byte offsets of the fields, taken from the ctypes mirrors of :func:`struct_types`."""
+
+    step: int
+    state: int
+    inp: int
+    out: int
+    real_bytes: int
+    horizon: int
+    in_position: int
+    in_p1: int
+    in_p2: int
+    in_ref: int
+    out_voltage: int
+    out_dp_ref: int
+    out_status: int
+
+
 class Controller:
     """One NAME_t instance inside a loaded shared library."""
 
@@ -85,6 +107,17 @@ class Controller:
 
     def init(self) -> None:
         self._init(self._pstate)
+
+    def c_handles(self) -> CHandles:
+        """Raw addresses and layout for calling NAME_step from C on this instance (valid while
+        this object lives)."""
+        In, Out = type(self.inp), type(self.out)
+        return CHandles(step=ctypes.cast(self._step, ctypes.c_void_p).value,
+                        state=ctypes.addressof(self.state), inp=ctypes.addressof(self.inp),
+                        out=ctypes.addressof(self.out), real_bytes=ctypes.sizeof(self._real),
+                        horizon=self.horizon, in_position=In.position.offset, in_p1=In.p1.offset,
+                        in_p2=In.p2.offset, in_ref=In.ref.offset, out_voltage=Out.valve_voltage.offset,
+                        out_dp_ref=Out.dp_ref.offset, out_status=Out.status.offset)
 
     def reset(self, position: float) -> None:
         """NAME_reset: at rest at ``position`` [rad or m]."""

@@ -5,7 +5,9 @@ fresh design of the (scenario-overridden) config; otherwise (``high-gain-step``,
 ``--set controller.*``) the sources are rendered afresh into the cache folder. Either way they
 are compiled by ``codegen.build.build_shared_library`` in the config's precision (or the one
 asked for) and driven through ``codegen.ctypes_binding.Controller``: one foreign call per
-sample. ``python``: ``codegen.reference.ReferenceController`` (float64) with the same numbers.
+sample from the Python loop, or from the compiled loop of :mod:`cosim.cloop` (the default for
+``generated-c``: ``NAME_step`` called from C on the same instance). ``python``:
+``codegen.reference.ReferenceController`` (float64) with the same numbers.
 
 The design always sees ``[plant]`` at its defaults: plant deviations never change the design.
 """
@@ -113,6 +115,13 @@ class CascadeInLoop:
         self.backend, self.impl = backend, impl
         self.ref_ext, self.h, self.m = ref_ext, horizon, multiple
         self.status_or = 0
+
+    def c_target(self):
+        """For the compiled loop (:mod:`cosim.cloop`): (the binding's ``CHandles``, the inner rate
+        multiple, ``ref_ext`` as contiguous float64), or None for the Python reference."""
+        if self.impl == "python":
+            return None
+        return self.backend.c_handles(), self.m, np.ascontiguousarray(self.ref_ext, dtype=np.float64)
 
     def reset(self, position: float) -> None:
         self.backend.init()

@@ -10,6 +10,11 @@ Timing of sample ``k`` (``t_k = k Ts``):
 4. the plant advances one sample (compiled RK4, :mod:`cosim.plant`).
 
 The logged output is the true plant state at ``t_k``.
+
+Two engines run these steps: a Python loop (any :class:`LoopController`: the baselines, the
+Python reference) and, for the cascade in generated C, the compiled loop of :mod:`cosim.cloop`
+(one foreign call per run, same trajectories). ``engine="auto"`` picks the compiled one
+whenever the controller offers it (``c_target()`` not None).
 """
 
 from __future__ import annotations
@@ -29,6 +34,7 @@ from .scenarios import Scenario
 from .sensors import SensorModel
 
 Impl = Literal["generated-c", "python"]
+Engine = Literal["auto", "c", "python"]
 
 
 class LoopController(Protocol):
@@ -53,6 +59,7 @@ class SimResult:
     ``y`` is the linearized output (``p1 - p2`` [Pa] or ``A1 p1 - A2 p2`` [N]) of the true
     pressures, ``y_ref`` the controller's inner reference (NaN for the baselines), ``volts`` the
     commanded and ``volts_applied`` the DAC output applied over the sample [V, absolute].
+    ``engine`` says which loop ran ("c" or "python"); ``wall_seconds`` times the loop only.
     """
 
     t: np.ndarray
@@ -68,6 +75,7 @@ class SimResult:
     tip_mass_kg: np.ndarray
     y_unit: str
     wall_seconds: float
+    engine: str = "python"
 
     @property
     def realtime_factor(self) -> float:
@@ -102,8 +110,11 @@ def balanced_rest_state(cfg: Config, sim_ode: ca.Function, x_rest: np.ndarray, p
 
 def run_loop(cfg: Config, plant: CompiledPlant, sim_ode: ca.Function, x0: np.ndarray, p_nominal: np.ndarray,
              scenario: Scenario, controller: LoopController, sensors: SensorModel, seed: int,
-             linearized_output: Literal["pressure_difference", "force"]) -> SimResult:
-    """Run ``scenario`` in closed loop with ``controller``; see the module docstring for timing."""
+             linearized_output: Literal["pressure_difference", "force"], engine: Engine = "auto") -> SimResult:
+    """Run ``scenario`` in closed loop with ``controller``; see the module docstring for timing.
+
+    ``engine``: "c" (the compiled loop; only for a controller whose ``c_target()`` is not None),
+    "python", or "auto" (C when available)."""
     ts = cfg.controller.inner_sample_time_s
     n = int(round(scenario.duration_s / ts))
     t = np.arange(n) * ts
@@ -129,18 +140,34 @@ def run_loop(cfg: Config, plant: CompiledPlant, sim_ode: ca.Function, x0: np.nda
     theta0 = x[0] / scale
     controller.reset(encoder(theta0 * coord))
     v_applied = dac(neutral)
-    start = time.perf_counter()
-    for k in range(n):
-        s, p1, p2 = x[0], x[2], x[3]
-        pos = encoder(s / scale * coord)
-        volts, y_ref = step(k, pos, p1 + noise[k, 0], p2 + noise[k, 1])
-        log[k] = (s / scale, pos / coord, p1, p2, y_ref, volts, v_applied)
-        if advance(x_addr, v_applied - neutral, p_addr + k * p_stride, h, n_sub):
-            raise FloatingPointError(f"the plant state became non-finite at t = {t[k]:.4f} s")
-        v_applied = dac(volts)
-    wall = time.perf_counter() - start
+    target = getattr(controller, "c_target", lambda: None)()
+    if engine == "c" and target is None:
+        raise ValueError(f"the {controller.name} controller [{controller.impl}] has no compiled loop")
+    if target is not None and engine != "python":
+        from .cloop import run_compiled
+
+        handles, multiple, ref_ext = target
+        done, status, wall = run_compiled(plant, handles, multiple, x, params, np.ascontiguousarray(noise),
+                                          ref_ext, sensors, scale, coord, neutral, v_applied, log)
+        controller.status_or |= status
+        if done < n:
+            raise FloatingPointError(f"the plant state became non-finite at t = {t[done]:.4f} s")
+        engine = "c"
+    else:
+        engine = "python"
+        start = time.perf_counter()
+        for k in range(n):
+            s, p1, p2 = x[0], x[2], x[3]
+            pos = encoder(s / scale * coord)
+            volts, y_ref = step(k, pos, p1 + noise[k, 0], p2 + noise[k, 1])
+            log[k] = (s / scale, pos / coord, p1, p2, y_ref, volts, v_applied)
+            if advance(x_addr, v_applied - neutral, p_addr + k * p_stride, h, n_sub):
+                raise FloatingPointError(f"the plant state became non-finite at t = {t[k]:.4f} s")
+            v_applied = dac(volts)
+        wall = time.perf_counter() - start
     p1s, p2s = log[:, 2], log[:, 3]
     return SimResult(t=t, reference=reference, theta=log[:, 0], theta_measured=log[:, 1], p1=p1s, p2=p2s,
                      y=c1 * p1s - c2 * p2s, y_ref=log[:, 4], volts=log[:, 5], volts_applied=log[:, 6],
                      tip_mass_kg=params[:, 0] - p_nominal[0] + cfg.plant.added_tip_mass_kg + cfg.load.tip_mass_kg,
-                     y_unit="Pa" if linearized_output == "pressure_difference" else "N", wall_seconds=wall)
+                     y_unit="Pa" if linearized_output == "pressure_difference" else "N", wall_seconds=wall,
+                     engine=engine)

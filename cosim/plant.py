@@ -4,7 +4,8 @@ Integrator: classical 4th-order Runge-Kutta with a fixed step ``h = Ts / n_sub``
 command held over the controller sample (zero-order hold, as the DAC does). One RK4 step is
 generated from the CasADi SX expression of ``sim_ode`` with CasADi's CodeGenerator;
 ``csrc/plant_advance.c`` loops over the ``n_sub`` substeps, so each controller sample costs one
-ctypes call. The shared library is cached under a hash of its C sources and flags.
+ctypes call; the same library holds ``csrc/loop.c``, the whole closed loop of the cascade in one
+call (:mod:`cosim.cloop`). The shared library is cached under a hash of its C sources and flags.
 
 Why RK4 at a fixed step: the stiffest modes of the testbed are the smoothed friction at rest
 (``Fs / v_eps / M``, about 2.5e3 1/s), the chamber pressure near a laminar valve edge at the end
@@ -116,6 +117,7 @@ class CompiledPlant:
             cg.generate(tmp + os.sep)
             sources = {name: (Path(tmp) / name).read_text() for name in ("pc_plant.c", "pc_plant.h")}
         sources["plant_advance.c"] = (CSRC / "plant_advance.c").read_text()
+        sources["loop.c"] = (CSRC / "loop.c").read_text()   # the compiled closed loop, cosim/cloop.py
         nx = sim_ode.size1_in(0)
         lib_path = compile_shared(sources, {"PC_NX": str(nx)}, "plant")
         self._lib = ctypes.CDLL(str(lib_path))
@@ -129,6 +131,11 @@ class CompiledPlant:
         self._h = sample_time_s / substeps
         self._n = substeps
         self._advance = self._lib.pc_advance
+
+    @property
+    def library(self) -> ctypes.CDLL:
+        """The loaded library: ``pc_advance`` and the compiled loop ``pc_run_cascade``."""
+        return self._lib
 
     def advance(self, x: np.ndarray, u_V: float, p: np.ndarray) -> None:
         """Advance ``x`` (float64, C-contiguous; updated in place) by one sample with the valve

@@ -25,7 +25,8 @@ the goal when it is below :data:`GOAL_DEG`. A sample whose simulation fails (non
 state) counts as missing the goal, with its error recorded.
 
 Cost: the design, the compiled plant and the controller library are built once, in the parent;
-worker processes (``fork``) inherit them, so a sample costs one run of the loop (about 0.05 s).
+worker processes (``fork``) inherit them, so a sample costs one run of the loop: the compiled
+loop of :mod:`cosim.cloop`, as ``simulate`` runs it (about 0.03 s for the 8.5 s pulse).
 """
 
 from __future__ import annotations
@@ -169,7 +170,8 @@ def prepare(cfg: Config, scenario_name: str = SCENARIO) -> Context:
 
     cfg = dataclasses.replace(cfg, plant=Plant())      # the samples replace [plant]
     scenario = get_scenario(scenario_name)
-    # as cosim.run.simulate: the loop runs at the design's inner sample time
+    # as cosim.run.simulate: the loop runs at the design's inner sample time, and run_loop's
+    # engine "auto" runs this generated-C cascade in the compiled loop (cosim/cloop.py)
     sim_cfg = with_overrides(cfg, scenario.design_overrides)
     n = int(round(scenario.duration_s / sim_cfg.controller.inner_sample_time_s))
     controller = cascade_controller(sim_cfg, scenario, n, "generated-c")

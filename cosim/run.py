@@ -4,7 +4,7 @@ This is what ``pneucascade simulate``, ``pneucascade report`` and the robustness
 The stages it names: the scenario's design overrides (a fresh design for ``high-gain-step``) ->
 the plant model of the *simulated* config (``[plant]`` deviations included) -> the compiled
 plant -> the controller (generated C through ctypes, its Python reference, or a baseline) ->
-the loop -> the metrics.
+the loop (compiled, :mod:`cosim.cloop`, for the generated C; Python otherwise) -> the metrics.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from pneucascade.config import Config, apply_overrides, config_hash, config_to_d
 from pneucascade import schema
 from pneucascade.errors import ConfigError
 
-from .loop import Impl, SimResult, angle_to_load, run_loop
+from .loop import Engine, Impl, SimResult, angle_to_load, run_loop
 from .metrics import Metrics, compute_metrics
 from .plant import CompiledPlant
 from .scenarios import Scenario, get_scenario
@@ -44,7 +44,7 @@ class Run:
         return {"config": self.config_name, "scenario": self.scenario.name, "controller": self.controller,
                 "controller_impl": self.controller_impl, "design_overrides": list(self.design_overrides),
                 "metrics": self.metrics.to_json(), "wall_seconds": self.result.wall_seconds,
-                "realtime_factor": self.result.realtime_factor}
+                "realtime_factor": self.result.realtime_factor, "loop": self.result.engine}
 
 
 def with_overrides(cfg: Config, overrides: tuple[str, ...], source: str = "scenario") -> Config:
@@ -113,13 +113,16 @@ def preview_seconds(cfg: Config) -> float:
 
 
 def simulate(cfg: Config, scenario_name: str, controller: ControllerName = "cascade",
-             impl: Impl | None = None, precision: Literal["float", "double"] | None = None) -> Run:
+             impl: Impl | None = None, precision: Literal["float", "double"] | None = None,
+             engine: Engine = "auto") -> Run:
     """Run one scenario in closed loop.
 
     ``cfg`` is the testbed as configured (its ``[plant]`` deviations affect only the simulated
     plant). The controller is designed from ``cfg`` with the scenario's design overrides and with
     ``[plant]`` reset to nominal. ``impl`` defaults to "generated-c" for the cascade and "python"
-    for the baselines; ``precision`` of the C build defaults to ``codegen.precision``.
+    for the baselines; ``precision`` of the C build defaults to ``codegen.precision``. ``engine``
+    of the loop: "auto" runs the cascade in generated C in the compiled loop (:mod:`cosim.cloop`),
+    everything else in the Python loop; "python" forces the Python loop (see :func:`run_loop`).
     """
     scenario = get_scenario(scenario_name)
     impl = impl or ("generated-c" if controller == "cascade" else "python")
@@ -131,7 +134,7 @@ def simulate(cfg: Config, scenario_name: str, controller: ControllerName = "casc
     ctrl = make_controller(sim_cfg, design_cfg, scenario, controller, impl, n, precision)
     x0 = model.sim_rest_state(sim_cfg, 0.0, model.sim_nominal_parameters)
     result = run_loop(sim_cfg, plant, model.sim_ode, x0, model.sim_nominal_parameters, scenario, ctrl,
-                      sensor_model(sim_cfg), sim_cfg.simulation.seed, model.linearized_output)
+                      sensor_model(sim_cfg), sim_cfg.simulation.seed, model.linearized_output, engine)
     metrics = compute_metrics(result.t, result.reference, result.theta, result.volts,
                               cfg.valve.min_voltage_V, cfg.valve.max_voltage_V, scenario.edges(),
                               scenario.plateau_starts(), preview_s=preview_seconds(design_cfg))
