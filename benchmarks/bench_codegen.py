@@ -147,15 +147,18 @@ def run() -> list[dict]:
                    f"({r['gpc_calls']} run the GPC: every {r['inner_rate_multiple']}th), gcc -O2 x86-64, "
                    f"{r['precision']}")
             dv = r["max_valve_voltage_difference_V"]
-            for label, c, extra in (("generated controller", gen, ""),
+            # the issue's < 400 target is the generated controller's; the straightforward one is the comparison
+            for label, c, extra, target in (("generated controller", gen, "", True),
                                     ("straightforward (full matrices)", sf,
                                      f"; free response recomputed from Fm, Gp on each GPC call; max |dV| vs "
-                                     f"generated {dv:.2g} V (valve range used {r['valve_voltage_range_V']:.2g} V)")):
+                                     f"generated {dv:.2g} V (valve range used {r['valve_voltage_range_V']:.2g} V)",
+                                     False)):
                 rows.append({"name": f"{name}: instructions/step (mean of all calls), {label}",
-                             "value": round(c.mean, 1), "unit": "instr", "target": "< 400", "ok": c.mean < 400,
-                             "detail": how + extra})
+                             "value": round(c.mean, 1), "unit": "instr", "target": "< 400" if target else "",
+                             "ok": (c.mean < 400) if target else None, "detail": how + extra})
                 rows.append({"name": f"{name}: instructions of a GPC call (worst), {label}",
-                             "value": c.gpc_max, "unit": "instr", "target": "< 400", "ok": c.gpc_max < 400,
+                             "value": c.gpc_max, "unit": "instr", "target": "< 400" if target else "",
+                             "ok": (c.gpc_max < 400) if target else None,
                              "detail": f"{how}; max over the GPC calls (mean {c.gpc_mean:.1f}); worst call without "
                                        f"the GPC {c.inner_max}"})
             rows.append({"name": f"{name}: straightforward vs generated, same valve voltages", "value": dv,
