@@ -5,8 +5,18 @@
 * ``NAME_feedback_linearization(s, sdot, p1, p2, u_aux) -> u``: the model's ``law`` as it is
   (V rel. neutral, unsaturated), the public entry point;
 * ``NAME_law_and_gain(s, sdot, p1, p2, u_aux) -> (u, f2)``: the same law together with the
-  model's ``gain`` f2, with common subexpressions shared (``casadi.cse``), which NAME_step
-  calls once per sample (about 60 % of the instructions of calling law and gain apart).
+  model's ``gain`` f2, with common subexpressions shared (``casadi.cse``; about 60 % of the
+  instructions of calling law and gain apart).
+
+NAME_step does not call the exported ``NAME_law_and_gain`` across files: a second generation of
+the same function (``static_aux``, nothing else added) gives CasADi's body of it, which
+:func:`static_law` renames to the ``static`` function ``NAME_law_and_gain_sx`` that
+``NAME.c`` carries. In one translation unit gcc inlines it into NAME_step, so CasADi's calling
+convention (the arg/res pointer arrays and the null check of each of them) folds away and the
+law's intermediates stay in registers: 81-86 fewer instructions per NAME_step on x86-64 gcc -O2
+(docs/benchmarks.md). Both generations emit the same statements for
+the same expression graph (a test compares them), so the exported function still tests what
+NAME_step runs.
 
 Options: no ``with_mem`` (it pulls in malloc), no export attributes, ``casadi_real`` left to the
 including header (NAME_real_t), ``casadi_int`` = int, and no ``<math.h>`` of CasADi's own: the
@@ -55,6 +65,7 @@ class CasadiSources:
 
     source: str        # the .c body
     header: str        # the declarations and SZ_* macros
+    static_law: str    # CasADi's body of NAME_law_and_gain as static NAME_law_and_gain_sx (and static helpers)
     libm: tuple[str, ...]  # libm functions the body calls
     casadi_version: str
 
@@ -73,6 +84,43 @@ def law_and_gain(plant: Any, name: str = "law_and_gain") -> ca.Function:
     f2 = plant.gain.call([x[0], x[2], x[3]])[0]
     both = ca.cse(ca.vertcat(u, f2))
     return ca.Function(name, x, [both[0], both[1]], plant.law.name_in(), ["u", "f2"])
+
+
+_AUX_START = "/* Add prefix to internal symbols */"
+_AUX_END = "/* Configuration this file was compiled with */"
+_KNOWN = {"casadi_real", "casadi_int"}
+
+
+def static_law(source: str, fn_name: str, static_name: str) -> str:
+    """CasADi's body of ``fn_name`` in ``source`` (a generation of that one function with
+    ``static_aux``) as the static function ``static_name``, preceded by the static helpers it
+    uses (``casadi_sq``, ...), without CasADi's prefix macros, its non-static configuration
+    functions and its sparsity patterns (unused there).
+
+    Raises
+    ------
+    ValueError
+        When the text does not have the expected shape, or the body refers to a CasADi name
+        that the extract does not define.
+    """
+    lines = source.split("\n")
+    try:
+        a, b = lines.index(_AUX_START), lines.index(_AUX_END)
+    except ValueError as err:
+        raise ValueError("unexpected CasADi output: no prefix/configuration section") from err
+    aux = "\n".join(line for line in lines[a + 1:b] if not line.startswith("#define casadi_")).strip()
+    m = re.search(rf"^/\* {re.escape(fn_name)}:.*\*/\nstatic int (casadi_f\d+)\(.*?^}}$", source, re.M | re.S)
+    if m is None:
+        raise ValueError(f"unexpected CasADi output: no static body of {fn_name}")
+    body = re.sub(rf"\b{m.group(1)}\b", static_name, m.group(0))
+    text = (aux + "\n\n" if aux else "") + body + "\n"
+    defined = set(re.findall(r"^static \w+ (casadi_\w+)\(", aux, re.M))
+    unknown = set(re.findall(r"\bcasadi_\w+", text)) - _KNOWN - defined
+    exported = [line for line in aux.split("\n") if re.match(r"[A-Za-z_]", line) and not line.startswith("static ")]
+    if unknown or exported:
+        raise ValueError(f"unexpected CasADi output for {fn_name}: undefined {sorted(unknown)}, "
+                         f"non-static {exported}")
+    return text
 
 
 def casadi_sources(name: str, plant: Any) -> CasadiSources:
@@ -96,6 +144,12 @@ def casadi_sources(name: str, plant: Any) -> CasadiSources:
         cg.generate(str(Path(tmp)) + "/")
         source = cast_literals((Path(tmp) / f"{name}_fl.c").read_text())
         header = (Path(tmp) / f"{name}_fl.h").read_text()
+        # the same function alone, helpers static, for the copy that NAME.c inlines
+        cg = ca.CodeGenerator(f"{name}_law.c", {**opts, "with_header": False, "static_aux": True})
+        cg.add(both)
+        cg.generate(str(Path(tmp)) + "/")
+        inlined = static_law(cast_literals((Path(tmp) / f"{name}_law.c").read_text()), f"{name}_law_and_gain",
+                             f"{name}_law_and_gain_sx")
     calls = tuple(f for f in _LIBM if re.search(rf"\b{f}\s*\(", source))
-    return CasadiSources(source=source.rstrip() + "\n", header=header.rstrip() + "\n", libm=calls,
-                         casadi_version=ca.__version__)
+    return CasadiSources(source=source.rstrip() + "\n", header=header.rstrip() + "\n", static_law=inlined,
+                         libm=calls, casadi_version=ca.__version__)

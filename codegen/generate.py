@@ -44,7 +44,7 @@ def render_sources(spec: ControllerSpec, plant: Any, hinf_method: str) -> dict[s
     ctx = template_context(spec, hinf_method)
     law = casadi_sources(name, plant)
     ctx.update(casadi_version=law.casadi_version, casadi_source=law.source, casadi_header=law.header,
-               libm=list(law.libm))
+               casadi_static_law=law.static_law, libm=list(law.libm))
     return {
         f"{name}.h": render("header.h.j2", p, **ctx),
         f"{name}.c": render("source.c.j2", p, **ctx),

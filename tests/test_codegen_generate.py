@@ -10,6 +10,7 @@ import json
 import math
 import shutil
 import struct
+import tempfile
 from pathlib import Path
 
 import jinja2
@@ -163,3 +164,51 @@ def test_drift_check_passes_on_committed_and_fails_on_edit(tmp_path):
     r = run_cli("generate", "configs/paper_rodless.toml", "--check", "--out", copy)
     assert r.returncode == 1
     assert "paper_rodless.c (differs)" in r.stderr and "manifest.json" not in r.stderr
+
+
+def _statements(text: str, header: str) -> list[str]:
+    """The lines of the C function that follows the comment line ``header``, up to its closing brace."""
+    lines = text.split("\n")
+    start = lines.index(header)
+    end = lines.index("}", start)
+    return lines[start + 2:end]
+
+
+@pytest.mark.parametrize("name", sorted(p.name for p in (REPO / "generated").iterdir() if (p / "manifest.json").is_file()))
+def test_inlined_law_is_the_exported_body(name):
+    """NAME.c carries CasADi's body of NAME_law_and_gain as a static function (so that NAME_step
+    inlines it); its statements are those of the function NAME_fl.c exports, which the numerics
+    tests call. Reference: the committed NAME_fl.c, CasADi's first generation."""
+    gen = REPO / "generated" / name
+    header = f"/* {name}_law_and_gain:(s,sdot,p1,p2,u_aux)->(u,f2) */"
+    exported = _statements((gen / f"{name}_fl.c").read_text(), header)
+    src = (gen / f"{name}.c").read_text()
+    inlined = _statements(src, header)
+    assert inlined == exported and len(inlined) > 20
+    assert f"static int {name}_law_and_gain_sx(const casadi_real** arg," in src
+    assert f"{name}_law_and_gain_sx(arg, res, iw, w, 0);" in src and f"{name}_law_and_gain(" not in src
+
+
+def test_static_law_keeps_helpers_static():
+    """CasADi helpers (here casadi_sq, from ``s * s``) come along as static functions; a
+    non-static or undefined CasADi name is refused."""
+    import casadi as ca
+
+    from pneucascade.codegen.casadi_law import static_law
+
+    s, p = ca.SX.sym("s"), ca.SX.sym("p")
+    fn = ca.Function("t_law", [s, p], [s * s + p], ["s", "p"], ["u"])
+    for static_aux in (True, False):
+        with tempfile.TemporaryDirectory() as tmp:
+            cg = ca.CodeGenerator("t_law.c", {"with_header": False, "with_mem": False, "static_aux": static_aux})
+            cg.add(fn)
+            cg.generate(tmp + "/")
+            text = (Path(tmp) / "t_law.c").read_text()
+        if static_aux:
+            out = static_law(text, "t_law", "t_law_sx")
+            assert "static casadi_real casadi_sq(casadi_real x)" in out
+            assert "static int t_law_sx(const casadi_real** arg" in out and "casadi_f0" not in out
+            assert "CASADI_PREFIX" not in out and "casadi_version" not in out and "casadi_s0" not in out
+        else:
+            with pytest.raises(ValueError, match="non-static"):
+                static_law(text, "t_law", "t_law_sx")

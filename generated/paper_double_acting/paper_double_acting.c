@@ -10,7 +10,8 @@
  *      held against the last valve saturation (anti-windup) and clamped to the reachable y;
  *   4. H-infinity: e = y - (dp_ref + ff), u_aux = Cd x + Dd e, x+ = Ad x + Bd e, where ff is
  *      the friction feedforward along the reference velocity (0 when disabled);
- *   5. filtered differentiator for the velocity; (u, f2) = law_and_gain(s, v, p1, p2, u_aux);
+ *   5. filtered differentiator for the velocity; (u, f2) = law_and_gain(s, v, p1, p2, u_aux),
+ *      CasADi's body of paper_double_acting_law_and_gain (see below), inlined;
  *   6. SINGULAR when |f2| < guard (neutral output, states held); else clip u to the valve
  *      range; the H-infinity state is held when it would drive the saturation further.
  * No heap, no stdio, no libm.
@@ -119,6 +120,123 @@ static const paper_double_acting_real_t paper_double_acting_gpc_ke[PAPER_DOUBLE_
 static const paper_double_acting_real_t paper_double_acting_gpc_c_dy[4] = { PAPER_DOUBLE_ACTING_K(78112.4453f), PAPER_DOUBLE_ACTING_K(-95751.3984f), PAPER_DOUBLE_ACTING_K(31178.3379f), PAPER_DOUBLE_ACTING_K(-3065.06104f) };
 static const paper_double_acting_real_t paper_double_acting_gpc_r[3] = { PAPER_DOUBLE_ACTING_K(0.403027058f), PAPER_DOUBLE_ACTING_K(-0.0373324156f), PAPER_DOUBLE_ACTING_K(-0.0170400962f) };
 
+/* CasADi's body of paper_double_acting_law_and_gain (the function that paper_double_acting_fl.c exports), emitted by
+ * the CasADi 3.8.2 CodeGenerator from the same expression graph with its helpers static
+ * (codegen/casadi_law.py), literals cast to casadi_real as in paper_double_acting_fl.c. It is static here so
+ * that the compiler inlines it into paper_double_acting_step: the argument and result pointers below are
+ * then known and CasADi's calling convention costs nothing.
+ * Silenced for it only: -Wunused-parameter (CasADi's fixed signature passes iw, w and mem). */
+#if defined(__GNUC__)
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wunused-parameter"
+#endif
+/* paper_double_acting_law_and_gain:(s,sdot,p1,p2,u_aux)->(u,f2) */
+static int paper_double_acting_law_and_gain_sx(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18;
+  a00=arg[4]? arg[4][0] : 0;
+  a01=((casadi_real)8.0424771931898698e-04);
+  a02=((casadi_real)1.2000000000000000e+00);
+  a03=((casadi_real)1.4067963509103792e-04);
+  a04=arg[0]? arg[0][0] : 0;
+  a05=(a01*a04);
+  a03=(a03+a05);
+  a03=(a02/a03);
+  a05=((casadi_real)8.4148707500000004e+04);
+  a06=-((casadi_real)7.6112625170436030e-02);
+  a07=arg[2]? arg[2][0] : 0;
+  a08=((casadi_real)700000.);
+  a09=(a07/a08);
+  a10=(a06*a09);
+  a11=((casadi_real)2.0779539176588557e-01);
+  a10=(a10+a11);
+  a10=(a10*a09);
+  a12=-((casadi_real)2.1924796994503895e-01);
+  a10=(a10+a12);
+  a10=(a10*a09);
+  a13=((casadi_real)1.0843106433365249e-01);
+  a10=(a10+a13);
+  a10=(a10*a09);
+  a14=-((casadi_real)2.7798700104969074e-02);
+  a10=(a10+a14);
+  a10=(a10*a09);
+  a15=((casadi_real)4.7077911227489007e-03);
+  a10=(a10+a15);
+  a10=(a05*a10);
+  a16=arg[1]? arg[1][0] : 0;
+  a17=(a01*a16);
+  a07=(a07*a17);
+  a10=(a10-a07);
+  a10=(a03*a10);
+  a10=(a01*a10);
+  a07=-((casadi_real)6.9115038378975439e-04);
+  a17=((casadi_real)1.2258406140636070e-04);
+  a18=((casadi_real)6.9115038378975439e-04);
+  a18=(a18*a04);
+  a17=(a17-a18);
+  a02=(a02/a17);
+  a17=arg[3]? arg[3][0] : 0;
+  a08=(a17/a08);
+  a06=(a06*a08);
+  a06=(a06+a11);
+  a06=(a06*a08);
+  a06=(a06+a12);
+  a06=(a06*a08);
+  a06=(a06+a13);
+  a06=(a06*a08);
+  a06=(a06+a14);
+  a06=(a06*a08);
+  a06=(a06+a15);
+  a06=(a05*a06);
+  a16=(a07*a16);
+  a17=(a17*a16);
+  a06=(a06-a17);
+  a06=(a02*a06);
+  a06=(a07*a06);
+  a10=(a10+a06);
+  a00=(a00-a10);
+  a10=-((casadi_real)3.6450495031140742e-02);
+  a06=(a10*a09);
+  a17=((casadi_real)8.3248696212915849e-02);
+  a06=(a06+a17);
+  a06=(a06*a09);
+  a16=-((casadi_real)6.8115738507021364e-02);
+  a06=(a06+a16);
+  a06=(a06*a09);
+  a15=((casadi_real)2.0320588655422835e-02);
+  a06=(a06+a15);
+  a06=(a06*a09);
+  a14=((casadi_real)1.5811271423424710e-03);
+  a06=(a06+a14);
+  a06=(a06*a09);
+  a09=((casadi_real)1.9023772477927746e-03);
+  a06=(a06+a09);
+  a06=(a05*a06);
+  a03=(a03*a06);
+  a01=(a01*a03);
+  a10=(a10*a08);
+  a10=(a10+a17);
+  a10=(a10*a08);
+  a10=(a10+a16);
+  a10=(a10*a08);
+  a10=(a10+a15);
+  a10=(a10*a08);
+  a10=(a10+a14);
+  a10=(a10*a08);
+  a10=(a10+a09);
+  a05=(a05*a10);
+  a02=(a02*a05);
+  a07=(a07*a02);
+  a01=(a01-a07);
+  a00=(a00/a01);
+  if (res[0]!=0) res[0][0]=a00;
+  if (res[1]!=0) res[1][0]=a01;
+  return 0;
+}
+#if defined(__GNUC__)
+#pragma GCC diagnostic pop
+#endif
+
 /* u [V rel. neutral] of the law (paper eq. 10) and its gain f2, from one CasADi function. */
 static paper_double_acting_real_t paper_double_acting_call_law(paper_double_acting_real_t s, paper_double_acting_real_t sdot, paper_double_acting_real_t p1,
                                          paper_double_acting_real_t p2, paper_double_acting_real_t u_aux, paper_double_acting_real_t *f2)
@@ -135,7 +253,7 @@ static paper_double_acting_real_t paper_double_acting_call_law(paper_double_acti
     arg[4] = &u_aux;
     res[0] = &u;
     res[1] = f2;
-    (void)paper_double_acting_law_and_gain(arg, res, iw, w, 0);
+    (void)paper_double_acting_law_and_gain_sx(arg, res, iw, w, 0);
     return u;
 }
 

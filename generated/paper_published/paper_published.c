@@ -10,7 +10,8 @@
  *      held against the last valve saturation (anti-windup) and clamped to the reachable y;
  *   4. H-infinity: e = y - (dp_ref + ff), u_aux = Cd x + Dd e, x+ = Ad x + Bd e, where ff is
  *      the friction feedforward along the reference velocity (0 when disabled);
- *   5. filtered differentiator for the velocity; (u, f2) = law_and_gain(s, v, p1, p2, u_aux);
+ *   5. filtered differentiator for the velocity; (u, f2) = law_and_gain(s, v, p1, p2, u_aux),
+ *      CasADi's body of paper_published_law_and_gain (see below), inlined;
  *   6. SINGULAR when |f2| < guard (neutral output, states held); else clip u to the valve
  *      range; the H-infinity state is held when it would drive the saturation further.
  * No heap, no stdio, no libm.
@@ -114,6 +115,116 @@ static const paper_published_real_t paper_published_gpc_ke[PAPER_PUBLISHED_HORIZ
 static const paper_published_real_t paper_published_gpc_c_dy[4] = { PAPER_PUBLISHED_K(32927090.0f), PAPER_PUBLISHED_K(-44304792.0f), PAPER_PUBLISHED_K(14734663.0f), PAPER_PUBLISHED_K(-1459065.25f) };
 static const paper_published_real_t paper_published_gpc_r[3] = { PAPER_PUBLISHED_K(0.152006477f), PAPER_PUBLISHED_K(-0.0046708174f), PAPER_PUBLISHED_K(-0.00517115137f) };
 
+/* CasADi's body of paper_published_law_and_gain (the function that paper_published_fl.c exports), emitted by
+ * the CasADi 3.8.2 CodeGenerator from the same expression graph with its helpers static
+ * (codegen/casadi_law.py), literals cast to casadi_real as in paper_published_fl.c. It is static here so
+ * that the compiler inlines it into paper_published_step: the argument and result pointers below are
+ * then known and CasADi's calling convention costs nothing.
+ * Silenced for it only: -Wunused-parameter (CasADi's fixed signature passes iw, w and mem). */
+#if defined(__GNUC__)
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wunused-parameter"
+#endif
+/* paper_published_law_and_gain:(s,sdot,p1,p2,u_aux)->(u,f2) */
+static int paper_published_law_and_gain_sx(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17;
+  a00=arg[4]? arg[4][0] : 0;
+  a01=((casadi_real)1.2000000000000000e+00);
+  a02=((casadi_real)1.3263715789784805e-04);
+  a03=((casadi_real)8.0424771931898698e-04);
+  a04=arg[0]? arg[0][0] : 0;
+  a04=(a03*a04);
+  a05=(a02+a04);
+  a05=(a01/a05);
+  a06=((casadi_real)8.4148707500000004e+04);
+  a07=-((casadi_real)7.6112625170436030e-02);
+  a08=arg[2]? arg[2][0] : 0;
+  a09=((casadi_real)700000.);
+  a10=(a08/a09);
+  a11=(a07*a10);
+  a12=((casadi_real)2.0779539176588557e-01);
+  a11=(a11+a12);
+  a11=(a11*a10);
+  a13=-((casadi_real)2.1924796994503895e-01);
+  a11=(a11+a13);
+  a11=(a11*a10);
+  a14=((casadi_real)1.0843106433365249e-01);
+  a11=(a11+a14);
+  a11=(a11*a10);
+  a15=-((casadi_real)2.7798700104969074e-02);
+  a11=(a11+a15);
+  a11=(a11*a10);
+  a16=((casadi_real)4.7077911227489007e-03);
+  a11=(a11+a16);
+  a11=(a06*a11);
+  a17=arg[1]? arg[1][0] : 0;
+  a03=(a03*a17);
+  a08=(a08*a03);
+  a11=(a11-a08);
+  a11=(a05*a11);
+  a02=(a02-a04);
+  a01=(a01/a02);
+  a02=arg[3]? arg[3][0] : 0;
+  a09=(a02/a09);
+  a07=(a07*a09);
+  a07=(a07+a12);
+  a07=(a07*a09);
+  a07=(a07+a13);
+  a07=(a07*a09);
+  a07=(a07+a14);
+  a07=(a07*a09);
+  a07=(a07+a15);
+  a07=(a07*a09);
+  a07=(a07+a16);
+  a07=(a06*a07);
+  a16=-((casadi_real)8.0424771931898698e-04);
+  a16=(a16*a17);
+  a02=(a02*a16);
+  a07=(a07-a02);
+  a07=(a01*a07);
+  a11=(a11-a07);
+  a00=(a00-a11);
+  a11=-((casadi_real)3.6450495031140742e-02);
+  a07=(a11*a10);
+  a02=((casadi_real)8.3248696212915849e-02);
+  a07=(a07+a02);
+  a07=(a07*a10);
+  a16=-((casadi_real)6.8115738507021364e-02);
+  a07=(a07+a16);
+  a07=(a07*a10);
+  a17=((casadi_real)2.0320588655422835e-02);
+  a07=(a07+a17);
+  a07=(a07*a10);
+  a15=((casadi_real)1.5811271423424710e-03);
+  a07=(a07+a15);
+  a07=(a07*a10);
+  a10=((casadi_real)1.9023772477927746e-03);
+  a07=(a07+a10);
+  a07=(a06*a07);
+  a05=(a05*a07);
+  a11=(a11*a09);
+  a11=(a11+a02);
+  a11=(a11*a09);
+  a11=(a11+a16);
+  a11=(a11*a09);
+  a11=(a11+a17);
+  a11=(a11*a09);
+  a11=(a11+a15);
+  a11=(a11*a09);
+  a11=(a11+a10);
+  a06=(a06*a11);
+  a01=(a01*a06);
+  a05=(a05+a01);
+  a00=(a00/a05);
+  if (res[0]!=0) res[0][0]=a00;
+  if (res[1]!=0) res[1][0]=a05;
+  return 0;
+}
+#if defined(__GNUC__)
+#pragma GCC diagnostic pop
+#endif
+
 /* u [V rel. neutral] of the law (paper eq. 10) and its gain f2, from one CasADi function. */
 static paper_published_real_t paper_published_call_law(paper_published_real_t s, paper_published_real_t sdot, paper_published_real_t p1,
                                          paper_published_real_t p2, paper_published_real_t u_aux, paper_published_real_t *f2)
@@ -130,7 +241,7 @@ static paper_published_real_t paper_published_call_law(paper_published_real_t s,
     arg[4] = &u_aux;
     res[0] = &u;
     res[1] = f2;
-    (void)paper_published_law_and_gain(arg, res, iw, w, 0);
+    (void)paper_published_law_and_gain_sx(arg, res, iw, w, 0);
     return u;
 }
 
