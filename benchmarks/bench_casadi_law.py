@@ -70,7 +70,7 @@ def casadi_step(spec, plant) -> tuple[ca.Function, int]:
     v = spec.vel_a * vel + spec.vel_b * (s - s_prev)
     u = plant.law(s, v, p1, p2, u_aux)
     f2 = plant.gain(s, p1, p2)
-    singular = ca.logic_not(ca.logic_or(f2 >= spec.f2_guard, f2 <= -spec.f2_guard))
+    singular = ca.logic_not(f2 >= spec.f2_guard)  # one-sided, as the generated C
     sat = ca.if_else(u > spec.u_max_V, 1, ca.if_else(u < spec.u_min_V, -1, 0))
     hold = ca.logic_or(singular, ca.logic_or(ca.logic_and(sat > 0, dx_u * f2 > 0), ca.logic_and(sat < 0, dx_u * f2 < 0)))
     u_sat = ca.if_else(singular, 0, ca.fmin(ca.fmax(u, spec.u_min_V), spec.u_max_V))

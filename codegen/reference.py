@@ -122,7 +122,7 @@ class ReferenceController:
         u_dm, f2_dm = self._law_and_gain(s, v, p1, p2, u_aux)
         u, f2 = float(u_dm), float(f2_dm)
         status, saturation, hold_x = 0, 0, False
-        if not (f2 >= sp.f2_guard or f2 <= -sp.f2_guard) or math.isnan(u):
+        if not (f2 >= sp.f2_guard) or math.isnan(u):  # one-sided: f2 > 0 in the model
             # singular: neutral output, H-inf state held, GPC move dropped, u_aux reported 0
             u_sat, status, hold_x, u_aux = 0.0, STATUS_SINGULAR, True, 0.0
             dp, ddp = self.dp_ref, 0.0
@@ -146,4 +146,7 @@ class ReferenceController:
             self.theta_prev, self.dp_ref = theta, dp
         if sp.inner_rate_multiple > 1:
             self.phase = 0 if self.phase + 1 >= sp.inner_rate_multiple else self.phase + 1
-        return StepOutput(sp.neutral_V + u_sat, dp_in, u_aux, status)
+        volts = sp.neutral_V + u_sat  # clipped to the absolute range too, as the C
+        volts = sp.neutral_V + sp.u_max_V if volts > sp.neutral_V + sp.u_max_V else volts
+        volts = sp.neutral_V + sp.u_min_V if volts < sp.neutral_V + sp.u_min_V else volts
+        return StepOutput(volts, dp_in, u_aux, status)

@@ -25,7 +25,8 @@ class PlantModel:
     ``law(s, sdot, p1, p2, u_aux) -> u`` [V rel. neutral], unsaturated; ``gain(s, p1, p2) -> f2``;
     ``drift(s, sdot, p1, p2) -> f1``, with ``dy/dt = f1 + f2 u`` and y in Pa
     ("pressure_difference") or N ("force"). ``f2_guard`` [y-unit/(s V)]: ``|f2|`` below this is
-    singular; the generated code then uses ``sign(f2) f2_guard``. ``f2_nominal`` is f2 at mid-stroke
+    singular; so is a negative f2 (the generated code then outputs the neutral voltage and flags
+    UNAME_STATUS_SINGULAR). ``f2_nominal`` is f2 at mid-stroke
     with ``p1 = p2 = (p_supply + p_atm) / 2``. ``design_ode(x, u)``, x = [s, sdot, p1, p2];
     ``sim_ode(x, u, p)`` with ``sim_state_names`` and ``sim_parameter_names``;
     ``sim_nominal_parameters`` from the config's [plant] table.

@@ -173,3 +173,36 @@ def test_each_bad_value_is_flagged_alone(pairs, name: str) -> None:
             assert status == pr.BAD and v == pr.neutral, (which, bad, status, v)
             v, _, _, status = ctl.step(0.0, 4.0e5, 3.5e5, 0.0)
             assert not status & pr.BAD and math.isfinite(v)
+
+
+@pytest.mark.parametrize("precision", ["float", "double"])
+@pytest.mark.parametrize("name", SHIPPED)
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(p1=st.floats(1.0e4, 1.5e6), p2=st.floats(1.0e4, 1.5e6))
+def test_command_never_pushes_the_error_the_wrong_way(pairs, name: str, precision: str, p1: float, p2: float) -> None:
+    """At rest at the set-point, with a large pressure (force) error, the valve command opposes it.
+
+    Independent of the controller's own tables: the sign follows from the physics of eq. (7)
+    (u > 0 fills chamber 1 and exhausts chamber 2, so it raises p1 - p2 and A1 p1 - A2 p2).
+    With dp_ref = 0 on the first call, e = y and |u_aux| = |Dd e| dominates the drift f1, so a
+    command that is neither neutral (SINGULAR) nor opposite to e would drive the error further.
+    The pressures span the whole plausibility range, beyond the valve fit where psi flips sign.
+    """
+    from pneucascade.config import load_config
+
+    pr = pairs[(name, precision)]
+    cyl = load_config(CONFIGS / f"{name}.toml").cylinder
+    force = cyl.type == "double_acting"
+    e = cyl.area_1_m2 * p1 - cyl.area_2_m2 * p2 if force else p1 - p2
+    threshold = 100.0 if force else 1.0e5          # N or Pa: |Dd e| >> |f1| (docs/linearization.md)
+    if abs(e) < threshold:
+        return
+    ctl = pr.ctl
+    ctl.init()
+    ctl.reset(0.0)
+    v, _, _, status = ctl.step(0.0, pr.as_real(p1), pr.as_real(p2), 0.0)
+    assert not status & pr.BAD
+    if status & pr.SING:
+        assert v == pr.neutral
+    else:
+        assert (v - pr.neutral) * e < 0, (p1, p2, e, v, status)

@@ -12,7 +12,7 @@
  *      the friction feedforward along the reference velocity (0 when disabled);
  *   5. filtered differentiator for the velocity; (u, f2) = law_and_gain(s, v, p1, p2, u_aux),
  *      CasADi's body of paper_double_acting_law_and_gain (see below), inlined;
- *   6. SINGULAR when |f2| < guard (neutral output, states held); else clip u to the valve
+ *   6. SINGULAR when f2 < guard (f2 > 0 in the model; neutral output, states held); else clip u to the valve
  *      range; the H-infinity state is held when it would drive the saturation further.
  * No heap, no stdio, no libm.
  */
@@ -290,7 +290,7 @@ void paper_double_acting_step(paper_double_acting_t *c, const paper_double_actin
     const paper_double_acting_real_t theta = in->position;
     const paper_double_acting_real_t p1 = in->p1;
     const paper_double_acting_real_t p2 = in->p2;
-    paper_double_acting_real_t s, f2 = PAPER_DOUBLE_ACTING_K(0.0), dp, dp_in, y, e, u_aux, v, u, u_sat, dx_u;
+    paper_double_acting_real_t s, f2 = PAPER_DOUBLE_ACTING_K(0.0), dp, dp_in, y, e, u_aux, v, u, u_sat, dx_u, volts;
     paper_double_acting_real_t x_new[1];
     int hold_x = 0;
     int32_t saturation = 0;
@@ -389,10 +389,11 @@ void paper_double_acting_step(paper_double_acting_t *c, const paper_double_actin
         x_new[i] = acc;
     }
 
-    /* 6. singular gain (|f2| below its guard, or NaN): neutral output, H-infinity state held,
+    /* 6. singular gain (f2 below its guard: small, negative where the fitted psi has flipped sign
+     *    beyond its fit range, or NaN): neutral output, H-infinity state held,
      *    GPC move dropped. Otherwise clip u to the valve range and hold the H-infinity state
      *    when it would push u further out (u grows with u_aux when f2 > 0). */
-    if (!(f2 >= PAPER_DOUBLE_ACTING_F2_GUARD || f2 <= -PAPER_DOUBLE_ACTING_F2_GUARD) || u != u) {
+    if (!(f2 >= PAPER_DOUBLE_ACTING_F2_GUARD) || u != u) {
         u_sat = PAPER_DOUBLE_ACTING_K(0.0);
         u_aux = PAPER_DOUBLE_ACTING_K(0.0);
         status |= PAPER_DOUBLE_ACTING_STATUS_SINGULAR;
@@ -442,7 +443,11 @@ void paper_double_acting_step(paper_double_acting_t *c, const paper_double_actin
         c->dp_ref = dp;
     }
     c->phase = c->phase + 1u >= PAPER_DOUBLE_ACTING_INNER_RATE_MULTIPLE ? 0u : c->phase + 1u;
-    out->valve_voltage = PAPER_DOUBLE_ACTING_VALVE_NEUTRAL_V + u_sat;
+    /* clip the absolute voltage too: neutral and the relative limits are rounded separately in
+     * the float build, so neutral + u_sat could sit one ulp outside [VALVE_MIN_V, VALVE_MAX_V] */
+    volts = PAPER_DOUBLE_ACTING_VALVE_NEUTRAL_V + u_sat;
+    out->valve_voltage = volts > PAPER_DOUBLE_ACTING_VALVE_MAX_V ? PAPER_DOUBLE_ACTING_VALVE_MAX_V
+                       : volts < PAPER_DOUBLE_ACTING_VALVE_MIN_V ? PAPER_DOUBLE_ACTING_VALVE_MIN_V : volts;
     out->dp_ref = dp_in;
     out->u_aux = u_aux;
     out->status = status;

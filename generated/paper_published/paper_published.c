@@ -12,7 +12,7 @@
  *      the friction feedforward along the reference velocity (0 when disabled);
  *   5. filtered differentiator for the velocity; (u, f2) = law_and_gain(s, v, p1, p2, u_aux),
  *      CasADi's body of paper_published_law_and_gain (see below), inlined;
- *   6. SINGULAR when |f2| < guard (neutral output, states held); else clip u to the valve
+ *   6. SINGULAR when f2 < guard (f2 > 0 in the model; neutral output, states held); else clip u to the valve
  *      range; the H-infinity state is held when it would drive the saturation further.
  * No heap, no stdio, no libm.
  */
@@ -278,7 +278,7 @@ void paper_published_step(paper_published_t *c, const paper_published_in_t *in, 
     const paper_published_real_t theta = in->position;
     const paper_published_real_t p1 = in->p1;
     const paper_published_real_t p2 = in->p2;
-    paper_published_real_t s, f2 = PAPER_PUBLISHED_K(0.0), dp, dp_in, y, e, u_aux, v, u, u_sat, dx_u;
+    paper_published_real_t s, f2 = PAPER_PUBLISHED_K(0.0), dp, dp_in, y, e, u_aux, v, u, u_sat, dx_u, volts;
     paper_published_real_t x_new[1];
     int hold_x = 0;
     int32_t saturation = 0;
@@ -366,10 +366,11 @@ void paper_published_step(paper_published_t *c, const paper_published_in_t *in, 
         x_new[i] = acc;
     }
 
-    /* 6. singular gain (|f2| below its guard, or NaN): neutral output, H-infinity state held,
+    /* 6. singular gain (f2 below its guard: small, negative where the fitted psi has flipped sign
+     *    beyond its fit range, or NaN): neutral output, H-infinity state held,
      *    GPC move dropped. Otherwise clip u to the valve range and hold the H-infinity state
      *    when it would push u further out (u grows with u_aux when f2 > 0). */
-    if (!(f2 >= PAPER_PUBLISHED_F2_GUARD || f2 <= -PAPER_PUBLISHED_F2_GUARD) || u != u) {
+    if (!(f2 >= PAPER_PUBLISHED_F2_GUARD) || u != u) {
         u_sat = PAPER_PUBLISHED_K(0.0);
         u_aux = PAPER_PUBLISHED_K(0.0);
         status |= PAPER_PUBLISHED_STATUS_SINGULAR;
@@ -418,7 +419,11 @@ void paper_published_step(paper_published_t *c, const paper_published_in_t *in, 
         c->theta_prev = theta;
         c->dp_ref = dp;
     }
-    out->valve_voltage = PAPER_PUBLISHED_VALVE_NEUTRAL_V + u_sat;
+    /* clip the absolute voltage too: neutral and the relative limits are rounded separately in
+     * the float build, so neutral + u_sat could sit one ulp outside [VALVE_MIN_V, VALVE_MAX_V] */
+    volts = PAPER_PUBLISHED_VALVE_NEUTRAL_V + u_sat;
+    out->valve_voltage = volts > PAPER_PUBLISHED_VALVE_MAX_V ? PAPER_PUBLISHED_VALVE_MAX_V
+                       : volts < PAPER_PUBLISHED_VALVE_MIN_V ? PAPER_PUBLISHED_VALVE_MIN_V : volts;
     out->dp_ref = dp_in;
     out->u_aux = u_aux;
     out->status = status;
