@@ -8,6 +8,7 @@ numbers. Units are SI; "y" is the linearized output (Pa for "pressure_difference
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -221,5 +222,13 @@ def controller_spec(cfg: Config, plant: Any, synthesis: Any) -> ControllerSpec:
     )
     for field_name in ("hinf_bd", "hinf_cd", "gpc_ke", "gpc_c_dy", "gpc_r"):
         _check_finite(field_name, getattr(spec, field_name))
+    # every embedded number must be a finite value of the C real type
+    limit = 3.4028234e38 if cg.precision == "float" else 1.7976931348623157e308
+    for f in dataclasses.fields(spec):
+        value = getattr(spec, f.name)
+        flat = [v for r in value for v in (r if isinstance(r, tuple) else (r,))] if isinstance(value, tuple) else [value]
+        if any(isinstance(v, float) and not (math.isfinite(v) and abs(v) <= limit) for v in flat):
+            raise ConfigError(source, f"(embedded constant {f.name})",
+                              f"is not a finite {cg.precision}; check the controller.* values it comes from")
     _check_finite("hinf_ad", tuple(v for r in spec.hinf_ad for v in r) + (spec.hinf_dd,))
     return spec

@@ -276,9 +276,9 @@ class Hinf:
 class Gpc:
     """Outer position loop: Generalized Predictive Control on the CARIMA model."""
 
-    N1: int = field(metadata=at_least(1))
-    N2: int = field(metadata=at_least(1))
-    Nu: int = field(metadata=at_least(1))
+    N1: int = field(metadata=between(1, 1000))
+    N2: int = field(metadata=between(1, 1000, doc="prediction horizon; the C holds N2 references"))
+    Nu: int = field(metadata=between(1, 1000))
     lambda_: float = field(metadata=nonnegative(key="lambda", doc="control-increment weight"))
     delta: float = field(metadata=positive(doc="tracking-error weight"))
     equivalent_mass_kg: float | None = field(default=None, metadata=positive(
@@ -302,8 +302,8 @@ class Controller:
     gpc: Gpc
     friction_feedforward_N: float = field(default=0.0, metadata=nonnegative(
         "N", doc="Coulomb friction estimate added to the inner reference along the reference velocity; 0: off"))
-    friction_feedforward_velocity_m_per_s: float = field(default=0.005, metadata=positive(
-        "m/s", doc="reference velocity at which the friction feedforward reaches its full value"))
+    friction_feedforward_velocity_m_per_s: float = field(default=0.005, metadata=between(
+        1e-5, 10.0, "m/s", doc="reference velocity at which the friction feedforward reaches its full value"))
 
     @property
     def inner_rate_multiple(self) -> int:
@@ -389,6 +389,18 @@ class Simulation:
     pid: Pid = field(default_factory=Pid)
 
 
+# Names the C prefix must not take: C99 keywords, and prefixes whose NAME_t is a standard typedef.
+_C_RESERVED = frozenset(
+    "auto break case char const continue default do double else enum extern float for goto if inline int "
+    "long register restrict return short signed sizeof static struct switch typedef union unsigned void "
+    "volatile while bool true false".split())
+_C_TYPEDEFS = frozenset(
+    [f"{u}int{n}_t" for u in ("", "u") for n in (8, 16, 32, 64)]
+    + [f"{u}int_{k}{n}_t" for u in ("", "u") for k in ("least", "fast") for n in (8, 16, 32, 64)]
+    + ["intptr_t", "uintptr_t", "intmax_t", "uintmax_t", "size_t", "ssize_t", "ptrdiff_t", "wchar_t",
+       "wint_t", "max_align_t", "time_t", "clock_t", "off_t", "va_list_t", "casadi_real_t", "casadi_int_t"])
+
+
 @dataclass(frozen=True)
 class Config:
     name: str = field(metadata=spec(doc="C prefix of the generated code"))
@@ -409,6 +421,9 @@ class Config:
     def validate(self) -> tuple[str, str] | None:
         if not self.name.isidentifier() or not self.name.isascii() or self.name != self.name.lower():
             return "name", f"must be a lower-case C identifier such as paper_rodless (got {self.name!r})"
+        if self.name in _C_RESERVED or self.name.startswith("_") or f"{self.name}_t" in _C_TYPEDEFS:
+            return ("name", f"must not be a C keyword, start with '_' or make NAME_t a standard C type "
+                    f"(got {self.name!r}; try e.g. {self.name.strip('_') or 'axis'}_ctl)")
         if self.supply.pressure_Pa + self.plant.supply_pressure_offset_Pa <= self.supply.atmospheric_Pa:
             return ("plant.supply_pressure_offset_Pa", "must keep the simulated supply above atmospheric "
                     f"({self.supply.atmospheric_Pa:g} Pa)")

@@ -91,10 +91,14 @@ CONFIG_CASES = [
     Case("double-acting-without-rod", ("cylinder.rod_diameter_m", "must be > 0 m"),
          sets=("cylinder.rod_diameter_m=0.0",), base=DOUBLE),
     # --- horizons, weights, sample times
-    Case("horizon-zero", ("controller.gpc.N2", "must be >= 1"), sets=("controller.gpc.N2=0",)),
-    Case("horizon-negative", ("controller.gpc.N2", "must be >= 1"), sets=("controller.gpc.N2=-5",)),
-    Case("control-horizon-zero", ("controller.gpc.Nu", "must be >= 1"), sets=("controller.gpc.Nu=0",)),
-    Case("N1-zero", ("controller.gpc.N1", "must be >= 1"), sets=("controller.gpc.N1=0",)),
+    Case("horizon-zero", ("controller.gpc.N2", "must be in [1, 1000]"), sets=("controller.gpc.N2=0",)),
+    Case("horizon-negative", ("controller.gpc.N2", "must be in [1, 1000]"), sets=("controller.gpc.N2=-5",)),
+    Case("name-standard-c-type", ("name", "standard C type"), sets=("name=uint32",)),
+    Case("feedforward-ramp-tiny", ("controller.friction_feedforward_velocity_m_per_s", "must be in [1e-05, 10]"),
+         sets=("controller.friction_feedforward_velocity_m_per_s=1e-40",)),
+    Case("horizon-huge", ("controller.gpc.N2", "must be in [1, 1000]"), sets=("controller.gpc.N2=100000",)),
+    Case("control-horizon-zero", ("controller.gpc.Nu", "must be in [1, 1000]"), sets=("controller.gpc.Nu=0",)),
+    Case("N1-zero", ("controller.gpc.N1", "must be in [1, 1000]"), sets=("controller.gpc.N1=0",)),
     Case("Nu-beyond-N2", ("controller.gpc.Nu", "must be <= N2"), sets=("controller.gpc.Nu=60",)),
     Case("lambda-negative", ("controller.gpc.lambda", "must be >= 0"), sets=("controller.gpc.lambda=-1e-6",)),
     Case("sample-time-not-dividing", ("controller.inner_sample_time_s", "must divide sample_time_s"),
@@ -209,7 +213,7 @@ def test_every_shipped_config_with_a_bad_override_writes_nothing(tmp_path: Path)
     out = tmp_path / "all"
     before = tree_hashes(GENERATED)
     proc = run_cli("generate", "--out", out, "--set", "controller.gpc.N2=0")
-    assert_one_line_error(proc, ("controller.gpc.N2", "must be >= 1"))
+    assert_one_line_error(proc, ("controller.gpc.N2", "must be in [1, 1000]"))
     assert not out.exists()
     assert tree_hashes(GENERATED) == before
 

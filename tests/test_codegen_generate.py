@@ -161,7 +161,8 @@ def test_drift_check_passes_on_committed_and_fails_on_edit(tmp_path):
     shutil.copytree(REPO / "generated", copy)
     victim = copy / "paper_rodless" / "paper_rodless.c"
     victim.write_text(victim.read_text().replace("PAPER_RODLESS_K(0.0)", "PAPER_RODLESS_K(1.0)", 1))
-    r = run_cli("generate", "configs/paper_rodless.toml", "--check", "--out", copy)
+    # with one CONFIG, --out names that config's own folder, for --check as for writing
+    r = run_cli("generate", "configs/paper_rodless.toml", "--check", "--out", copy / "paper_rodless")
     assert r.returncode == 1
     assert "paper_rodless.c (differs)" in r.stderr and "manifest.json" not in r.stderr
 

@@ -106,7 +106,7 @@ def test_syntax_error_and_missing_file(tmp_path) -> None:
         ("cylinder.bore_m=-0.01", "cylinder.bore_m", "must be > 0"),
         ("cylinder.nonsense=1", "cylinder.nonsense", "unknown key"),
         ("controller.gpc.lambda=-1", "controller.gpc.lambda", "must be >= 0"),
-        ("controller.gpc.N2=0", "controller.gpc.N2", "must be >= 1"),
+        ("controller.gpc.N2=0", "controller.gpc.N2", "must be in [1, 1000]"),
         ("cylinder.bore_m.x=1", "cylinder.bore_m", "is not a table"),
         ("justakey", "justakey", "dotted.key=value"),
     ],

@@ -70,3 +70,15 @@ def test_report_renders_every_scenario_controller_and_figure(tmp_path):
     pulse_paper = next(r for r in rows if r[0] == "pulse" and r[1].startswith("paper"))
     assert "0.045" in "".join(pulse_paper) and "0.24" in "".join(pulse_paper)
     assert "meet the paper" in page  # the robustness section's goal fraction
+
+
+def test_report_and_plot_targets_that_cannot_be_written_are_one_line_errors(tmp_path):
+    target = tmp_path / "a_file"
+    target.write_text("keep me")
+    for args, key in ((("report", CONFIGS / "paper_rodless.toml", "--out", target), "--out"),
+                      (("simulate", CONFIGS / "paper_rodless.toml", "--scenario", "pulse", "--plot",
+                        tmp_path / "missing" / "x.png"), "--plot")):
+        proc = run_cli(*args)
+        lines = proc.stderr.strip().splitlines()
+        assert proc.returncode == 2 and len(lines) == 1 and key in lines[0] and "Traceback" not in proc.stderr
+    assert target.read_text() == "keep me"   # nothing written over the user's file

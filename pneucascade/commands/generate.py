@@ -8,13 +8,14 @@ differs, is missing or is extra.
 
 from __future__ import annotations
 
+import subprocess
 import sys
 import tempfile
 from pathlib import Path
 from typing import Any
 
 from ..config import SHIPPED_CONFIGS, Config, configs_dir, load_config
-from ..errors import ConfigError
+from ..errors import ConfigError, UserError
 
 GENERATED = configs_dir().parent / "generated"
 
@@ -41,18 +42,32 @@ def _differences(fresh: Path, committed: Path) -> list[str]:
     return out
 
 
+def _generate(generate: Any, cfg: Any, out: Path) -> Any:
+    """``generate(cfg, out)``, with a failing compiler turned into one line (nothing is written)."""
+    try:
+        return generate(cfg, out)
+    except subprocess.CalledProcessError as err:
+        detail = next((ln.strip() for ln in (err.stderr or "").splitlines() if "error" in ln), "") or \
+            f"exit code {err.returncode}"
+        raise UserError(f"{cfg.name}: the generated C does not compile ({Path(str(err.cmd[0])).name}: "
+                        f"{detail[:200]}); check the config's name and values") from None
+
+
 def run(args: Any) -> int:
     from ..codegen.generate import generate
 
     cfgs = _configs(args)
     if args.check:
+        # the folder that holds NAME/ for every config; with one CONFIG and --out, --out is NAME's own
+        # folder, as when writing
+        single = bool(args.out and args.config)
         base = Path(args.out) if args.out else GENERATED
         bad: list[str] = []
         with tempfile.TemporaryDirectory(prefix="pneucascade-check-") as tmp:
             for cfg in cfgs:
                 fresh = Path(tmp) / cfg.name
-                generate(cfg, fresh)
-                bad += _differences(fresh, base / cfg.name)
+                _generate(generate, cfg, fresh)
+                bad += _differences(fresh, base if single else base / cfg.name)
         if bad:
             print("pneucascade generate --check: generated code is out of date; run `pneucascade generate`:",
                   file=sys.stderr)
@@ -69,7 +84,7 @@ def run(args: Any) -> int:
         if out.exists() and not out.is_dir():  # never replace a user's file by a folder
             raise ConfigError("--out", str(out), "is an existing file; give a folder")
         try:
-            files = generate(cfg, out)
+            files = _generate(generate, cfg, out)
         except OSError as err:  # an unwritable --out: one line, and write_tree leaves nothing behind
             raise ConfigError("--out", str(out), f"cannot be written ({err.strerror or err})") from None
         print(f"{out}: {', '.join(sorted(files))}")

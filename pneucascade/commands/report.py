@@ -14,6 +14,11 @@ def run(args: Any) -> int:
     cfgs = [load_config(p, args.overrides) for p in paths]
     from ..cosim.report import write_report
 
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise ConfigError("--out", args.out, "is a file; give a folder for index.html and its plots")
+    if not out.parent.is_dir():
+        raise ConfigError("--out", args.out, "must be inside an existing folder")
     if args.robustness_samples < 0:
         raise ConfigError("--robustness-samples", str(args.robustness_samples), "must be >= 0 (0: no robustness study)")
     index = write_report(cfgs, Path(args.out), robustness_samples=args.robustness_samples)

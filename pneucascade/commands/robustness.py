@@ -50,12 +50,15 @@ class ProgressBar:
 def _check_args(args: Any) -> None:
     if not 1 <= args.samples <= MAX_SAMPLES:
         raise ConfigError("--samples", str(args.samples), f"must be an integer in [1, {MAX_SAMPLES}]")
-    if args.jobs < 0:
-        raise ConfigError("--jobs", str(args.jobs), "must be >= 0 (0: every local core)")
+    if not 0 <= args.jobs <= 4 * (os.cpu_count() or 1):
+        raise ConfigError("--jobs", str(args.jobs),
+                          f"must be in [0, {4 * (os.cpu_count() or 1)}] (0: every local core)")
     if args.seed < 0:
         raise ConfigError("--seed", str(args.seed), "must be >= 0")
     if args.out and Path(args.out).exists() and not Path(args.out).is_dir():
         raise ConfigError("--out", args.out, "is an existing file; give a folder")
+    if args.out and not Path(args.out).resolve().parent.is_dir():
+        raise ConfigError("--out", args.out, "must be inside an existing folder")
 
 
 def _write_outputs(res: Any, out: Path) -> list[Path]:

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
+from ..errors import ConfigError
 from .common import config_from_args, print_json
 
 
@@ -12,6 +14,10 @@ def run(args: Any) -> int:
 
     get_scenario(args.scenario)          # an unknown name fails before any work
     cfg = config_from_args(args)
+    if args.plot:                         # so is a plot that could not be written
+        plot = Path(args.plot)
+        if plot.is_dir() or not plot.parent.is_dir():
+            raise ConfigError("--plot", args.plot, "must be a PNG file name in an existing folder")
     from ..cosim.run import simulate
 
     impl = args.impl if args.controller == "cascade" else "python"
