@@ -26,7 +26,8 @@ class _Parser(argparse.ArgumentParser):
 
 def _add_config(p: argparse.ArgumentParser, *, optional: bool = False, many: bool = False) -> None:
     if many:
-        p.add_argument("configs", nargs="*", metavar="CONFIG", help="TOML config files (default: the shipped configs)")
+        p.add_argument("configs", nargs="*", metavar="CONFIG",
+                       help="TOML config files (default: configs/paper_rodless.toml and configs/paper_double_acting.toml)")
     elif optional:
         p.add_argument("config", nargs="?", metavar="CONFIG", help="TOML config file (default: every shipped config)")
     else:

@@ -75,6 +75,19 @@ def test_first_move_equals_least_squares_mpc(spec, d, preview):
     model = _published()
     if d:
         model = replace(model, d=d)
+    _check_against_least_squares(model, spec, d, preview)
+
+
+@pytest.mark.parametrize("config", ["paper_rodless", "paper_double_acting"])
+def test_shipped_designs_equal_least_squares_mpc(config):
+    # the shipped tuning (synthesised inner loop, lambda = 1e-8), not only the paper's
+    from pneucascade.synthesis.pipeline import synthesize
+
+    cfg = load_config(CONFIGS / f"{config}.toml")
+    _check_against_least_squares(synthesize(cfg).cascade, cfg.controller.gpc, 0, True)
+
+
+def _check_against_least_squares(model, spec: Gpc, d: int, preview: bool) -> None:
     design = gpc.design_gpc(model, spec)
     Ad, Bd, Cd = _state_space(model, d)
     n = Ad.shape[0]
