@@ -14,7 +14,7 @@ force), so the wanted output rate is
 
 (resp. ``3 lam e'' + 3 lam^2 e' + lam^3 e``) and the valve command is the model's linearizing law
 ``u = (y'_d - f1) / f2`` with f1, f2 from model/ and the same singularity guard as the generated
-code: ``|f2| >= f2_guard``. The velocity comes from the filtered differentiator (the config's
+code, one-sided: ``f2 >= f2_guard``. The velocity comes from the filtered differentiator (the config's
 velocity cutoff), the acceleration from the measured pressures through eq. (5); the reference
 derivatives are the scenario's analytic ones (zero for set-point steps). The command is saturated
 to the valve's range, and the integral is frozen while saturated.
@@ -83,8 +83,8 @@ class SlidingModeController:
         ydot = self.mass / self.a_y * jerk
         f1, f2 = self.terms(s, v, p1, p2)
         f1, f2 = float(f1), float(f2)
-        if abs(f2) < self.guard:
-            f2 = math.copysign(self.guard, f2)
+        if not f2 >= self.guard:   # one-sided, as the generated code: f2 > 0 in the model, and a
+            f2 = self.guard        # negative f2 (fitted psi beyond its range) must not invert u
         u = (ydot - f1) / f2
         cmd = min(max(u, self.u_lo), self.u_hi)
         if cmd == u:
