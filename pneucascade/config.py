@@ -297,7 +297,9 @@ class Controller:
     sample_time_s: float = field(metadata=positive("s", doc="outer (GPC) sample time"))
     inner_sample_time_s: float = field(metadata=positive("s", doc="inner (H-inf) sample time; divides sample_time_s"))
     velocity_cutoff_Hz: float = field(metadata=positive("Hz", doc="filtered differentiator for the encoder"))
-    min_linearizing_gain: float = field(metadata=positive(doc="guard on f2, as a fraction of its nominal value"))
+    min_linearizing_gain: float = field(metadata=between(
+        0.0, 0.5, lo_open=True, doc="guard on f2, as a fraction of its nominal value; f2 stays above 0.7 of "
+        "it over the valve fit, so a larger guard would make the controller singular where it must work"))
     hinf: Hinf
     gpc: Gpc
     friction_feedforward_N: float = field(default=0.0, metadata=nonnegative(

@@ -96,6 +96,8 @@ CONFIG_CASES = [
     Case("name-standard-c-type", ("name", "standard C type"), sets=("name=uint32",)),
     Case("feedforward-ramp-tiny", ("controller.friction_feedforward_velocity_m_per_s", "must be in [1e-05, 10]"),
          sets=("controller.friction_feedforward_velocity_m_per_s=1e-40",)),
+    Case("guard-too-large", ("controller.min_linearizing_gain", "must be in (0, 0.5]"),
+         sets=("controller.min_linearizing_gain=0.8",)),
     Case("horizon-huge", ("controller.gpc.N2", "must be in [1, 1000]"), sets=("controller.gpc.N2=100000",)),
     Case("control-horizon-zero", ("controller.gpc.Nu", "must be in [1, 1000]"), sets=("controller.gpc.Nu=0",)),
     Case("N1-zero", ("controller.gpc.N1", "must be in [1, 1000]"), sets=("controller.gpc.N1=0",)),

@@ -324,12 +324,15 @@ def test_saturation_anti_windup(rodless_double):
 
 
 def test_singular_gain_gives_neutral(tmp_path_factory):
-    """min_linearizing_gain = 100 puts the guard above every reachable |f2|."""
-    b = _prepare(tmp_path_factory, "paper_rodless", "double", "controller.min_linearizing_gain=100")
+    """Chamber pressures beyond the valve fit (well above the supply) where the fitted psi is
+    negative: f2 < 0 below the one-sided guard, so every call is SINGULAR with the neutral voltage."""
+    b = _prepare(tmp_path_factory, "paper_rodless", "double")
     c, r = b.controller(), b.reference()
+    rng = np.random.default_rng(7)
     for row in _random_run(b.spec, 100, seed=7):
+        row[1], row[2] = rng.uniform(1.30e6, 1.45e6, 2)   # within the plausibility limit 1.5e6 Pa
         f2 = float(b.p.plant.gain(b.spec.s_per_load * row[0], row[1], row[2]))
-        assert abs(f2) < b.spec.f2_guard
+        assert f2 < b.spec.f2_guard   # the model's own f2, evaluated independently of the C
         v, dp, ua, st = c.step(*row)
         assert st == STATUS_SINGULAR and v == b.spec.neutral_V
         assert r.step(*row).status == STATUS_SINGULAR
