@@ -11,12 +11,9 @@ import re
 import shutil
 import subprocess
 from pathlib import Path
-from typing import Literal
 
 from ..errors import ToolMissingError
-from .render import SUPPORT
-
-Precision = Literal["float", "double"]
+from .render import SUPPORT, Precision
 
 STRICT_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Wshadow", "-Wdouble-promotion",
                 "-Wconversion", "-Werror")

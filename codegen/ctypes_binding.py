@@ -21,11 +21,11 @@ import ctypes
 import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 
-Precision = Literal["float", "double"]
+from .render import Precision
 
 
 def struct_types(manifest: dict[str, Any], precision: Precision) -> tuple[type, type, type]:

@@ -18,6 +18,7 @@ from typing import Any
 
 from ..config import Config
 from ..errors import ConfigError, ToolMissingError
+from ..jsonsafe import json_safe
 from . import build
 from .casadi_law import casadi_sources
 from .render import render
@@ -85,7 +86,6 @@ def _without_timings(obj: Any) -> Any:
 def manifest(cfg: Config, spec: ControllerSpec, plant: Any, synthesis: Any, files: dict[str, str],
              symbols: list[str], sizes: dict[str, Any]) -> dict[str, Any]:
     """The manifest.json content (plain data; see docs/firmware.md)."""
-    from ..commands.common import _clean
 
     from .ctypes_binding import struct_types
 
@@ -93,7 +93,7 @@ def manifest(cfg: Config, spec: ControllerSpec, plant: Any, synthesis: Any, file
     layout = {"embedded": spec.to_json()}
     structs = {n: ctypes.sizeof(s) for n, s in zip(("NAME_t", "NAME_in_t", "NAME_out_t"),
                                                      struct_types(layout, spec.precision))}
-    return _clean({
+    return json_safe({
         "name": spec.name, "tool_version": spec.tool_version, "config_hash": spec.config_hash,
         "precision": spec.precision,
         "files": [{"name": n, "sha256": hashlib.sha256(files[n].encode()).hexdigest()} for n in sorted(files)],

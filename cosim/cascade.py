@@ -19,17 +19,16 @@ import functools
 import hashlib
 import json
 from pathlib import Path
-from typing import Literal
 
 import numpy as np
 
-from pneucascade.config import Config, Plant, config_hash
+from pneucascade.codegen.render import Precision
+from pneucascade.config import Config, Plant, config_hash, repo_root
 
 from .plant import cache_dir
 from .scenarios import Scenario
 
-Precision = Literal["float", "double"]
-REPO = Path(__file__).resolve().parent.parent
+REPO = repo_root()
 _IGNORED = ("config_hash", "tool_version", "description")
 
 
@@ -70,17 +69,13 @@ def generated_dir(cfg: Config) -> tuple[Path, dict, bool]:
         man = json.loads(man_path.read_text())
         if man.get("precision") == spec.precision and _same_numbers(man.get("embedded", {}), spec.to_json()):
             return committed, man, True
-    from pneucascade.codegen.generate import render_sources
+    from pneucascade.codegen.generate import render_sources, write_tree
 
     files = render_sources(spec, plant, str(getattr(syn.hinf, "method", "tustin")))
     digest = hashlib.sha256("".join(f"{k}\0{files[k]}" for k in sorted(files)).encode()).hexdigest()[:20]
     out = cache_dir() / f"gen-{digest}" / spec.name
     if not (out / f"{spec.name}.c").exists():
-        tmp = out.parent / f".tmp-{spec.name}"
-        tmp.mkdir(parents=True, exist_ok=True)
-        for fname, text in files.items():
-            (tmp / fname).write_text(text, encoding="utf-8", newline="\n")
-        tmp.rename(out)
+        write_tree(out, files)   # atomic: a concurrent run sees the folder complete or not at all
     return out, {"name": spec.name, "horizon": spec.horizon, "embedded": spec.to_json()}, False
 
 
