@@ -23,7 +23,9 @@ from pneucascade.codegen.ctypes_binding import CHandles
 from .plant import CompiledPlant
 from .sensors import SensorModel
 
-LOG_COLUMNS = 7   # theta, theta_measured, p1, p2, y_ref, volts, volts_applied (as cosim.loop)
+# theta, theta_measured, p1, p2, y_ref, volts, volts_applied, p1_measured, p2_measured, status
+# (cosim.loop.LOG_NAMES; csrc/loop.c writes the same row)
+LOG_COLUMNS = 10
 
 
 class CtrlLayout(ctypes.Structure):
@@ -59,7 +61,8 @@ def run_compiled(plant: CompiledPlant, handles: CHandles, multiple: int, x: np.n
 
     ``x`` (float64, the plant state at t_0) is advanced in place; ``params`` (n, n_params) and
     ``noise`` (n, 2) [Pa] are per sample; ``ref_ext`` [load units] is the reference on the loop's
-    grid extended by the preview (``multiple * (horizon + 1)`` samples); ``log`` (n, 7) is filled.
+    grid extended by the preview (``multiple * (horizon + 1)`` samples); ``log`` (n, LOG_COLUMNS) is
+    filled, row by row as :data:`cosim.loop.LOG_NAMES` (the status word as a double).
     The controller must already be reset. Returns (samples completed: n, or the index of the
     sample at which the plant state became non-finite; OR of the status words; wall time [s]).
     """

@@ -9,7 +9,12 @@ Timing of sample ``k`` (``t_k = k Ts``):
    sample earlier (one-sample computation delay; ``V_{-1}`` is the neutral voltage);
 4. the plant advances one sample (compiled RK4, :mod:`cosim.plant`).
 
-The logged output is the true plant state at ``t_k``.
+The logged output is the true plant state at ``t_k``, beside what the controller saw (the
+encoder reading, the measured pressures) and its status word of sample ``k``.
+
+Payload (issue 10): ``payload_kg`` is put at the tip in the testbed (on top of the scenario's and
+``[plant]``'s added mass) and told to the controller through its optional ``set_payload(kg)``,
+called after ``reset`` and before the first step. A controller without it is not told.
 
 Two engines run these steps: a Python loop (any :class:`LoopController`: the baselines, the
 Python reference) and, for the cascade in generated C, the compiled loop of :mod:`cosim.cloop`
@@ -34,6 +39,10 @@ from .scenarios import Scenario
 from .sensors import SensorModel
 
 Impl = Literal["generated-c", "python"]
+# columns of the per-sample log, the same in the compiled loop (csrc/loop.c, cloop.py)
+LOG_NAMES = ("theta", "theta_measured", "p1", "p2", "y_ref", "volts", "volts_applied", "p1_measured",
+             "p2_measured", "status")
+LOG_COLUMNS = len(LOG_NAMES)
 Engine = Literal["auto", "c", "python"]
 
 
@@ -49,6 +58,11 @@ class LoopController(Protocol):
     def step(self, k: int, position: float, p1: float, p2: float) -> tuple[float, float]:
         """Sample ``k``: return (valve voltage [V, absolute], inner reference or NaN)."""
 
+    # Optional, looked up with getattr:
+    #   set_payload(kg: float) -> None   the payload [kg] at the tip, called after reset
+    #   status_or: int                   OR of the status words; the Python loop reads the word
+    #                                    of each sample by zeroing it before the step
+
 
 @dataclass(frozen=True)
 class SimResult:
@@ -59,6 +73,12 @@ class SimResult:
     ``y`` is the linearized output (``p1 - p2`` [Pa] or ``A1 p1 - A2 p2`` [N]) of the true
     pressures, ``y_ref`` the controller's inner reference (NaN for the baselines), ``volts`` the
     commanded and ``volts_applied`` the DAC output applied over the sample [V, absolute].
+    ``theta_measured`` [rad] is the encoder reading (same scaling as ``theta``), ``p1_measured``,
+    ``p2_measured`` [Pa abs] the pressures the controller saw (noise and offset included),
+    ``status`` the controller's status word of each sample (0 for a controller without one).
+    ``supply_air_kg`` [kg] is the air drawn from the supply over the run (the testbed's meter
+    state at the end), ``payload_kg`` [kg] the payload put at the tip and told to the controller,
+    ``payload_told`` whether the controller had ``set_payload``.
     ``engine`` says which loop ran ("c" or "python"); ``wall_seconds`` times the loop only.
     """
 
@@ -76,6 +96,12 @@ class SimResult:
     y_unit: str
     wall_seconds: float
     engine: str = "python"
+    p1_measured: np.ndarray | None = None
+    p2_measured: np.ndarray | None = None
+    status: np.ndarray | None = None
+    supply_air_kg: float = math.nan
+    payload_kg: float = 0.0
+    payload_told: bool = False
 
     @property
     def realtime_factor(self) -> float:
@@ -110,11 +136,13 @@ def balanced_rest_state(cfg: Config, sim_ode: ca.Function, x_rest: np.ndarray, p
 
 def run_loop(cfg: Config, plant: CompiledPlant, sim_ode: ca.Function, x0: np.ndarray, p_nominal: np.ndarray,
              scenario: Scenario, controller: LoopController, sensors: SensorModel, seed: int,
-             linearized_output: Literal["pressure_difference", "force"], engine: Engine = "auto") -> SimResult:
+             linearized_output: Literal["pressure_difference", "force"], engine: Engine = "auto",
+             payload_kg: float = 0.0) -> SimResult:
     """Run ``scenario`` in closed loop with ``controller``; see the module docstring for timing.
 
     ``engine``: "c" (the compiled loop; only for a controller whose ``c_target()`` is not None),
-    "python", or "auto" (C when available)."""
+    "python", or "auto" (C when available). ``payload_kg`` [kg]: at the tip in the testbed and
+    told to the controller (module docstring)."""
     ts = cfg.controller.inner_sample_time_s
     n = int(round(scenario.duration_s / ts))
     t = np.arange(n) * ts
@@ -124,14 +152,14 @@ def run_loop(cfg: Config, plant: CompiledPlant, sim_ode: ca.Function, x0: np.nda
     # plant parameters per sample: the scenario's tip mass on top of [plant].added_tip_mass_kg
     tip = np.array([scenario.tip_mass(tk) for tk in t])
     params = np.repeat(p_nominal[None, :].astype(float), n, axis=0)
-    params[:, 0] += tip
+    params[:, 0] += tip + payload_kg
     params = np.ascontiguousarray(params)
     noise = sensors.pressure_noise(n, seed)
     x = np.ascontiguousarray(balanced_rest_state(cfg, sim_ode, x0, params[0]), dtype=float)
     a1, a2 = cfg.cylinder.area_1_m2, cfg.cylinder.area_2_m2
     c1, c2 = (1.0, 1.0) if linearized_output == "pressure_difference" else (a1, a2)
     neutral = cfg.valve.neutral_voltage_V
-    log = np.empty((n, 7))   # theta, theta_meas, p1, p2, y_ref, volts, volts_applied
+    log = np.empty((n, LOG_COLUMNS))
     advance, h, n_sub = plant.advance_ptr()
     p_addr, p_stride = params.ctypes.data, params.strides[0]
     x_addr = x.ctypes.data
@@ -139,6 +167,9 @@ def run_loop(cfg: Config, plant: CompiledPlant, sim_ode: ca.Function, x0: np.nda
     step = controller.step
     theta0 = x[0] / scale
     controller.reset(encoder(theta0 * coord))
+    set_payload = getattr(controller, "set_payload", None)
+    if set_payload is not None:
+        set_payload(payload_kg)
     v_applied = dac(neutral)
     target = getattr(controller, "c_target", lambda: None)()
     if engine == "c" and target is None:
@@ -156,18 +187,29 @@ def run_loop(cfg: Config, plant: CompiledPlant, sim_ode: ca.Function, x0: np.nda
     else:
         engine = "python"
         start = time.perf_counter()
+        has_status = hasattr(controller, "status_or")
+        status_or = 0
         for k in range(n):
             s, p1, p2 = x[0], x[2], x[3]
             pos = encoder(s / scale * coord)
-            volts, y_ref = step(k, pos, p1 + noise[k, 0], p2 + noise[k, 1])
-            log[k] = (s / scale, pos / coord, p1, p2, y_ref, volts, v_applied)
+            p1m, p2m = p1 + noise[k, 0], p2 + noise[k, 1]
+            if has_status:
+                controller.status_or = 0
+            volts, y_ref = step(k, pos, p1m, p2m)
+            word = controller.status_or if has_status else 0
+            status_or |= word
+            log[k] = (s / scale, pos / coord, p1, p2, y_ref, volts, v_applied, p1m, p2m, word)
             if advance(x_addr, v_applied - neutral, p_addr + k * p_stride, h, n_sub):
                 raise FloatingPointError(f"the plant state became non-finite at t = {t[k]:.4f} s")
             v_applied = dac(volts)
         wall = time.perf_counter() - start
+        if has_status:
+            controller.status_or = status_or
     p1s, p2s = log[:, 2], log[:, 3]
     return SimResult(t=t, reference=reference, theta=log[:, 0], theta_measured=log[:, 1], p1=p1s, p2=p2s,
                      y=c1 * p1s - c2 * p2s, y_ref=log[:, 4], volts=log[:, 5], volts_applied=log[:, 6],
                      tip_mass_kg=params[:, 0] - p_nominal[0] + cfg.plant.added_tip_mass_kg + cfg.load.tip_mass_kg,
                      y_unit="Pa" if linearized_output == "pressure_difference" else "N", wall_seconds=wall,
-                     engine=engine)
+                     engine=engine, p1_measured=log[:, 7], p2_measured=log[:, 8],
+                     status=log[:, 9].astype(np.uint32), supply_air_kg=float(x[-1]), payload_kg=float(payload_kg),
+                     payload_told=set_payload is not None)

@@ -6,13 +6,27 @@ edge, or after the end of a chirp, until the next change):
 * ``rise_time_s``: 10 % to 90 % of the step, first crossings, linearly interpolated between
   samples; the worst (largest) over the edges.
 * ``settling_time_s``: from the edge until the output last leaves the band of +-2 % of the step
-  around the new set-point (interpolated); worst over the edges; ``inf`` if never settled.
-* ``overshoot_pct``: largest excursion beyond the new set-point, in % of the step; worst.
+  around the new set-point (interpolated); worst (longest) over all the scenario's edges;
+  ``inf`` if never settled.
+* ``overshoot_pct``: largest excursion beyond the new set-point, in % of the step; worst over
+  all the scenario's edges.
 * ``steady_state_error_deg``: ``|mean(reference - output)|`` over the last ``WINDOW_S`` of each
   plateau; worst over the plateaus.
 * ``limit_cycle_deg``: half the peak-to-peak output over the same windows; worst.
 * ``rms_error_deg``, ``max_error_deg``: over the whole run (reference steps included).
 * ``saturation_fraction``: share of samples whose commanded voltage is at a valve limit.
+* ``valve_total_variation_V_per_s``: ``sum |v(k) - v(k-1)|`` of the commanded voltage over every
+  pair of consecutive logged samples (the controller rate), divided by the time those pairs span,
+  ``(n - 1) Ts`` (the run's duration less one sample): the mean slew of the command. A ramp of
+  ``a`` V/s gives ``a``; a square wave of amplitude ``A`` V and frequency ``f`` gives ``4 A f``.
+* ``valve_jump_fraction``: share of those pairs with ``|v(k) - v(k-1)| > JUMP_V`` (1 V).
+* ``plateau_valve_total_variation_V_per_s``: the same total variation over the steady-state
+  windows (below): the sum over the windows of ``sum |dv|`` (pairs inside a window) divided by the
+  sum of the windows' spans ``(m_i - 1) Ts``. ``plateau_valve_tv_V_per_s`` (not in the JSON) holds
+  each window's own value; its maximum is the worst-window variant.
+* ``air_consumption_NL``: the air drawn from the supply over the run [normal litres, ANR,
+  ISO 8778]: the testbed's supply-air meter [kg] (model/cylinder.py) divided by the reference
+  density ``air.reference_density_kg_per_m3``, times 1000. ``None`` when the run has no meter.
 
 Step metrics are ``None`` for a run without edges (the chirp). The output is the true arm angle
 of the simulated plant, not the quantised encoder reading.
@@ -31,6 +45,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 WINDOW_S = 0.5      # s, steady-state window at the end of each plateau
+JUMP_V = 1.0        # V, a valve command step larger than this counts as a jump
 BAND = 0.02         # settling band, fraction of the step
 RAD2DEG = 180.0 / math.pi
 
@@ -58,13 +73,18 @@ class Metrics:
     max_error_deg: float
     saturation_fraction: float
     limit_cycle_deg: float | None
+    valve_total_variation_V_per_s: float = math.nan
+    valve_jump_fraction: float = math.nan
+    plateau_valve_total_variation_V_per_s: float | None = None
+    air_consumption_NL: float | None = None
     edges: tuple[EdgeMetrics, ...] = ()
     plateau_errors_deg: tuple[float, ...] = ()
+    plateau_valve_tv_V_per_s: tuple[float, ...] = ()
 
     def to_json(self) -> dict:
         d = asdict(self)
-        d.pop("edges")
-        d.pop("plateau_errors_deg")
+        for key in ("edges", "plateau_errors_deg", "plateau_valve_tv_V_per_s"):
+            d.pop(key)
         return d
 
 
@@ -102,9 +122,29 @@ def edge_metrics(t: np.ndarray, y: np.ndarray, t0: float, t_end: float, y_from: 
                        overshoot_pct=overshoot)
 
 
+def valve_total_variation(volts: np.ndarray, ts: float) -> float:
+    """``sum |v(k) - v(k-1)| / ((n - 1) ts)`` [V/s] of ``volts`` [V] sampled every ``ts`` [s]."""
+    if volts.size < 2:
+        return math.nan
+    return float(np.sum(np.abs(np.diff(volts)))) / ((volts.size - 1) * ts)
+
+
+def valve_jump_fraction(volts: np.ndarray, jump_V: float = JUMP_V) -> float:
+    """Share of consecutive pairs of ``volts`` [V] that differ by more than ``jump_V`` [V]."""
+    if volts.size < 2:
+        return math.nan
+    return float(np.mean(np.abs(np.diff(volts)) > jump_V))
+
+
+def air_normal_litres(mass_kg: float, reference_density_kg_per_m3: float) -> float:
+    """Air mass [kg] in normal litres (ANR, ISO 8778): ``mass / rho0 * 1000``."""
+    return mass_kg / reference_density_kg_per_m3 * 1000.0
+
+
 def compute_metrics(t: np.ndarray, reference: np.ndarray, output: np.ndarray, volts: np.ndarray,
                     v_min: float, v_max: float, edges: list[tuple[float, float, float]],
-                    plateau_starts: list[float], preview_s: float = 0.0) -> Metrics:
+                    plateau_starts: list[float], preview_s: float = 0.0,
+                    air_consumption_NL: float | None = None) -> Metrics:
     """Metrics of a run.
 
     Parameters
@@ -118,19 +158,23 @@ def compute_metrics(t: np.ndarray, reference: np.ndarray, output: np.ndarray, vo
         chirp); each lasts until the next start or the end of the run
     preview_s : how far ahead [s] the controller sees the reference; windows that end at a
         following set-point change end this much earlier
+    air_consumption_NL : the run's supply air [NL] (see :func:`air_normal_litres`), passed through
     """
     err = reference - output
     rms = float(np.sqrt(np.mean(err**2))) * RAD2DEG
     mx = float(np.max(np.abs(err))) * RAD2DEG
     tol = 1e-9 * (v_max - v_min)
     sat = float(np.mean((volts <= v_min + tol) | (volts >= v_max - tol)))
-    t_end = float(t[-1]) + (float(t[1] - t[0]) if t.size > 1 else 0.0)
+    ts = float(t[1] - t[0]) if t.size > 1 else 0.0
+    t_end = float(t[-1]) + ts
+    tv = valve_total_variation(volts, ts) if ts > 0 else math.nan
+    jumps = valve_jump_fraction(volts)
     ems = []
     for i, (t0, a, b) in enumerate(edges):
         nxt = edges[i + 1][0] - preview_s if i + 1 < len(edges) else t_end
         ems.append(edge_metrics(t, output, t0, nxt, a, b))
     starts = sorted(plateau_starts)
-    sse, lc = [], []
+    sse, lc, w_tv, w_sum, w_span = [], [], [], 0.0, 0.0
     for i, t0 in enumerate(starts):
         t1 = starts[i + 1] - preview_s if i + 1 < len(starts) else t_end
         sel = (t >= max(t0, t1 - WINDOW_S) - 1e-12) & (t < t1 - 1e-12)
@@ -138,9 +182,16 @@ def compute_metrics(t: np.ndarray, reference: np.ndarray, output: np.ndarray, vo
             continue
         sse.append(abs(float(np.mean(err[sel]))) * RAD2DEG)
         lc.append(0.5 * float(np.ptp(output[sel])) * RAD2DEG)
+        dv = float(np.sum(np.abs(np.diff(volts[sel]))))
+        span = (np.count_nonzero(sel) - 1) * ts
+        w_tv.append(dv / span)
+        w_sum, w_span = w_sum + dv, w_span + span
     worst = (lambda xs: max(xs) if xs else None)
     return Metrics(
         rise_time_s=worst([e.rise_time_s for e in ems]), settling_time_s=worst([e.settling_time_s for e in ems]),
         overshoot_pct=worst([e.overshoot_pct for e in ems]), steady_state_error_deg=worst(sse),
         rms_error_deg=rms, max_error_deg=mx, saturation_fraction=sat, limit_cycle_deg=worst(lc),
-        edges=tuple(ems), plateau_errors_deg=tuple(sse))
+        valve_total_variation_V_per_s=tv, valve_jump_fraction=jumps,
+        plateau_valve_total_variation_V_per_s=(w_sum / w_span) if w_span > 0 else None,
+        air_consumption_NL=air_consumption_NL, edges=tuple(ems), plateau_errors_deg=tuple(sse),
+        plateau_valve_tv_V_per_s=tuple(w_tv))

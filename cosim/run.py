@@ -19,7 +19,7 @@ from pneucascade import schema
 from pneucascade.errors import ConfigError
 
 from .loop import Engine, Impl, SimResult, angle_to_load, run_loop
-from .metrics import Metrics, compute_metrics
+from .metrics import Metrics, air_normal_litres, compute_metrics
 from .plant import CompiledPlant
 from .scenarios import Scenario, get_scenario
 from .sensors import sensor_model
@@ -39,10 +39,12 @@ class Run:
     result: SimResult
     metrics: Metrics
     design_overrides: tuple[str, ...]
+    payload_kg: float = 0.0
 
     def to_json(self) -> dict:
         return {"config": self.config_name, "scenario": self.scenario.name, "controller": self.controller,
                 "controller_impl": self.controller_impl, "design_overrides": list(self.design_overrides),
+                "payload_kg": self.payload_kg, "payload_told": self.result.payload_told,
                 "metrics": self.metrics.to_json(), "wall_seconds": self.result.wall_seconds,
                 "realtime_factor": self.result.realtime_factor, "loop": self.result.engine}
 
@@ -79,9 +81,36 @@ def compiled_plant(cfg: Config) -> CompiledPlant:
     return _compiled(config_hash(cfg), cfg)
 
 
+def check_payload(cfg: Config, payload_kg: float) -> float:
+    """``payload_kg`` as a float when it is finite and in ``[0, load.max_payload_kg]``; raises
+    :class:`ConfigError` naming ``--payload-kg`` otherwise."""
+    hi = cfg.load.max_payload_kg
+    try:
+        m = float(payload_kg)
+    except (TypeError, ValueError):
+        m = math.nan
+    if not (math.isfinite(m) and 0.0 <= m <= hi):
+        raise ConfigError("--payload-kg", str(payload_kg),
+                          f"must be a finite mass in [0, {hi:g}] kg (load.max_payload_kg)")
+    return m
+
+
+def told_design_config(design_cfg: Config, payload_kg: float) -> Config:
+    """The baselines' design config when told the payload: ``load.tip_mass_kg`` + ``payload_kg``."""
+    if payload_kg == 0.0:
+        return design_cfg
+    return with_overrides(design_cfg, (f"load.tip_mass_kg={design_cfg.load.tip_mass_kg + payload_kg!r}",),
+                          "--payload-kg")
+
+
 def make_controller(cfg: Config, design_cfg: Config, scenario: Scenario, controller: ControllerName,
-                    impl: Impl, n: int, precision: Literal["float", "double"] | None = None):
-    """The controller object for the loop (see :class:`cosim.loop.LoopController`)."""
+                    impl: Impl, n: int, precision: Literal["float", "double"] | None = None,
+                    payload_kg: float = 0.0):
+    """The controller object for the loop (see :class:`cosim.loop.LoopController`).
+
+    ``payload_kg`` [kg] told to a baseline: the sliding mode's model (``plant_model``) is built with
+    ``load.tip_mass_kg`` increased by it; the PID has no model mass, so telling it changes nothing.
+    The cascade is told at run time, through ``set_payload`` (:func:`cosim.loop.run_loop`)."""
     import numpy as np
 
     ts = cfg.controller.inner_sample_time_s
@@ -102,7 +131,7 @@ def make_controller(cfg: Config, design_cfg: Config, scenario: Scenario, control
     if controller == "sliding-mode":
         from .sliding_mode import SlidingModeController
 
-        return SlidingModeController(cfg, plant_model(design_cfg), ref, der)
+        return SlidingModeController(cfg, plant_model(told_design_config(design_cfg, payload_kg)), ref, der)
     raise ConfigError("--controller", controller, f"must be one of {', '.join(CONTROLLERS)}")
 
 
@@ -114,7 +143,7 @@ def preview_seconds(cfg: Config) -> float:
 
 def simulate(cfg: Config, scenario_name: str, controller: ControllerName = "cascade",
              impl: Impl | None = None, precision: Literal["float", "double"] | None = None,
-             engine: Engine = "auto") -> Run:
+             engine: Engine = "auto", payload_kg: float = 0.0) -> Run:
     """Run one scenario in closed loop.
 
     ``cfg`` is the testbed as configured (its ``[plant]`` deviations affect only the simulated
@@ -123,7 +152,13 @@ def simulate(cfg: Config, scenario_name: str, controller: ControllerName = "casc
     for the baselines; ``precision`` of the C build defaults to ``codegen.precision``. ``engine``
     of the loop: "auto" runs the cascade in generated C in the compiled loop (:mod:`cosim.cloop`),
     everything else in the Python loop; "python" forces the Python loop (see :func:`run_loop`).
+
+    ``payload_kg`` [kg, 0 to ``load.max_payload_kg``] is put at the tip in the testbed (on top of
+    the scenario's and ``[plant]``'s added mass) and told to the controller: the cascade through
+    its ``set_payload`` when it has one, the sliding mode through its model mass (see
+    :func:`make_controller`). ``--set plant.added_tip_mass_kg=M`` is the mass it is not told.
     """
+    payload_kg = check_payload(cfg, payload_kg)
     scenario = get_scenario(scenario_name)
     impl = impl or ("generated-c" if controller == "cascade" else "python")
     design_cfg = with_overrides(cfg, scenario.design_overrides)
@@ -131,12 +166,15 @@ def simulate(cfg: Config, scenario_name: str, controller: ControllerName = "casc
     model = plant_model(sim_cfg)
     plant = compiled_plant(sim_cfg)
     n = int(round(scenario.duration_s / sim_cfg.controller.inner_sample_time_s))
-    ctrl = make_controller(sim_cfg, design_cfg, scenario, controller, impl, n, precision)
+    ctrl = make_controller(sim_cfg, design_cfg, scenario, controller, impl, n, precision, payload_kg)
     x0 = model.sim_rest_state(sim_cfg, 0.0, model.sim_nominal_parameters)
     result = run_loop(sim_cfg, plant, model.sim_ode, x0, model.sim_nominal_parameters, scenario, ctrl,
-                      sensor_model(sim_cfg), sim_cfg.simulation.seed, model.linearized_output, engine)
+                      sensor_model(sim_cfg), sim_cfg.simulation.seed, model.linearized_output, engine,
+                      payload_kg=payload_kg)
     metrics = compute_metrics(result.t, result.reference, result.theta, result.volts,
                               cfg.valve.min_voltage_V, cfg.valve.max_voltage_V, scenario.edges(),
-                              scenario.plateau_starts(), preview_s=preview_seconds(design_cfg))
+                              scenario.plateau_starts(), preview_s=preview_seconds(design_cfg),
+                              air_consumption_NL=air_normal_litres(result.supply_air_kg,
+                                                                   cfg.air.reference_density_kg_per_m3))
     return Run(config_name=cfg.name, scenario=scenario, controller=controller, controller_impl=impl,
-               result=result, metrics=metrics, design_overrides=scenario.design_overrides)
+               result=result, metrics=metrics, design_overrides=scenario.design_overrides, payload_kg=payload_kg)

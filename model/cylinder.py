@@ -2,8 +2,11 @@
 
 Design state ``x = [s, sdot, p1, p2]`` ([m, m/s, Pa abs, Pa abs]), input ``u`` [V rel. neutral].
 
-Testbed state ``x = [s, sdot, p1, p2, x_v]`` (first-order spool) or
-``[s, sdot, p1, p2, x_v, xdot_v]`` (second-order spool), spool in volts-equivalent [V], [V/s].
+Testbed state ``x = [s, sdot, p1, p2, x_v, m_air]`` (first-order spool) or
+``[s, sdot, p1, p2, x_v, xdot_v, m_air]`` (second-order spool), spool in volts-equivalent [V],
+[V/s]; ``m_air`` [kg] (``supply_air_kg``, last) integrates the mass flow drawn from the supply
+(:func:`valve.supply_mass_flow`, both supply edges). It feeds nothing back: it is a meter, zero
+in :func:`sim_rest_state`, for the ``air_consumption_NL`` metric.
 Testbed parameter vector ``p`` (plant deviations, see :data:`SIM_PARAMETERS`):
 
 0. ``added_tip_mass_kg`` [kg], on top of ``load.tip_mass_kg``;
@@ -22,6 +25,7 @@ from ..config import Config
 from . import chamber, mechanics, valve
 
 DESIGN_STATES = ("s_m", "sdot_m_per_s", "p1_Pa", "p2_Pa")
+AIR_STATE = "supply_air_kg"   # the last testbed state, see the module docstring
 SIM_PARAMETERS = ("added_tip_mass_kg", "supply_pressure_Pa", "friction_scale", "valve_flow_scale",
                   "dead_volume_scale")
 
@@ -29,7 +33,7 @@ SIM_PARAMETERS = ("added_tip_mass_kg", "supply_pressure_Pa", "friction_scale", "
 def sim_state_names(cfg: Config) -> tuple[str, ...]:
     """Names (with units) of the testbed states, in order."""
     spool = ("spool_V",) if valve.spool_state_size(cfg) == 1 else ("spool_V", "spool_rate_V_per_s")
-    return DESIGN_STATES + spool
+    return DESIGN_STATES + spool + (AIR_STATE,)
 
 
 def nominal_sim_parameters(cfg: Config) -> np.ndarray:
@@ -75,7 +79,8 @@ def build_sim_ode(cfg: Config) -> ca.Function:
     p = ca.SX.sym("p", len(SIM_PARAMETERS))
     added_mass, p_supply, fric, flow_scale, dead_scale = (p[i] for i in range(5))
     s, sdot, p1, p2 = x[0], x[1], x[2], x[3]
-    spool = [x[i] for i in range(4, n)]
+    n_spool = valve.spool_state_size(cfg)
+    spool = [x[i] for i in range(4, 4 + n_spool)]   # x[n - 1] is the air meter
     a1, a2 = chamber.piston_areas(cfg)
     v10, v20 = chamber.mid_stroke_volumes(cfg, dead_scale)
     v1, v2 = chamber.chamber_volumes(s, a1, a2, v10, v20)
@@ -87,13 +92,15 @@ def build_sim_ode(cfg: Config) -> ca.Function:
     dp2 = chamber.pressure_rate(p2, v2, -a2 * sdot, q2, **_air(cfg))
     tip = cfg.load.tip_mass_kg + added_mass
     sddot = mechanics.sim_acceleration(cfg, s, sdot, p1, p2, tip_mass_kg=tip, friction_scale=fric)
-    xdot = ca.vertcat(sdot, sddot, dp1, dp2, *valve.spool_rates(cfg, spool, u))
+    air = valve.supply_mass_flow(cfg, spool[0], p1, p2, p_supply, flow_scale)
+    xdot = ca.vertcat(sdot, sddot, dp1, dp2, *valve.spool_rates(cfg, spool, u), air)
     return ca.Function("sim_ode", [x, u, p], [xdot], ["x", "u", "p"], ["xdot"])
 
 
 def sim_rest_state(cfg: Config, s: float = 0.0, p_vector: np.ndarray | None = None) -> np.ndarray:
     """A testbed state at position ``s`` [m], at rest, spool centred, both chambers at the
-    pressure where the centre leakage in from supply balances the leakage out to exhaust.
+    pressure where the centre leakage in from supply balances the leakage out to exhaust, and
+    the supply-air meter at 0 kg.
 
     The pressures are found by bisection on the static valve flow (it is monotone in p).
     """
@@ -105,4 +112,4 @@ def sim_rest_state(cfg: Config, s: float = 0.0, p_vector: np.ndarray | None = No
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if float(q(mid)) > 0 else (lo, mid)
     p_rest = 0.5 * (lo + hi)
-    return np.array([s, 0.0, p_rest, p_rest] + [0.0] * valve.spool_state_size(cfg))
+    return np.array([s, 0.0, p_rest, p_rest] + [0.0] * valve.spool_state_size(cfg) + [0.0])

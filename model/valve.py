@@ -121,6 +121,19 @@ def chamber_mass_flows(cfg: Config, u_spool_V, p1, p2, p_supply=None, flow_scale
     return q1, q2
 
 
+def supply_mass_flow(cfg: Config, u_spool_V, p1, p2, p_supply=None, flow_scale=1.0):
+    """Mass flow [kg/s] drawn from the supply through its two edges (supply -> chamber 1 and
+    supply -> chamber 2), for a spool at ``u_spool_V`` [V rel. neutral], chamber pressures
+    ``p1``, ``p2`` [Pa abs] and ``p_supply`` [Pa abs] (default: the config's).
+
+    Signed, as :func:`edge_mass_flow`: an edge whose chamber is above the supply pressure
+    counts negative (air pushed back into the supply line). At rest it is the centre leakage.
+    """
+    ps = cfg.supply.pressure_Pa if p_supply is None else p_supply
+    c_plus, c_minus = edge_conductances(cfg, u_spool_V, flow_scale)
+    return _edge(cfg, c_plus, ps, p1) + _edge(cfg, c_minus, ps, p2)
+
+
 def physics_flow(cfg: Config, u_V, p):
     """Static flow [kg/s] into one chamber at pressure ``p`` [Pa abs] for command ``u_V``.
 

@@ -66,6 +66,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="run the generated C (default) or the Python reference of the cascade")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--plot", metavar="FILE.png", help="write a PNG plot of the run")
+    p.add_argument("--trace", metavar="FILE.csv",
+                   help="write one CSV row per controller sample (format in docs/cosim.md)")
+    p.add_argument("--payload-kg", default="0", metavar="M",
+                   help="payload [kg] at the tip, told to the controller (0 to load.max_payload_kg; "
+                        "--set plant.added_tip_mass_kg=M is the untold case)")
 
     p = sub.add_parser("report", help="run every scenario for every controller and write an HTML report")
     _add_config(p, many=True)

@@ -181,6 +181,8 @@ class Arm:
 @dataclass(frozen=True)
 class Load:
     tip_mass_kg: float = field(metadata=nonnegative("kg", doc="mass at the arm tip known to the controller design"))
+    max_payload_kg: float = field(default=5.0, metadata=nonnegative(
+        "kg", doc="largest payload a pick may add at the tip (simulate --payload-kg, NAME_set_payload)"))
 
 
 @dataclass(frozen=True)

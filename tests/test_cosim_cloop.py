@@ -23,13 +23,15 @@ from conftest import CONFIGS
 
 RODLESS = CONFIGS / "paper_rodless.toml"
 DOUBLE = CONFIGS / "paper_double_acting.toml"
-COLUMNS = ("theta", "theta_measured", "p1", "p2", "y", "y_ref", "volts", "volts_applied", "tip_mass_kg")
+COLUMNS = ("theta", "theta_measured", "p1", "p2", "y", "y_ref", "volts", "volts_applied", "tip_mass_kg",
+           "p1_measured", "p2_measured", "status")
 
 
 def assert_same_trajectories(a, b) -> None:
     for name in COLUMNS:
-        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+        assert np.array_equal(getattr(a, name), getattr(b, name), equal_nan=True), name
     assert np.array_equal(a.t, b.t) and np.array_equal(a.reference, b.reference)
+    assert a.supply_air_kg == b.supply_air_kg and a.supply_air_kg > 0   # the testbed's air meter
 
 
 @pytest.mark.parametrize("path", [RODLESS, DOUBLE], ids=lambda p: p.stem)

@@ -137,7 +137,10 @@ def test_cli_simulate_json(tmp_path):
     assert obj["scenario"] == "pulse" and obj["controller"] == "cascade"
     assert obj["controller_impl"] == "generated-c"
     assert set(obj["metrics"]) == {"rise_time_s", "settling_time_s", "overshoot_pct", "steady_state_error_deg",
-                                   "rms_error_deg", "max_error_deg", "saturation_fraction", "limit_cycle_deg"}
+                                   "rms_error_deg", "max_error_deg", "saturation_fraction", "limit_cycle_deg",
+                                   "valve_total_variation_V_per_s", "valve_jump_fraction",
+                                   "plateau_valve_total_variation_V_per_s", "air_consumption_NL"}
+    assert obj["payload_kg"] == 0.0
     assert obj["wall_seconds"] > 0 and obj["realtime_factor"] > 0
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 

@@ -29,15 +29,17 @@ def test_plant_is_frozen_and_complete(rodless):
     assert isinstance(p, PlantModel)
     with pytest.raises(dataclasses.FrozenInstanceError):
         p.A1 = 1.0  # type: ignore[misc]
-    assert p.sim_state_names == ("s_m", "sdot_m_per_s", "p1_Pa", "p2_Pa", "spool_V", "spool_rate_V_per_s")
+    assert p.sim_state_names == ("s_m", "sdot_m_per_s", "p1_Pa", "p2_Pa", "spool_V", "spool_rate_V_per_s",
+                                 "supply_air_kg")
     assert p.sim_parameter_names == cylinder.SIM_PARAMETERS
-    assert p.sim_ode.size_in(0) == (6, 1) and p.sim_ode.size_in(2) == (5, 1)
+    assert p.sim_ode.size_in(0) == (7, 1) and p.sim_ode.size_in(2) == (5, 1)
 
 
 def test_first_order_spool_has_one_state():
     cfg = load_config(RODLESS, ["valve.spool_model=first_order"])
     p = build_plant(cfg)
-    assert len(p.sim_state_names) == 5 and p.sim_ode.size_in(0) == (5, 1)
+    assert len(p.sim_state_names) == 6 and p.sim_ode.size_in(0) == (6, 1)
+    assert p.sim_state_names[-1] == "supply_air_kg" and p.sim_rest_state(cfg).size == 6
 
 
 def test_nominal_parameters_come_from_the_plant_table():
@@ -63,7 +65,7 @@ def test_sim_ode_assembles_the_physics_valve_and_eq3(rodless):
     cfg = load_config(RODLESS, ["arm.plane_inclination_rad=0.0"])
     p = build_plant(cfg)
     pv = np.array([0.0, cfg.supply.pressure_Pa, 0.0, 1.0, 1.0])
-    u, x = 1.5, np.array([0.02, 0.1, 3.0e5, 5.0e5, 1.5, 0.0])
+    u, x = 1.5, np.array([0.02, 0.1, 3.0e5, 5.0e5, 1.5, 0.0, 0.0])
     xdot = np.asarray(p.sim_ode(x, u, pv)).ravel()
     air = dict(polytropic_index=p.polytropic_index, gas_constant=p.gas_constant, temperature_K=p.temperature_K)
     q1, q2 = (float(v) for v in valve.chamber_mass_flows(cfg, 1.5, 3.0e5, 5.0e5))
@@ -72,6 +74,9 @@ def test_sim_ode_assembles_the_physics_valve_and_eq3(rodless):
     assert xdot[3] == pytest.approx(chamber.pressure_rate(5.0e5, v2, -p.A2 * 0.1, q2, **air), rel=1e-12)
     assert xdot[1] == pytest.approx((p.A1 * 3.0e5 - p.A2 * 5.0e5) / p.equivalent_mass_kg, rel=1e-12)
     assert xdot[4] == 0.0
+    # the air meter: both supply edges of the physics valve (chamber 1 open to supply at u > 0)
+    q_supply = float(valve.supply_mass_flow(cfg, 1.5, 3.0e5, 5.0e5))
+    assert xdot[6] == pytest.approx(q_supply, rel=1e-12) and q_supply > 0
     # the fitted design ODE stays within the documented fit error of the physics
     dx_design = np.asarray(p.design_ode(x[:4], u)).ravel()
     q_err = (dx_design[2] - xdot[2]) * v1 / (p.polytropic_index * p.gas_constant * p.temperature_K)
@@ -80,7 +85,7 @@ def test_sim_ode_assembles_the_physics_valve_and_eq3(rodless):
 
 def test_sim_parameters_act(rodless):
     cfg, p = rodless
-    x = np.array([0.0, 0.0, 2.0e5, 4.0e5, 2.0, 0.0])
+    x = np.array([0.0, 0.0, 2.0e5, 4.0e5, 2.0, 0.0, 0.0])
     base = np.asarray(p.sim_ode(x, 2.0, p.sim_nominal_parameters)).ravel()
     scaled = p.sim_nominal_parameters.copy()
     scaled[3] = 0.5  # valve flow scale halves every flow, hence every dp/dt at sdot = 0

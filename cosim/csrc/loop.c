@@ -6,8 +6,9 @@
  *      pressures p1 + noise[k][0], p2 + noise[k][1] (noise and offset drawn up front);
  *   2. NAME_in_t: position, p1, p2 and ref[i] = ref_ext[k + (i + 1) m], i < HORIZON
  *      (cosim/cascade.py CascadeInLoop.step); NAME_step through the function pointer;
- *   3. log: theta = s / scale, pos / coord, p1, p2 (true), dp_ref, valve voltage, and the
- *      voltage applied over [t_k, t_{k+1}): the DAC output of the command of sample k - 1;
+ *   3. log: theta = s / scale, pos / coord, p1, p2 (true), dp_ref, valve voltage, the
+ *      voltage applied over [t_k, t_{k+1}) (the DAC output of the command of sample k - 1),
+ *      the measured p1, p2 the controller saw and its status word (as a double, exact);
  *   4. the plant advances one sample (pc_advance, RK4) with that applied voltage;
  *   5. DAC of this sample's command: non-finite -> mid-range, clip, round to the LSB grid.
  * Every operation is the one the Python loop does, in the same order and in double (the
@@ -21,6 +22,8 @@
 #include <stdint.h>
 #include <string.h>
 #include "pc_plant.h"
+
+#define PC_LOG_COLUMNS 10   /* cosim/cloop.py LOG_COLUMNS, cosim/loop.py LOG_NAMES */
 
 int pc_advance(casadi_real *x, casadi_real u, const casadi_real *p, casadi_real h, int n_sub);
 
@@ -83,7 +86,8 @@ static double dac(const pc_io_t *io, double volts)
 
 /* Run n samples. x: plant state (PC_NX, updated in place); params: n rows of n_params;
  * noise: n rows of 2 [Pa]; ref_ext: n + m (horizon + 1) references [load units]; log: n rows
- * of 7 (theta, theta_measured, p1, p2, dp_ref, volts, volts_applied). The controller is
+ * of PC_LOG_COLUMNS (theta, theta_measured, p1, p2, dp_ref, volts, volts_applied, p1_measured,
+ * p2_measured, status). The controller is
  * already reset. Returns n, or the sample k at which the plant state became non-finite.
  * *status_or collects the OR of the controller's status words. */
 int pc_run_cascade(double *x, int n, const double *params, int n_params, const double *noise,
@@ -101,11 +105,12 @@ int pc_run_cascade(double *x, int n, const double *params, int n_params, const d
     for (k = 0; k < n; ++k) {
         const double s = x[0], p1 = x[2], p2 = x[3];
         const double pos = floor(s / io->scale * io->coord / io->encoder_q + 0.5) * io->encoder_q;
+        const double p1m = p1 + noise[2 * (int64_t)k], p2m = p2 + noise[2 * (int64_t)k + 1];
         double volts, y_ref;
-        double *row = log + 7 * (int64_t)k;
+        double *row = log + PC_LOG_COLUMNS * (int64_t)k;
         put_real(ib, lay->in_position, rb, pos);
-        put_real(ib, lay->in_p1, rb, p1 + noise[2 * (int64_t)k]);
-        put_real(ib, lay->in_p2, rb, p2 + noise[2 * (int64_t)k + 1]);
+        put_real(ib, lay->in_p1, rb, p1m);
+        put_real(ib, lay->in_p2, rb, p2m);
         for (i = 0; i < lay->horizon; ++i) {
             put_real(ib, lay->in_ref + i * rb, rb, ref_ext[k + (i + 1) * m]);
         }
@@ -121,6 +126,9 @@ int pc_run_cascade(double *x, int n, const double *params, int n_params, const d
         row[4] = y_ref;
         row[5] = volts;
         row[6] = v_applied;
+        row[7] = p1m;
+        row[8] = p2m;
+        row[9] = (double)word;
         if (pc_advance(x, v_applied - io->neutral_V, params + (int64_t)k * n_params, h, n_sub)) {
             *status_or = st;
             return k;

@@ -1,4 +1,5 @@
-"""``pneucascade simulate CONFIG --scenario NAME [--controller C] [--impl I] [--json] [--plot F]``."""
+"""``pneucascade simulate CONFIG --scenario NAME [--controller C] [--impl I] [--payload-kg M]
+[--json] [--plot F.png] [--trace F.csv]``."""
 
 from __future__ import annotations
 
@@ -18,27 +19,47 @@ def run(args: Any) -> int:
         plot = Path(args.plot)
         if plot.is_dir() or not plot.parent.is_dir():
             raise ConfigError("--plot", args.plot, "must be a PNG file name in an existing folder")
-    from ..cosim.run import simulate
+    if args.trace:                        # and a trace
+        from ..cosim.trace import check_target
 
+        try:
+            check_target(args.trace)
+        except ValueError:
+            raise ConfigError("--trace", args.trace, "must be a CSV file name in an existing folder") from None
+    from ..cosim.run import check_payload, simulate
+
+    payload = check_payload(cfg, args.payload_kg)
     impl = args.impl if args.controller == "cascade" else "python"
-    result = simulate(cfg, args.scenario, args.controller, impl)
+    result = simulate(cfg, args.scenario, args.controller, impl, payload_kg=payload)
     if args.plot:
         from ..cosim.plots import plot_runs
 
         plot_runs([result], args.plot, f"{cfg.name}: {args.scenario} ({result.scenario.figure})")
+    if args.trace:
+        from ..cosim.loop import angle_to_load
+        from ..cosim.trace import write_trace
+
+        write_trace(result, args.trace, angle_to_load(cfg), "rad" if cfg.arm.type == "rotary" else "m")
     if args.json:
         print_json(result.to_json())
     else:
         m = result.metrics
         fmt = (lambda v, spec: "n/a" if v is None else format(v, spec))
-        print(f"{cfg.name} {args.scenario} ({result.scenario.figure}), {args.controller} [{result.controller_impl}]")
+        told = "" if payload == 0 else (f", payload {payload:g} kg "
+                                        f"({'told' if result.result.payload_told else 'not told: no set_payload'})")
+        print(f"{cfg.name} {args.scenario} ({result.scenario.figure}), {args.controller} "
+              f"[{result.controller_impl}]{told}")
         print(f"  rise time (10-90 %)   {fmt(m.rise_time_s, '.4f')} s")
-        print(f"  settling time (2 %)   {fmt(m.settling_time_s, '.4f')} s")
-        print(f"  overshoot             {fmt(m.overshoot_pct, '.2f')} %")
+        print(f"  settling time (2 %)   {fmt(m.settling_time_s, '.4f')} s   (worst edge)")
+        print(f"  overshoot             {fmt(m.overshoot_pct, '.2f')} %   (worst edge)")
         print(f"  steady-state error    {fmt(m.steady_state_error_deg, '.4f')} deg")
         print(f"  limit cycle           {fmt(m.limit_cycle_deg, '.4f')} deg")
         print(f"  RMS / max error       {m.rms_error_deg:.4f} / {m.max_error_deg:.4f} deg")
         print(f"  valve saturated       {100 * m.saturation_fraction:.1f} % of samples")
+        print(f"  valve total variation {m.valve_total_variation_V_per_s:.1f} V/s "
+              f"(plateaus {fmt(m.plateau_valve_total_variation_V_per_s, '.1f')} V/s)")
+        print(f"  valve jumps > 1 V     {100 * m.valve_jump_fraction:.1f} % of samples")
+        print(f"  air consumption       {fmt(m.air_consumption_NL, '.2f')} NL (ANR)")
         print(f"  wall time             {result.result.wall_seconds:.3f} s "
               f"({result.result.realtime_factor:.0f}x real time)")
     return 0
