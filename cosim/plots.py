@@ -48,3 +48,40 @@ def plot_runs(runs: Sequence, path: str | Path, title: str | None = None) -> Pat
     fig.savefig(path, dpi=90)
     plt.close(fig)
     return path
+
+
+def plot_load_sweep(sweep: dict, path: str | Path, title: str | None = None) -> Path:
+    """Overshoot, settling time and valve total variation against the payload [kg].
+
+    ``sweep`` maps (controller, "told" | "untold") to a list of (payload_kg, Metrics). A run that
+    never settled (``inf``) is drawn as a hollow marker on the top edge of the settling panel.
+    """
+    path = Path(path)
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.8))
+    panels = (("overshoot_pct", "overshoot (worst edge) [%]"), ("settling_time_s", "settling 2 % (worst edge) [s]"),
+              ("valve_total_variation_V_per_s", "valve total variation [V/s]"))
+    top = {}
+    for (ctrl, mode), points in sorted(sweep.items()):
+        m_kg = np.array([p for p, _ in points], dtype=float)
+        style = "-o" if mode == "told" else "--s"
+        for ax, (key, _) in zip(axes, panels):
+            v = np.array([np.nan if getattr(m, key) is None else float(getattr(m, key)) for _, m in points])
+            never = ~np.isfinite(v) & ~np.isnan(v)
+            v = np.where(np.isfinite(v), v, np.nan)
+            ax.plot(m_kg, v, style, color=COLORS.get(ctrl), ms=4, lw=1.2, label=f"{ctrl}, {mode}")
+            if never.any():
+                top.setdefault(key, []).append((m_kg[never], COLORS.get(ctrl), style[-1]))
+    for ax, (key, label) in zip(axes, panels):
+        for xs, color, marker in top.get(key, ()):
+            lo, hi = ax.get_ylim()
+            ax.plot(xs, np.full(xs.shape, hi), marker, mfc="none", color=color, ms=7, clip_on=False)
+        ax.set_xlabel("payload at the tip [kg]")
+        ax.set_ylabel(label)
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(fontsize=7, loc="best")
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path

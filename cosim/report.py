@@ -108,11 +108,12 @@ def _synthesis_summary(cfg: Config) -> str:
             f"lambda = {g.lambda_:g}, Ts = {g.Ts:g} s; inner sample {cfg.controller.inner_sample_time_s:g} s.</p>")
 
 
-def write_report(cfgs: Sequence[Config], out: Path, robustness_samples: int = 0) -> Path:
+def write_report(cfgs: Sequence[Config], out: Path, robustness_samples: int = 0, with_load_sweep: bool = True) -> Path:
     """Run everything and write ``out/index.html`` with its PNGs; returns the index path.
 
     ``robustness_samples`` > 0 adds, per config, the Monte-Carlo robustness study of
-    :mod:`cosim.robustness` with its histogram.
+    :mod:`cosim.robustness` with its histogram. ``with_load_sweep`` adds, per config, the pulse with
+    0 to 5 kg at the tip, told and untold (:func:`load_sweep_section`).
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -135,13 +136,15 @@ def write_report(cfgs: Sequence[Config], out: Path, robustness_samples: int = 0)
         parts.append(_synthesis_summary(cfg))
         parts.append(f"<img src='{pm.name}' width='45%'> <img src='{pm2.name}' width='45%'> "
                      f"<img src='{bd.name}' width='45%'>")
-        rows = []
+        rows, all_runs = [], []
         for name in SCENARIO_NAMES:
             sc = get_scenario(name)
             runs: list[Run] = [simulate(cfg, name, c) for c in CONTROLLERS]
             png = plot_runs(runs, out / f"{cfg.name}_{name}.png", f"{cfg.name}: {name} ({sc.figure})")
             parts.append(f"<h3>{html.escape(name)} ({sc.figure}): {html.escape(sc.description)}</h3>"
                          f"<img src='{png.name}'>")
+            parts.append(valve_sentence(runs))
+            all_runs.extend(runs)
             for r in runs:
                 cells = "".join(f"<td>{_fmt(getattr(r.metrics, k), f)}</td>" for k, _, f in COLUMNS)
                 rows.append(f"<tr><td class='l'>{name}</td><td class='l'>{r.controller} ({r.controller_impl})</td>"
@@ -153,6 +156,9 @@ def write_report(cfgs: Sequence[Config], out: Path, robustness_samples: int = 0)
         head = "".join(f"<th>{h}</th>" for _, h, _ in COLUMNS)
         parts.append(f"<h3>Metrics beside the paper's measured values</h3><table><tr><th>scenario</th>"
                      f"<th>controller</th>{head}<th>real time</th></tr>{''.join(rows)}</table>")
+        parts.append(valve_table(all_runs))
+        if with_load_sweep:
+            parts.append(load_sweep_section(cfg, out))
         if robustness_samples > 0:
             from .robustness import report_section
 
@@ -161,3 +167,116 @@ def write_report(cfgs: Sequence[Config], out: Path, robustness_samples: int = 0)
     index = out / "index.html"
     index.write_text("\n".join(parts), encoding="utf-8")
     return index
+
+
+# ---- issue 10: the valve, the air and the load sweep --------------------------------------------
+
+VALVE_COLUMNS = (("valve_total_variation_V_per_s", "valve TV [V/s]", ".0f"),
+                 ("plateau_valve_total_variation_V_per_s", "plateau TV [V/s]", ".1f"),
+                 ("valve_jump_fraction", "jumps > 1 V", ".1%"), ("saturation_fraction", "on a rail", ".1%"),
+                 ("air_consumption_NL", "air [NL]", ".1f"))
+QUIET_PLATEAU_V_PER_S = 10.0      # issue 10's plateau goal: a valve this calm at rest is "quiet"
+SWEEP_PAYLOADS_KG = (0.0, 1.0, 2.0, 3.0, 4.0, 5.0)
+SWEEP_CONTROLLERS = ("cascade", "sliding-mode")
+
+
+def valve_sentence(runs: Sequence[Run]) -> str:
+    """One HTML sentence per run of a scenario on what the valve does, from its metrics."""
+    parts = []
+    for r in runs:
+        m = r.metrics
+        pl = m.plateau_valve_total_variation_V_per_s
+        if pl is None:
+            rest = "no plateau"
+        else:
+            rest = f"{'quiet' if pl <= QUIET_PLATEAU_V_PER_S else 'busy'} on the plateaus ({pl:.1f} V/s)"
+        air = "" if m.air_consumption_NL is None else f", {m.air_consumption_NL:.1f} NL of air"
+        parts.append(f"<b>{html.escape(r.controller)}</b>: valve {rest}, {m.valve_total_variation_V_per_s:.0f} V/s "
+                     f"over the run, {100 * m.valve_jump_fraction:.1f} % of samples jump &gt; 1 V, "
+                     f"{100 * m.saturation_fraction:.1f} % on a rail{air}.")
+    return "<p>" + " ".join(parts) + "</p>"
+
+
+def valve_table(runs: Sequence[Run]) -> str:
+    """The valve and air metrics of ``runs`` (every scenario and controller of a config), HTML."""
+    head = "".join(f"<th>{h}</th>" for _, h, _ in VALVE_COLUMNS)
+    rows = []
+    for r in runs:
+        cells = "".join(f"<td>{_fmt(getattr(r.metrics, k), f)}</td>" for k, _, f in VALVE_COLUMNS)
+        rows.append(f"<tr><td class='l'>{r.scenario.name}</td><td class='l'>{r.controller} ({r.controller_impl})</td>"
+                    f"{cells}</tr>")
+    return ("<h3>Valve and air</h3><p>Total variation: sum of |v(k) - v(k-1)| of the commanded voltage at "
+            "the 1 kHz controller rate over the time; plateau TV: the same over the steady-state windows "
+            "(last 0.5 s of each plateau); air: drawn from the supply, normal litres (ISO 8778); "
+            "docs/cosim.md.</p>"
+            f"<table><tr><th>scenario</th><th>controller</th>{head}</tr>{''.join(rows)}</table>")
+
+
+def load_sweep(cfg: Config, payloads: Sequence[float] = SWEEP_PAYLOADS_KG,
+               controllers: Sequence[str] = SWEEP_CONTROLLERS, scenario: str = "pulse") -> dict:
+    """``{(controller, "told" | "untold"): [(payload_kg, Metrics or None), ...]}`` on ``scenario``.
+
+    Told: ``simulate(..., payload_kg=M)``; untold: ``plant.added_tip_mass_kg`` raised by M. At
+    M = 0 both are the same run (computed once). ``None``: the testbed blew up.
+    """
+    out: dict = {}
+    for ctrl in controllers:
+        told, untold = [], []
+        for m_kg in payloads:
+            try:
+                a = simulate(cfg, scenario, ctrl, payload_kg=m_kg).metrics
+            except FloatingPointError:
+                a = None
+            if m_kg == 0.0:
+                b = a
+            else:
+                heavier = with_overrides(cfg, (f"plant.added_tip_mass_kg={cfg.plant.added_tip_mass_kg + m_kg!r}",),
+                                         "load sweep")
+                try:
+                    b = simulate(heavier, scenario, ctrl).metrics
+                except FloatingPointError:
+                    b = None
+            told.append((m_kg, a))
+            untold.append((m_kg, b))
+        out[(ctrl, "told")] = told
+        out[(ctrl, "untold")] = untold
+    return out
+
+
+def load_sweep_section(cfg: Config, out: Path, payloads: Sequence[float] = SWEEP_PAYLOADS_KG) -> str:
+    """The load-sweep section of the report: a 3-panel figure and its table (``pulse``)."""
+    import time
+
+    from .cascade import CascadeInLoop
+    from .plots import plot_load_sweep
+
+    payloads = [p for p in payloads if p <= cfg.load.max_payload_kg]
+    start = time.perf_counter()
+    sweep = load_sweep(cfg, payloads)
+    wall = time.perf_counter() - start
+    ok = {k: [(p, m) for p, m in v if m is not None] for k, v in sweep.items()}
+    png = plot_load_sweep(ok, out / f"{cfg.name}_load_sweep.png", f"{cfg.name}: pulse with a payload at the tip")
+    head = "".join(f"<th>{p:g} kg</th>" for p in payloads)
+    rows = []
+    for (ctrl, mode), points in sweep.items():
+        cells = []
+        for _, m in points:
+            if m is None:
+                cells.append("<td>blew up</td>")
+            else:
+                settle = _fmt(m.settling_time_s, '.3f')
+                settle = settle if settle == "never" else f"{settle} s"
+                cells.append(f"<td>{_fmt(m.overshoot_pct, '.1f')} % / {settle} / "
+                             f"{_fmt(m.valve_total_variation_V_per_s, '.0f')} V/s</td>")
+        rows.append(f"<tr><td class='l'>{ctrl}</td><td class='l'>{mode}</td>{''.join(cells)}</tr>")
+    told_note = ("The cascade is told through its <code>set_payload</code>." if hasattr(CascadeInLoop, "set_payload")
+                 else "<b>The cascade has no <code>set_payload</code> yet</b> (issue 10, the controller part): "
+                      "its told and untold rows are the same runs.")
+    return (f"<h3>Load sweep: pulse with 0 to {max(payloads):g} kg at the tip</h3>"
+            "<p>Told: <code>simulate --payload-kg M</code> (the mass is in the testbed and the controller "
+            "knows it: the sliding mode through its model mass). Untold: "
+            "<code>--set plant.added_tip_mass_kg=M</code>. Overshoot and settling are the worst over the "
+            f"pulse's four edges; a hollow marker on the top edge: never settled. {told_note} "
+            f"{len(SWEEP_CONTROLLERS) * (2 * len(payloads) - (0.0 in payloads))} runs in {wall:.1f} s.</p>"
+            f"<img src='{png.name}'><table><tr><th>controller</th><th>payload</th>{head}</tr>{''.join(rows)}</table>"
+            "<p>Cells: overshoot / settling / valve total variation.</p>")

@@ -58,7 +58,7 @@ def test_report_renders_every_scenario_controller_and_figure(tmp_path):
     names = set(parsed.images)
     for scenario in SCENARIO_NAMES:
         assert f"paper_rodless_{scenario}.png" in names
-    for figure in ("poles", "bode", "robustness"):
+    for figure in ("poles", "bode", "robustness", "load_sweep"):
         assert f"paper_rodless_{figure}.png" in names
 
     # the metrics table: one row per scenario and controller, plus the paper's row per scenario
@@ -70,6 +70,18 @@ def test_report_renders_every_scenario_controller_and_figure(tmp_path):
     pulse_paper = next(r for r in rows if r[0] == "pulse" and r[1].startswith("paper"))
     assert "0.045" in "".join(pulse_paper) and "0.24" in "".join(pulse_paper)
     assert "meet the paper" in page  # the robustness section's goal fraction
+
+    # issue 10: the valve and air table (one row per scenario and controller, after the metrics
+    # table's rows), a sentence per scenario on the valve, and the load sweep 0 to 5 kg
+    valve_rows = [r for r in rows if len(r) == 7]
+    assert {(r[0], re.sub(r" \(.*\)$", "", r[1])) for r in valve_rows} == \
+        {(s, c) for s in SCENARIO_NAMES for c in CONTROLLERS}
+    assert all(r[6].replace(".", "").isdigit() for r in valve_rows)     # air [NL] is a number
+    assert page.count("of samples jump &gt; 1 V") == len(SCENARIO_NAMES) * len(CONTROLLERS) + 0
+    sweep = [r for r in parsed.rows if r[:2] in (["cascade", "told"], ["cascade", "untold"],
+                                                 ["sliding-mode", "told"], ["sliding-mode", "untold"])]
+    assert len(sweep) == 4 and all(len(r) == 2 + 6 for r in sweep)      # payloads 0, 1, ..., 5 kg
+    assert "Load sweep" in page
 
 
 def test_report_and_plot_targets_that_cannot_be_written_are_one_line_errors(tmp_path):
