@@ -200,6 +200,8 @@ def run_loop(cfg: Config, plant: CompiledPlant, sim_ode: ca.Function, x0: np.nda
             status_or |= word
             log[k] = (s / scale, pos / coord, p1, p2, y_ref, volts, v_applied, p1m, p2m, word)
             if advance(x_addr, v_applied - neutral, p_addr + k * p_stride, h, n_sub):
+                if has_status:
+                    controller.status_or = status_or
                 raise FloatingPointError(f"the plant state became non-finite at t = {t[k]:.4f} s")
             v_applied = dac(volts)
         wall = time.perf_counter() - start
