@@ -208,7 +208,8 @@ def valve_table(runs: Sequence[Run]) -> str:
     return ("<h3>Valve and air</h3><p>Total variation: sum of |v(k) - v(k-1)| of the commanded voltage at "
             "the 1 kHz controller rate over the time; plateau TV: the same over the steady-state windows "
             "(last 0.5 s of each plateau); air: drawn from the supply, normal litres (ISO 8778); "
-            "docs/cosim.md.</p>"
+            f"docs/cosim.md. The sentences under each scenario call the valve quiet on the plateaus at "
+            f"&le; {QUIET_PLATEAU_V_PER_S:g} V/s (issue 10's plateau goal).</p>"
             f"<table><tr><th>scenario</th><th>controller</th>{head}</tr>{''.join(rows)}</table>")
 
 
