@@ -33,15 +33,21 @@ def struct_types(manifest: dict[str, Any], precision: Precision) -> tuple[type, 
     real = ctypes.c_double if precision == "double" else ctypes.c_float
     emb = manifest["embedded"]
     n = len(emb["hinf_discrete"]["Bd"])
-    n_dtheta = len(emb["gpc_safe"]["c_dy"]) - 1
-    n_r = len(emb["gpc_safe"]["r"])
+    safe = emb["gpc_safe"]
+    n_dtheta = int(safe.get("n_dtheta", len(safe["c_dy"]) - 1))
+    n_r = int(safe.get("n_ddp", len(safe["r"])))
     horizon = int(emb["horizon"])
     state: list[tuple[str, Any]] = [("hinf_x", real * n), ("s_prev", real), ("velocity", real), ("theta_prev", real)]
     if n_dtheta > 0:
         state.append(("dtheta", real * n_dtheta))
     if n_r > 0:
         state.append(("ddp", real * n_r))
-    state += [("dp_ref", real), ("saturation", ctypes.c_int32), ("phase", ctypes.c_uint32)]
+    state.append(("dp_ref", real))
+    n_c = len(safe["c_dy"])
+    state += [("gpc_ke", real * horizon), ("gpc_c", real * n_c)]
+    if len(safe["r"]) > 0:
+        state.append(("gpc_r", real * len(safe["r"])))
+    state += [("payload_kg", real), ("saturation", ctypes.c_int32), ("phase", ctypes.c_uint32)]
 
     class State(ctypes.Structure):
         _fields_ = state
@@ -92,6 +98,8 @@ class Controller:
         self._init.argtypes, self._init.restype = [ctypes.POINTER(State)], None
         self._reset = getattr(self.lib, f"{self.name}_reset")
         self._reset.argtypes, self._reset.restype = [ctypes.POINTER(State), self._real], None
+        self._set_payload = getattr(self.lib, f"{self.name}_set_payload")
+        self._set_payload.argtypes, self._set_payload.restype = [ctypes.POINTER(State), self._real], ctypes.c_uint32
         self._step = getattr(self.lib, f"{self.name}_step")
         self._step.argtypes = [ctypes.POINTER(State), ctypes.POINTER(In), ctypes.POINTER(Out)]
         self._step.restype = None
@@ -122,6 +130,10 @@ class Controller:
     def reset(self, position: float) -> None:
         """NAME_reset: at rest at ``position`` [rad or m]."""
         self._reset(self._pstate, position)
+
+    def set_payload(self, kg: float) -> int:
+        """NAME_set_payload: the payload [kg] at the tip; returns the status (0 or BAD_INPUT)."""
+        return int(self._set_payload(self._pstate, kg))
 
     def step(self, position: float, p1: float, p2: float, ref: Any) -> tuple[float, float, float, int]:
         """NAME_step; returns (valve_voltage [V], dp_ref [Pa or N], u_aux, status).

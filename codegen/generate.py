@@ -34,8 +34,10 @@ def file_names(name: str) -> list[str]:
 def template_context(spec: ControllerSpec, hinf_method: str) -> dict[str, Any]:
     """The names every template sees: the spec's fields plus derived sizes."""
     ctx = {k: getattr(spec, k) for k in spec.__dataclass_fields__}
-    ctx.update(version=spec.tool_version, hinf_order=spec.hinf_order, n_dtheta=len(spec.gpc_c_dy) - 1,
-               n_r=len(spec.gpc_r), hinf_method=hinf_method)
+    ctx.update(version=spec.tool_version, hinf_order=spec.hinf_order, n_dtheta=spec.n_dtheta,
+               n_c=len(spec.gpc_c_dy), n_r=len(spec.gpc_r), n_t=len(spec.gpc_t), n_ddp=spec.n_ddp,
+               n_payload=len(spec.payload_grid_kg),
+               hinf_method=hinf_method)
     return ctx
 
 

@@ -50,7 +50,27 @@ class ReferenceController:
         self.init()
 
     def init(self) -> None:
+        self.set_payload(0.0)
         self.reset(0.0)
+
+    def set_payload(self, kg: float) -> int:
+        """NAME_set_payload: GPC gains interpolated for ``kg`` [kg]; BAD_INPUT (state unchanged)
+        for a non-finite value or one outside [0, max_payload_kg]."""
+        sp = self.spec
+        if not (0.0 <= kg <= sp.max_payload_kg):
+            return STATUS_BAD_INPUT
+        grid = sp.payload_grid_kg
+        tabs = (sp.gpc_ke_tab, sp.gpc_c_tab, sp.gpc_r_tab)
+        if len(grid) > 1:
+            j = 0
+            while j + 2 < len(grid) and kg > grid[j + 1]:
+                j += 1
+            a = (kg - grid[j]) / (grid[j + 1] - grid[j])
+            self.gpc_ke, self.gpc_c, self.gpc_r = ([lo + a * (hi - lo) for lo, hi in zip(t[j], t[j + 1])] for t in tabs)
+        else:
+            self.gpc_ke, self.gpc_c, self.gpc_r = (list(t[0]) for t in tabs)
+        self.payload_kg = float(kg)
+        return 0
 
     def reset(self, position: float) -> None:
         """At rest at ``position`` [load unit]; a NaN or implausible position counts as 0."""
@@ -58,8 +78,8 @@ class ReferenceController:
         if not (-sp.position_limit <= position <= sp.position_limit):
             position = 0.0
         self.hinf_x = np.zeros(sp.hinf_order)
-        self.dtheta = [0.0] * (len(sp.gpc_c_dy) - 1)
-        self.ddp = [0.0] * len(sp.gpc_r)
+        self.dtheta = [0.0] * sp.n_dtheta
+        self.ddp = [0.0] * sp.n_ddp
         self.s_prev = sp.s_per_load * position
         self.velocity = 0.0
         self.theta_prev = float(position)
@@ -88,19 +108,21 @@ class ReferenceController:
             acc = [0.0, 0.0, 0.0, 0.0]  # four partial sums, as the C (it vectorises them)
             n4 = sp.horizon - sp.horizon % 4
             for i in range(n4):
-                acc[i % 4] += sp.gpc_ke[i] * (refs[i] - theta)
+                acc[i % 4] += self.gpc_ke[i] * (refs[i] - theta)
             for i in range(n4, sp.horizon):
-                acc[0] += sp.gpc_ke[i] * (refs[i] - theta)
+                acc[0] += self.gpc_ke[i] * (refs[i] - theta)
             preview = (acc[0] + acc[1]) + (acc[2] + acc[3])
             if not (-sp.preview_limit <= preview <= sp.preview_limit):
                 return self._bad()
-            past = sp.gpc_c_dy[0] * dtheta0
-            for k, dth in enumerate(self.dtheta):
-                past += sp.gpc_c_dy[k + 1] * dth
+            for tk, dth in zip(sp.gpc_t, self.dtheta):  # filtered increment dtheta / T
+                dtheta0 -= tk * dth
+            past = self.gpc_c[0] * dtheta0
+            for ck, dth in zip(self.gpc_c[1:], self.dtheta):
+                past += ck * dth
             ddp = preview - past
-            if self.ddp:
+            if sp.gpc_r:
                 past = 0.0
-                for r, d in zip(sp.gpc_r, self.ddp):
+                for r, d in zip(self.gpc_r, self.ddp):
                     past += r * d
                 ddp -= past
             if (self.saturation > 0 and ddp > 0) or (self.saturation < 0 and ddp < 0):
@@ -142,6 +164,8 @@ class ReferenceController:
             if self.dtheta:
                 self.dtheta = [dtheta0] + self.dtheta[:-1]
             if self.ddp:
+                for tk, d in zip(sp.gpc_t, self.ddp):  # filtered move ddp / T
+                    ddp -= tk * d
                 self.ddp = [ddp] + self.ddp[:-1]
             self.theta_prev, self.dp_ref = theta, dp
         if sp.inner_rate_multiple > 1:

@@ -64,7 +64,17 @@ class ControllerSpec:
     gpc_c_dy:
         Gains of ``dtheta(t), dtheta(t-1), ...`` [y unit / load unit].
     gpc_r:
-        Gains of ``ddp_ref(t-1), ddp_ref(t-2), ...`` (dimensionless).
+        Gains of ``ddp_ref(t-1), ddp_ref(t-2), ...`` (dimensionless), filtered by 1/T.
+    payload_grid_kg, max_payload_kg:
+        Payloads [kg] at the tip (on top of ``load.tip_mass_kg``) at which the GPC was designed,
+        ascending from 0, and the largest payload NAME_set_payload accepts.
+    gpc_ke_tab, gpc_c_tab, gpc_r_tab:
+        One row of ``gpc_ke``, ``gpc_c_dy``, ``gpc_r`` per design payload (rows padded with zeros
+        to one length); NAME_set_payload interpolates linearly between rows. ``gpc_ke``,
+        ``gpc_c_dy``, ``gpc_r`` are the rows of payload 0.
+    gpc_t:
+        ``T(z^-1) = 1 + t[0] z^-1 + ...`` without its leading 1 (ascending, dimensionless); the
+        GPC's increments ``dtheta`` and ``ddp_ref`` are filtered by 1/T. Empty: T = 1.
     preview_limit:
         ``sum |ke| * 2 position_limit`` [y unit]: a larger preview sum means an implausible ref.
     ff_force, ff_gain:
@@ -109,6 +119,12 @@ class ControllerSpec:
     gpc_ke: tuple[float, ...]
     gpc_c_dy: tuple[float, ...]
     gpc_r: tuple[float, ...]
+    gpc_t: tuple[float, ...]
+    payload_grid_kg: tuple[float, ...]
+    max_payload_kg: float
+    gpc_ke_tab: tuple[tuple[float, ...], ...]
+    gpc_c_tab: tuple[tuple[float, ...], ...]
+    gpc_r_tab: tuple[tuple[float, ...], ...]
     preview_limit: float
     ff_force: float
     ff_gain: float
@@ -116,6 +132,16 @@ class ControllerSpec:
     @property
     def hinf_order(self) -> int:
         return len(self.hinf_bd)
+
+    @property
+    def n_dtheta(self) -> int:
+        """Length of NAME_t.dtheta: the (filtered) increments dtheta(t-1), ... that c_dy and T use."""
+        return max(len(self.gpc_c_dy) - 1, len(self.gpc_t))
+
+    @property
+    def n_ddp(self) -> int:
+        """Length of NAME_t.ddp: the (filtered) moves ddp(t-1), ... that r and T use."""
+        return max(len(self.gpc_r), len(self.gpc_t))
 
     def to_json(self) -> dict[str, Any]:
         """The embedded numbers, for manifest.json."""
@@ -132,8 +158,15 @@ class ControllerSpec:
             "hinf_discrete": {"Ad": [list(r) for r in self.hinf_ad], "Bd": list(self.hinf_bd),
                               "Cd": list(self.hinf_cd), "Dd": self.hinf_dd,
                               "recurrence": "x+ = Ad x + Bd e, u_aux = Cd x + Dd e, e = y - dp_ref"},
+            "payload": {"grid_kg": list(self.payload_grid_kg), "max_kg": self.max_payload_kg,
+                        "ke": [list(r) for r in self.gpc_ke_tab], "c_dy": [list(r) for r in self.gpc_c_tab],
+                        "r": [list(r) for r in self.gpc_r_tab],
+                        "interpolation": "linear in kg between grid rows (NAME_set_payload)"},
             "gpc_safe": {"ke": list(self.gpc_ke), "c_dy": list(self.gpc_c_dy), "r": list(self.gpc_r),
-                         "ke_index": "ke[i] weights ref[i] = w(t+1+i)"},
+                         "ke_index": "ke[i] weights ref[i] = w(t+1+i)",
+                         **({"t": list(self.gpc_t), "n_dtheta": self.n_dtheta, "n_ddp": self.n_ddp,
+                             "filter": "dtheta_f = dtheta / T, ddp_f = ddp / T, T = 1 + t[0] z^-1 + ..."}
+                            if self.gpc_t else {})},
             "friction_feedforward": {"force": self.ff_force, "gain": self.ff_gain,
                                      "law": "ff = force * clip(gain * (ref[1] - ref[0]), -1, 1), e = y - (dp_ref + ff)"},
         }
@@ -194,8 +227,18 @@ def controller_spec(cfg: Config, plant: Any, synthesis: Any) -> ControllerSpec:
     Dd = float(np.asarray(h.Dd, dtype=float).reshape(()))
     g = synthesis.gpc
     N1, N2 = int(g.N1), int(g.N2)
-    ke = np.zeros(N2)
-    ke[N1 - 1:] = np.asarray(g.ke, dtype=float)
+    designs = tuple(synthesis.gpc_payload) or (g,)
+    n_c = max(len(d.c_dy) for d in designs)
+    n_r = max(len(d.r) for d in designs)
+    pad = (lambda v, n: tuple(float(x) for x in np.asarray(v, dtype=float)) + (0.0,) * (n - len(v)))
+    ke_rows = []
+    for d in designs:
+        ke_d = np.zeros(N2)
+        ke_d[N1 - 1:] = np.asarray(d.ke, dtype=float)
+        ke_rows.append(_vec(ke_d))
+    c_rows = tuple(pad(d.c_dy, n_c) for d in designs)
+    r_rows = tuple(pad(d.r, n_r) for d in designs)
+    ke = np.array(ke_rows[0])
     Tsi = ctl.inner_sample_time_s
     wc = 2 * math.pi * ctl.velocity_cutoff_Hz
     if ctl.friction_feedforward_N > 0 and N2 < 2:
@@ -216,12 +259,17 @@ def controller_spec(cfg: Config, plant: Any, synthesis: Any) -> ControllerSpec:
         ref_min=float(ref_min), ref_max=float(ref_max), f2_guard=float(plant.f2_guard),
         vel_a=(2 - wc * Tsi) / (2 + wc * Tsi), vel_b=2 * wc / (2 + wc * Tsi),
         hinf_ad=tuple(_vec(r) for r in Ad), hinf_bd=_vec(Bd), hinf_cd=_vec(Cd), hinf_dd=Dd,
-        gpc_ke=_vec(ke), gpc_c_dy=_vec(g.c_dy), gpc_r=_vec(g.r),
-        preview_limit=float(np.sum(np.abs(ke)) * 2 * pos_lim),
+        gpc_ke=ke_rows[0], gpc_c_dy=c_rows[0], gpc_r=r_rows[0], gpc_t=_vec(g.t_filter[1:]),
+        payload_grid_kg=tuple(float(m) for m in (synthesis.payload_grid_kg if synthesis.gpc_payload else (0.0,))),
+        max_payload_kg=float(cfg.load.max_payload_kg), gpc_ke_tab=tuple(ke_rows), gpc_c_tab=c_rows,
+        gpc_r_tab=r_rows,
+        preview_limit=float(max(np.sum(np.abs(row)) for row in ke_rows) * 2 * pos_lim),
         ff_force=float(ff_force), ff_gain=float(ff_gain),
     )
-    for field_name in ("hinf_bd", "hinf_cd", "gpc_ke", "gpc_c_dy", "gpc_r"):
+    for field_name in ("hinf_bd", "hinf_cd", "gpc_ke", "gpc_c_dy", "gpc_r", "gpc_t"):
         _check_finite(field_name, getattr(spec, field_name))
+    for field_name in ("gpc_ke_tab", "gpc_c_tab", "gpc_r_tab"):
+        _check_finite(field_name, tuple(v for r in getattr(spec, field_name) for v in r))
     # every embedded number must be a finite value of the C real type
     limit = 3.4028234e38 if cg.precision == "float" else 1.7976931348623157e308
     for f in dataclasses.fields(spec):

@@ -123,6 +123,12 @@ class CascadeInLoop:
         self.backend.reset(position)
         self.status_or = 0
 
+    def set_payload(self, kg: float) -> None:
+        """Tell the controller the payload [kg] at the tip (NAME_set_payload); it must accept it."""
+        status = self.backend.set_payload(kg)
+        if status != 0:
+            raise ValueError(f"the controller refused the payload {kg!r} kg (status {status})")
+
     def step(self, k: int, position: float, p1: float, p2: float) -> tuple[float, float]:
         m = self.m
         window = self.ref_ext[k + m: k + m * (self.h + 1): m]

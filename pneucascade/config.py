@@ -181,6 +181,8 @@ class Arm:
 @dataclass(frozen=True)
 class Load:
     tip_mass_kg: float = field(metadata=nonnegative("kg", doc="mass at the arm tip known to the controller design"))
+    max_payload_kg: float = field(default=5.0, metadata=between(
+        0.0, 1000.0, "kg", doc="largest payload NAME_set_payload accepts, on top of tip_mass_kg"))
 
 
 @dataclass(frozen=True)
@@ -283,8 +285,16 @@ class Gpc:
     delta: float = field(metadata=positive(doc="tracking-error weight"))
     equivalent_mass_kg: float | None = field(default=None, metadata=positive(
         "kg", doc="M of G_position = G_cl/(M s^2), at the cylinder; default: computed from the arm and load"))
+    payload_points: int = field(default=3, metadata=between(
+        1, 8, doc="GPC designs evenly spaced over [0, load.max_payload_kg]; the C interpolates between them"))
+    observer_poles: tuple[float, ...] = field(default=(), metadata=spec(
+        doc="z-plane poles in [0, 1) of the observer polynomial T(z^-1) at sample_time_s; empty: T = 1"))
 
     def validate(self) -> tuple[str, str] | None:
+        if any(not (0.0 <= p < 1.0) for p in self.observer_poles):
+            return "observer_poles", f"each pole must be in [0, 1) (got {list(self.observer_poles)})"
+        if len(self.observer_poles) > 4:
+            return "observer_poles", f"at most 4 poles (got {len(self.observer_poles)})"
         if self.N2 < self.N1:
             return "N2", f"must be >= N1 = {self.N1} (got {self.N2})"
         if self.Nu > self.N2:

@@ -29,7 +29,7 @@ from scipy.linalg import expm
 
 from ..config import Config
 from ..errors import InfeasibleError
-from ..model.mechanics import design_equivalent_mass_kg
+from ..model.mechanics import design_equivalent_mass_kg, load_mass_kg
 
 _DC_TOL = 1e-9
 
@@ -195,14 +195,17 @@ def zoh_carima(num: np.ndarray, den: np.ndarray, Ts: float) -> tuple[np.ndarray,
     return A, B
 
 
-def _equivalent_mass(cfg: Config) -> tuple[float, Literal["config", "mechanics"]]:
+def _equivalent_mass(cfg: Config, payload_kg: float = 0.0) -> tuple[float, Literal["config", "mechanics"]]:
+    """M [kg] at the cylinder with ``payload_kg`` at the tip on top of the design load: a given
+    ``controller.gpc.equivalent_mass_kg`` plus the payload's share, or the arm's mechanics."""
     given = cfg.controller.gpc.equivalent_mass_kg
+    extra = load_mass_kg(cfg, payload_kg) - load_mass_kg(cfg, 0.0)
     if given is not None:
-        return float(given), "config"
-    return float(design_equivalent_mass_kg(cfg)), "mechanics"
+        return float(given) + float(extra), "config"
+    return float(design_equivalent_mass_kg(cfg)) + float(extra), "mechanics"
 
 
-def position_model(cfg: Config, inner: Any) -> CascadeModel:
+def position_model(cfg: Config, inner: Any, payload_kg: float = 0.0) -> CascadeModel:
     """Build ``G_position = G_cl / (M s^2)`` from the inner design and discretise it (ZOH).
 
     Parameters
@@ -213,6 +216,9 @@ def position_model(cfg: Config, inner: Any) -> CascadeModel:
     inner:
         ``synthesis.hinf.HinfDesign``; only its continuous ``num``, ``den`` (descending s) and
         ``source`` are used.
+    payload_kg:
+        Mass [kg] at the arm tip on top of ``load.tip_mass_kg`` (the payload the firmware is told
+        with NAME_set_payload).
 
     Raises
     ------
@@ -226,7 +232,7 @@ def position_model(cfg: Config, inner: Any) -> CascadeModel:
     dc = float(np.polyval(num_cl, 0.0) / np.polyval(den_cl, 0.0)) if den_cl[-1] != 0.0 else math.nan
     if not abs(dc - 1.0) < _DC_TOL:
         raise InfeasibleError(f"inner closed loop DC gain is {dc:.6g}, not 1 (K(0) must be nonzero)")
-    M, mass_source = _equivalent_mass(cfg)
+    M, mass_source = _equivalent_mass(cfg, payload_kg)
     num = num_cl / M
     den = np.polymul([1.0, 0.0, 0.0], den_cl)
     Ts = cfg.controller.sample_time_s

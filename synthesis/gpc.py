@@ -32,6 +32,7 @@ coefficients are folded into SI interface units: ``theta`` is the load coordinat
 from __future__ import annotations
 
 from dataclasses import dataclass
+from dataclasses import field as dataclasses_field
 from typing import Any, Literal
 
 import numpy as np
@@ -101,6 +102,67 @@ def prediction_matrices(A: np.ndarray, B: np.ndarray, d: int, N1: int, N2: int, 
     return G, F[N1 - 1:N2], Gp
 
 
+def observer_polynomial(poles: tuple[float, ...] | list[float]) -> np.ndarray:
+    """``T(z^-1) = prod_i (1 - p_i z^-1)``, coefficients of z^-1 ascending, ``T[0] = 1``.
+
+    ``poles`` are real z-plane poles in [0, 1) at the GPC sample time (Clarke-Mohtadi-Tuffs'
+    observer polynomial); an empty tuple gives ``T = 1`` (no filter).
+    """
+    t = np.array([1.0])
+    for pole in poles:
+        t = np.convolve(t, [1.0, -float(pole)])
+    return t
+
+
+def _series_div(num: np.ndarray, den: np.ndarray, n: int) -> np.ndarray:
+    """The first ``n`` coefficients of the power series ``num(z^-1) / den(z^-1)`` (den[0] = 1)."""
+    out = np.zeros(n)
+    rem = np.zeros(n + len(den))
+    rem[:len(num)] = num[:len(rem)]
+    for k in range(n):
+        out[k] = rem[k]
+        rem[k:k + len(den)] -= out[k] * den
+    return out
+
+
+def filtered_prediction(A: np.ndarray, B: np.ndarray, d: int, T: np.ndarray, N1: int, N2: int, Nu: int
+                        ) -> tuple[np.ndarray, list[np.ndarray], list[np.ndarray]]:
+    """The predictor with an observer polynomial (Clarke, Mohtadi and Tuffs, 1987), j = N1..N2::
+
+        y(t+j) = G'_j du(t+j-1) + Gamma_j du_f(t-1) + F_j y_f(t),   y_f = y / T, du_f = du / T
+
+    from ``T = E_j Atilde + z^-j F_j`` and ``E_j z^-d B = G'_j T + z^-j Gamma_j``. Polynomials
+    are coefficients of z^-1, ascending. With ``T = 1`` this is :func:`prediction_matrices`.
+
+    Returns
+    -------
+    (G, F, Gamma):
+        ``G`` (N2-N1+1, Nu) multiplies ``[du(t), ..., du(t+Nu-1)]`` (the step response, which T
+        does not change); ``F[r]`` the coefficients of F_j on ``y_f(t), y_f(t-1), ...``;
+        ``Gamma[r]`` those of Gamma_j on ``du_f(t-1), du_f(t-2), ...``.
+    """
+    A, B, T = (np.asarray(v, dtype=float) for v in (A, B, T))
+    Bd = np.concatenate([np.zeros(d), B])           # z^-d B
+    at = np.convolve([1.0, -1.0], A)
+    G = np.zeros((N2 - N1 + 1, Nu))
+    Fs, Gs = [], []
+    for r, j in enumerate(range(N1, N2 + 1)):
+        E = _series_div(T, at, j)
+        Fj = np.zeros(max(len(T), len(at) + j - 1) + 1)
+        Fj[:len(T)] += T
+        Fj[:len(at) + j - 1] -= np.convolve(E, at)
+        Fs.append(np.trim_zeros(Fj[j:], "b") if np.any(Fj[j:]) else np.zeros(1))
+        EB = np.convolve(E, Bd)
+        Gp = _series_div(EB, T, j)
+        rest = np.zeros(max(len(EB), len(T) + j - 1) + 1)
+        rest[:len(EB)] += EB
+        rest[:len(T) + j - 1] -= np.convolve(Gp, T)
+        Gs.append(rest[j:])
+        for m in range(min(j, Nu)):
+            G[r, m] = Gp[j - 1 - m]
+    return G, Fs, Gs
+
+
 @dataclass(frozen=True)
 class GpcDesign:
     """An unconstrained GPC and its fixed-coefficient forms.
@@ -125,8 +187,12 @@ class GpcDesign:
         ``[sum K]`` (constant set-point; z^-1, [N/m]); the preview weights are ``K``.
     ke, ke_sum, c_dy, r:
         The safe form in SI interface units (module docstring): ``ke = K y_scale/u_scale``
-        [ref unit per load unit], ``ke_sum = sum ke``, ``c_dy`` (ns = na coefficients of
-        ``dtheta(t), ..., dtheta(t-na+1)``), ``r = R[1:]``.
+        [ref unit per load unit], ``ke_sum = sum ke``, ``c_dy`` (coefficients of the filtered
+        increments ``dtheta_f(t), dtheta_f(t-1), ...``), ``r`` (of ``dyref_f(t-1), ...``).
+    t_filter:
+        The observer polynomial ``T(z^-1) = [1, t1, ...]`` (ascending); ``dtheta_f = dtheta / T``
+        and ``dyref_f = dyref / T``. ``[1.0]``: no filter, and ``R = [1, r]``, ``S`` as in
+        the module docstring.
     y_scale, u_scale:
         Model output per load unit (m/rad or 1), model input per reference unit (N/Pa or 1).
     load_unit, ref_unit:
@@ -157,6 +223,7 @@ class GpcDesign:
     u_scale: float
     load_unit: str
     ref_unit: str
+    t_filter: np.ndarray = dataclasses_field(default_factory=lambda: np.array([1.0]))
 
     def free_response(self, y_past: np.ndarray, du_past: np.ndarray) -> np.ndarray:
         """f of eq. (34) [m]: ``y_past = [y(t), ..., y(t-na)]`` [m], ``du_past = [du(t-1), ...]`` [N]."""
@@ -178,7 +245,7 @@ class GpcDesign:
             "scales": {"y_scale": self.y_scale, "u_scale": self.u_scale,
                        "meaning": f"y[m] = y_scale * theta[{self.load_unit}], u[N] = u_scale * yref[{self.ref_unit}]"},
             "safe": {"ke": self.ke.tolist(), "ke_sum": self.ke_sum, "c_dy": self.c_dy.tolist(),
-                     "r": self.r.tolist(),
+                     "r": self.r.tolist(), "t_filter": self.t_filter.tolist(),
                      "recurrence": "dyref(t) = sum_j ke[j] (w(t+N1+j) - theta(t)) - sum_k c_dy[k] dtheta(t-k) "
                                    "- sum_i r[i-1] dyref(t-i); dtheta(t) = theta(t) - theta(t-1); "
                                    "yref(t) = yref(t-1) + dyref(t); no preview: ke_sum (w - theta(t))"},
@@ -197,7 +264,7 @@ class GpcDesign:
         ])
 
 
-def design_gpc(model: Any, spec: Gpc) -> GpcDesign:
+def design_gpc(model: Any, spec: Gpc, observer_poles: tuple[float, ...] | None = None) -> GpcDesign:
     """Design the GPC of eqs. (28)-(38) on a CARIMA model.
 
     Parameters
@@ -206,7 +273,9 @@ def design_gpc(model: Any, spec: Gpc) -> GpcDesign:
         ``synthesis.cascade.CascadeModel`` (uses ``A``, ``B``, ``d``, ``Ts``, ``y_scale``,
         ``u_scale``, ``load_unit``, ``ref_unit``).
     spec:
-        ``[controller.gpc]``: N1, N2, Nu, lambda, delta.
+        ``[controller.gpc]``: N1, N2, Nu, lambda, delta, observer_poles.
+    observer_poles:
+        Overrides ``spec.observer_poles`` (z-plane poles of T at Ts); ``()`` means T = 1.
 
     Raises
     ------
@@ -217,6 +286,8 @@ def design_gpc(model: Any, spec: Gpc) -> GpcDesign:
     A = np.asarray(model.A, dtype=float)
     B = np.asarray(model.B, dtype=float)
     d = int(model.d)
+    poles = tuple(spec.observer_poles) if observer_poles is None else tuple(observer_poles)
+    T = observer_polynomial(poles)
     G, Fm, Gp = prediction_matrices(A, B, d, spec.N1, spec.N2, spec.Nu)
     H = spec.delta * (G.T @ G) + spec.lambda_ * np.eye(spec.Nu)
     if not np.all(np.isfinite(H)) or np.linalg.cond(H) > 1e14:
@@ -226,16 +297,31 @@ def design_gpc(model: Any, spec: Gpc) -> GpcDesign:
     S = K @ Fm
     R = np.concatenate([[1.0], K @ Gp])
     ksum = float(np.sum(K))
-    stilde = -np.cumsum(S[::-1])[::-1][1:]     # stilde_k = -sum_{i>k} s_i, k = 0..na-1
+    if len(T) == 1:
+        stilde = -np.cumsum(S[::-1])[::-1][1:]     # stilde_k = -sum_{i>k} s_i, k = 0..na-1
+        r = R[1:].copy()
+    else:
+        # safe form on filtered increments: F_j y_f(t) = y(t) + sum_i (Ftilde_ji - Ttilde_i) dy_f(t-i)
+        _, Fs, Gs = filtered_prediction(A, B, d, T, spec.N1, spec.N2, spec.Nu)
+        tt = -np.cumsum(T[::-1])[::-1][1:]          # Ttilde_i = -sum_{k>i} t_k
+        nc = max(max(len(f) for f in Fs) - 1, len(tt), 1)
+        nr = max(len(g) for g in Gs)
+        stilde, r = np.zeros(nc), np.zeros(nr)
+        for kj, f, g in zip(K, Fs, Gs):
+            ft = -np.cumsum(f[::-1])[::-1][1:]
+            stilde[:len(ft)] += kj * ft
+            stilde[:len(tt)] -= kj * tt
+            r[:len(g)] += kj * g
+        r = np.trim_zeros(r, "b")
     fold = model.y_scale / model.u_scale
-    if not (np.all(np.isfinite(K)) and np.all(np.isfinite(S)) and np.all(np.isfinite(R))):
+    if not (np.all(np.isfinite(K)) and np.all(np.isfinite(stilde)) and np.all(np.isfinite(r))):
         raise InfeasibleError("GPC gains are not finite; check the model and the weights")
     return GpcDesign(
         Ts=float(model.Ts), N1=spec.N1, N2=spec.N2, Nu=spec.Nu, lambda_=spec.lambda_, delta=spec.delta,
         d=d, A=A, B=B, G=G, Fm=Fm, Gp=Gp, K=K, R=R, S=S, T=np.array([ksum]),
-        ke=K * fold, ke_sum=ksum * fold, c_dy=stilde * fold, r=R[1:].copy(),
+        ke=K * fold, ke_sum=ksum * fold, c_dy=stilde * fold, r=r,
         y_scale=float(model.y_scale), u_scale=float(model.u_scale),
-        load_unit=str(model.load_unit), ref_unit=str(model.ref_unit),
+        load_unit=str(model.load_unit), ref_unit=str(model.ref_unit), t_filter=T,
     )
 
 

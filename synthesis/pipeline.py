@@ -18,10 +18,14 @@ class Synthesis:
 
     hinf: Any      # synthesis.hinf.HinfDesign
     cascade: Any   # synthesis.cascade.CascadeModel
-    gpc: Any       # synthesis.gpc.GpcDesign
+    gpc: Any       # synthesis.gpc.GpcDesign (payload 0)
+    payload_grid_kg: tuple[float, ...] = (0.0,)   # kg at the tip, on top of load.tip_mass_kg
+    gpc_payload: tuple[Any, ...] = ()             # synthesis.gpc.GpcDesign per payload_grid_kg entry
+    payload_masses_kg: tuple[float, ...] = ()     # M at the cylinder per payload_grid_kg entry
 
     def to_json(self) -> dict:
-        return {"hinf": self.hinf.to_json(), "cascade": self.cascade.to_json(), "gpc": self.gpc.to_json()}
+        return {"hinf": self.hinf.to_json(), "cascade": self.cascade.to_json(), "gpc": self.gpc.to_json(),
+                "payload_grid_kg": list(self.payload_grid_kg), "payload_masses_kg": list(self.payload_masses_kg)}
 
     def summary(self) -> str:
         return "\n\n".join(part.summary() for part in (self.hinf, self.cascade, self.gpc))
@@ -34,4 +38,18 @@ def synthesize(cfg: Config) -> Synthesis:
     inner = hinf.design_inner(cfg.controller.hinf, cfg.controller.inner_sample_time_s)
     model = cascade.position_model(cfg, inner)
     outer = gpc.design_gpc(model, cfg.controller.gpc)
-    return Synthesis(hinf=inner, cascade=model, gpc=outer)
+    grid = payload_grid(cfg)
+    models = [model] + [cascade.position_model(cfg, inner, m) for m in grid[1:]]
+    designs = (outer,) + tuple(gpc.design_gpc(mm, cfg.controller.gpc) for mm in models[1:])
+    return Synthesis(hinf=inner, cascade=model, gpc=outer, payload_grid_kg=grid, gpc_payload=designs,
+                     payload_masses_kg=tuple(float(mm.M) for mm in models))
+
+
+def payload_grid(cfg: Config) -> tuple[float, ...]:
+    """The payloads [kg] at which the GPC is designed: ``controller.gpc.payload_points`` points
+    evenly spaced over [0, load.max_payload_kg] (the C interpolates the gains between them)."""
+    n = cfg.controller.gpc.payload_points
+    top = cfg.load.max_payload_kg
+    if n == 1 or top == 0.0:
+        return (0.0,)
+    return tuple(top * i / (n - 1) for i in range(n))
