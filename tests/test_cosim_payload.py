@@ -103,14 +103,19 @@ def test_set_payload_is_called_after_reset_and_before_the_first_step():
     assert np.max(np.abs(res.theta[:10])) < 1e-6
 
 
-def test_cascade_without_set_payload_says_it_was_not_told(tmp_path):
-    # until cosim/cascade.py has set_payload (the lead's part of issue 10), the cascade runs untold
+def test_the_cascade_is_told_through_set_payload():
+    # CascadeInLoop.set_payload -> NAME_set_payload (the generated C): same testbed as the untold
+    # run, another controller
     cfg = load_config(RODLESS)
-    run = simulate(cfg, "pulse", "cascade", payload_kg=1.0)
-    from pneucascade.cosim.cascade import CascadeInLoop
-
-    assert run.result.payload_told == hasattr(CascadeInLoop, "set_payload")
-    assert run.result.tip_mass_kg[0] == 1.0
+    told = simulate(cfg, "pulse", "cascade", payload_kg=2.0)
+    untold = simulate(load_config(RODLESS, ["plant.added_tip_mass_kg=2.0"]), "pulse", "cascade")
+    assert told.result.payload_told and untold.result.payload_kg == 0.0   # told 0 kg, carries 2 kg
+    assert np.array_equal(told.result.tip_mass_kg, untold.result.tip_mass_kg) and told.result.tip_mass_kg[0] == 2.0
+    assert not np.array_equal(told.result.volts, untold.result.volts)
+    # the Python reference is told the same way, in the Python loop
+    ref = simulate(cfg, "pulse", "cascade", "python", payload_kg=2.0)
+    assert ref.result.payload_told and ref.result.engine == "python"
     proc = run_cli("simulate", RODLESS, "--scenario", "pulse", "--payload-kg", "1", "--json")
     assert proc.returncode == 0, proc.stderr
-    assert json.loads(proc.stdout)["payload_kg"] == 1.0
+    obj = json.loads(proc.stdout)
+    assert obj["payload_kg"] == 1.0 and obj["payload_told"] is True
