@@ -5,7 +5,7 @@
 * ``NAME_feedback_linearization(s, sdot, p1, p2, u_aux) -> u``: the model's ``law`` as it is
   (V rel. neutral, unsaturated), the public entry point;
 * ``NAME_law_and_gain(s, sdot, p1, p2, u_aux) -> (u, f2)``: the same law together with the
-  model's ``gain`` f2, with common subexpressions shared (``casadi.cse``; about 60 % of the
+  gain f2 it divides by (``law_gain``; for the piecewise law, that of the branch it takes), with common subexpressions shared (``casadi.cse``; about 60 % of the
   instructions of calling law and gain apart).
 
 NAME_step does not call the exported ``NAME_law_and_gain`` across files: a second generation of
@@ -81,7 +81,7 @@ def law_and_gain(plant: Any, name: str = "law_and_gain") -> ca.Function:
     The Python reference evaluates this same function, so both run one expression graph."""
     x = plant.law.sx_in()
     u = plant.law.call(x)[0]
-    f2 = plant.gain.call([x[0], x[2], x[3]])[0]
+    f2 = plant.law_gain.call(x)[0]
     both = ca.cse(ca.vertcat(u, f2))
     return ca.Function(name, x, [both[0], both[1]], plant.law.name_in(), ["u", "f2"])
 

@@ -50,7 +50,7 @@ class ReferenceController:
         self.init()
 
     def init(self) -> None:
-        self.set_payload(0.0)
+        self.payload_kg = 0.0
         self.reset(0.0)
 
     def set_payload(self, kg: float) -> int:
@@ -77,6 +77,8 @@ class ReferenceController:
         sp = self.spec
         if not (-sp.position_limit <= position <= sp.position_limit):
             position = 0.0
+        if self.set_payload(getattr(self, "payload_kg", 0.0)) != 0:   # as the C: keep a valid payload
+            self.set_payload(0.0)
         self.hinf_x = np.zeros(sp.hinf_order)
         self.dtheta = [0.0] * sp.n_dtheta
         self.ddp = [0.0] * sp.n_ddp

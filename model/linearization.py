@@ -61,6 +61,7 @@ class Linearization:
     law: ca.Function
     gain: ca.Function
     drift: ca.Function
+    law_gain: ca.Function | None = None   # (s, sdot, p1, p2, u_aux) -> f2 of the branch the law uses
 
 
 def derive(design_ode: ca.Function, output: Output, a1: float, a2: float) -> Linearization:
@@ -80,6 +81,31 @@ def derive(design_ode: ca.Function, output: Output, a1: float, a2: float) -> Lin
     gain = ca.Function("gain", [sc[0], sc[2], sc[3]], [f2s], ["s", "p1", "p2"], ["f2"])
     drift = ca.Function("drift", sc, [f1s], list(names), ["f1"])
     return Linearization(output=output, law=law, gain=gain, drift=drift)
+
+
+def derive_piecewise(ode_plus: ca.Function, ode_minus: ca.Function, output: Output, a1: float, a2: float
+                     ) -> Linearization:
+    """The exact inversion of a valve whose flow is affine in u on each side of neutral.
+
+    ``dy/dt = f1 + f2+ u`` for ``u >= 0`` and ``f1 + f2- u`` for ``u <= 0`` (both from
+    :func:`derive` on the branch ODEs; f1 is the same, the flows at u = 0). With both gains
+    positive, ``u`` has the sign of ``u_aux - f1``, which picks the branch:
+    ``u = (u_aux - f1) / f2+`` if ``u_aux >= f1`` else ``(u_aux - f1) / f2-``. ``gain`` is the
+    smaller of the two (the conservative one), ``law_gain`` the one the law divides by.
+    """
+    plus, minus = derive(ode_plus, output, a1, a2), derive(ode_minus, output, a1, a2)
+    names = ("s", "sdot", "p1", "p2")
+    sc = [ca.SX.sym(n) for n in names]
+    u_aux = ca.SX.sym("u_aux")
+    f1 = plus.drift(*sc)
+    g_plus, g_minus = plus.gain(sc[0], sc[2], sc[3]), minus.gain(sc[0], sc[2], sc[3])
+    up = u_aux - f1 >= 0
+    g = ca.if_else(up, g_plus, g_minus)
+    law = ca.Function("feedback_linearization", [*sc, u_aux], [(u_aux - f1) / g], [*names, "u_aux"], ["u"])
+    law_gain = ca.Function("law_gain", [*sc, u_aux], [g], [*names, "u_aux"], ["f2"])
+    gain = ca.Function("gain", [sc[0], sc[2], sc[3]], [ca.fmin(g_plus, g_minus)], ["s", "p1", "p2"], ["f2"])
+    drift = ca.Function("drift", sc, [f1], list(names), ["f1"])
+    return Linearization(output=output, law=law, gain=gain, drift=drift, law_gain=law_gain)
 
 
 # ----------------------------------------------------------------------------------------------

@@ -22,8 +22,11 @@ from . import chamber, cylinder, linearization, mechanics, valve
 class PlantModel:
     """The plant, SI units, pressures absolute.
 
-    ``law(s, sdot, p1, p2, u_aux) -> u`` [V rel. neutral], unsaturated; ``gain(s, p1, p2) -> f2``;
-    ``drift(s, sdot, p1, p2) -> f1``, with ``dy/dt = f1 + f2 u`` and y in Pa
+    ``law(s, sdot, p1, p2, u_aux) -> u`` [V rel. neutral], unsaturated, from the eq. (4) fit or
+    the piecewise physics inversion (``controller.linearization``); ``law_gain(s, sdot, p1, p2,
+    u_aux) -> f2``, the gain the law divides by. ``gain(s, p1, p2) -> f2`` and
+    ``drift(s, sdot, p1, p2) -> f1`` of the eq. (4) fit (what the sliding-mode baseline uses),
+    with ``dy/dt = f1 + f2 u`` and y in Pa
     ("pressure_difference") or N ("force"). ``f2_guard`` [y-unit/(s V)]: ``|f2|`` below this is
     singular; so is a negative f2 (the generated code then outputs the neutral voltage and flags
     UNAME_STATUS_SINGULAR). ``f2_nominal`` is f2 at mid-stroke
@@ -52,6 +55,7 @@ class PlantModel:
     law: ca.Function
     gain: ca.Function
     drift: ca.Function
+    law_gain: ca.Function
     f2_nominal: float
     f2_guard: float
     design_ode: ca.Function
@@ -78,6 +82,12 @@ def build_plant(cfg: Config) -> PlantModel:
     v10, v20 = chamber.mid_stroke_volumes(cfg)
     output = "pressure_difference" if cfg.cylinder.type == "rodless" else "force"
     lin = linearization.derive(design_ode, output, a1, a2)
+    law, law_gain = lin.law, ca.Function("law_gain", lin.law.sx_in(),
+                                         [lin.gain(lin.law.sx_in()[0], lin.law.sx_in()[2], lin.law.sx_in()[3])],
+                                         lin.law.name_in(), ["f2"])
+    if cfg.controller.linearization == "piecewise":
+        pw = linearization.derive_piecewise(*cylinder.build_branch_design_odes(cfg), output, a1, a2)
+        law, law_gain = pw.law, pw.law_gain
     p_mid = 0.5 * (cfg.supply.pressure_Pa + cfg.supply.atmospheric_Pa)
     f2_nom = float(lin.gain(0.0, p_mid, p_mid))
     return PlantModel(
@@ -86,7 +96,7 @@ def build_plant(cfg: Config) -> PlantModel:
         temperature_K=cfg.air.temperature_K, A1=a1, A2=a2, V1_0=float(v10), V2_0=float(v20),
         stroke_m=cfg.cylinder.stroke_m, p_supply=cfg.supply.pressure_Pa, p_atm=cfg.supply.atmospheric_Pa,
         equivalent_mass_kg=mechanics.design_equivalent_mass_kg(cfg), pulley_radius_m=cfg.arm.pulley_radius_m,
-        load_type=cfg.arm.type, valve_fit=fit, law=lin.law, gain=lin.gain, drift=lin.drift,
+        load_type=cfg.arm.type, valve_fit=fit, law=law, gain=lin.gain, drift=lin.drift, law_gain=law_gain,
         f2_nominal=f2_nom, f2_guard=cfg.controller.min_linearizing_gain * abs(f2_nom),
         design_ode=design_ode, sim_ode=cylinder.build_sim_ode(cfg),
         sim_state_names=cylinder.sim_state_names(cfg), sim_parameter_names=cylinder.SIM_PARAMETERS,

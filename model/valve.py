@@ -121,6 +121,27 @@ def chamber_mass_flows(cfg: Config, u_spool_V, p1, p2, p_supply=None, flow_scale
     return q1, q2
 
 
+def branch_mass_flows(cfg: Config, u_V, p1, p2, branch: str):
+    """The static physics flows ``(q1, q2)`` [kg/s] on one side of neutral, affine in ``u_V``.
+
+    With the spool at the commanded opening ``a = u / (max_voltage - neutral)`` (``branch="+"``,
+    valid for ``u >= 0``) or ``a = u / (neutral - min_voltage)`` (``"-"``, for ``u <= 0``), the
+    conductance of the opening edges is ``C_max |a| + C_leak`` and of the others ``C_leak``
+    (:func:`edge_conductances`), so each flow is ``leak(p) + u gain(p)``: the same expressions as
+    :func:`chamber_mass_flows`, without the clip at full opening. Supply at the config's pressure.
+    """
+    v = cfg.valve
+    ps, p0 = cfg.supply.pressure_Pa, cfg.supply.atmospheric_Pa
+    span = (v.max_voltage_V - v.neutral_voltage_V) if branch == "+" else (v.neutral_voltage_V - v.min_voltage_V)
+    a = u_V / span
+    cmax, leak = v.sonic_conductance_m3_per_s_Pa, v.leakage_conductance_m3_per_s_Pa
+    c_plus = cmax * a + leak if branch == "+" else leak + 0 * a
+    c_minus = leak + 0 * a if branch == "+" else -cmax * a + leak
+    q1 = _edge(cfg, c_plus, ps, p1) - _edge(cfg, c_minus, p1, p0)
+    q2 = _edge(cfg, c_minus, ps, p2) - _edge(cfg, c_plus, p2, p0)
+    return q1, q2
+
+
 def physics_flow(cfg: Config, u_V, p):
     """Static flow [kg/s] into one chamber at pressure ``p`` [Pa abs] for command ``u_V``.
 

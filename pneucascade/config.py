@@ -287,10 +287,17 @@ class Gpc:
         "kg", doc="M of G_position = G_cl/(M s^2), at the cylinder; default: computed from the arm and load"))
     payload_points: int = field(default=3, metadata=between(
         1, 8, doc="GPC designs evenly spaced over [0, load.max_payload_kg]; the C interpolates between them"))
+    reference_alpha: float = field(default=0.0, metadata=between(
+        0.0, 1.0, hi_open=True, doc="Clarke's reference trajectory r(t+j) = a r(t+j-1) + (1-a) w(t+j) from "
+        "r(t) = y(t); 0: track w itself"))
+    preview_smoothing_s: float = field(default=0.0, metadata=between(
+        0.0, 1.0, "s", doc="sigma of the centred Gaussian that smooths the previewed reference; 0: none"))
     observer_poles: tuple[float, ...] = field(default=(), metadata=spec(
         doc="z-plane poles in [0, 1) of the observer polynomial T(z^-1) at sample_time_s; empty: T = 1"))
 
     def validate(self) -> tuple[str, str] | None:
+        if self.reference_alpha > 0.0 and self.N1 != 1:
+            return "reference_alpha", f"needs N1 = 1 (got N1 = {self.N1})"
         if any(not (0.0 <= p < 1.0) for p in self.observer_poles):
             return "observer_poles", f"each pole must be in [0, 1) (got {list(self.observer_poles)})"
         if len(self.observer_poles) > 4:
@@ -316,6 +323,9 @@ class Controller:
         "N", doc="Coulomb friction estimate added to the inner reference along the reference velocity; 0: off"))
     friction_feedforward_velocity_m_per_s: float = field(default=0.005, metadata=between(
         1e-5, 10.0, "m/s", doc="reference velocity at which the friction feedforward reaches its full value"))
+    linearization: Literal["paper_fit", "piecewise"] = field(default="paper_fit", metadata=spec(
+        doc="'paper_fit': eq. (10) on the eq. (4) valve fit; 'piecewise': exact inversion of the ISO 6358 "
+            "valve, one affine branch per side of neutral (docs/linearization.md)"))
 
     @property
     def inner_rate_multiple(self) -> int:

@@ -31,6 +31,8 @@ coefficients are folded into SI interface units: ``theta`` is the load coordinat
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass
 from dataclasses import field as dataclasses_field
 from typing import Any, Literal
@@ -264,6 +266,51 @@ class GpcDesign:
         ])
 
 
+def preview_weights(K: np.ndarray, alpha: float) -> np.ndarray:
+    """The weights of ``w(t+j) - y(t)`` in ``du(t)`` when the GPC tracks Clarke's reference
+    trajectory ``r(t+j) = alpha r(t+j-1) + (1 - alpha) w(t+j)``, ``r(t) = y(t)``, instead of w.
+
+    ``sum_j K_j (r(t+j) - y(t)) = sum_i kw_i (w(t+i) - y(t))`` with
+    ``kw_i = (1 - alpha) sum_{j >= i} alpha^(j-i) K_j`` (N1 = 1; ``alpha = 0`` gives ``kw = K``).
+    The trajectory restarts from the measured output at every sample, so it shapes how the loop
+    approaches a set-point (less overshoot, less peak force) without a state of its own.
+    """
+    K = np.asarray(K, dtype=float)
+    if alpha == 0.0:
+        return K.copy()
+    kw = np.zeros_like(K)
+    acc = 0.0
+    for i in range(len(K) - 1, -1, -1):
+        acc = K[i] + alpha * acc
+        kw[i] = (1.0 - alpha) * acc
+    return kw
+
+
+def smoothed_preview(kw: np.ndarray, sigma: float) -> np.ndarray:
+    """Preview weights that act on the reference smoothed by a centred Gaussian of ``sigma``
+    samples: ``sum_j kw_j w_s(t+j)`` with ``w_s(t+j) = sum_k g_k w(t+j+k)`` equals
+    ``sum_i kw'_i w(t+i)``, ``kw' = kw * g`` (a convolution; ``g`` symmetric, ``sum g = 1``).
+
+    The preview sees the future, so the smoothing has no phase lag: a chirp passes (its gain at f
+    is ``exp(-(2 pi f sigma Ts)^2 / 2)``) while a step's corner is rounded, which is what makes a
+    fast GPC overshoot. Samples the window reaches before ``w(t+1)`` or after ``w(t+N2)`` are
+    read as those end values, so ``sum kw' = sum kw`` and the feedback is unchanged.
+    """
+    kw = np.asarray(kw, dtype=float)
+    if sigma <= 0.0:
+        return kw.copy()
+    half = int(math.ceil(4.0 * sigma))
+    k = np.arange(-half, half + 1)
+    g = np.exp(-0.5 * (k / sigma) ** 2)
+    g /= g.sum()
+    out = np.zeros_like(kw)
+    n = len(kw)
+    for j, weight in enumerate(kw):
+        for kk, gk in zip(k, g):
+            out[min(max(j + kk, 0), n - 1)] += weight * gk
+    return out
+
+
 def design_gpc(model: Any, spec: Gpc, observer_poles: tuple[float, ...] | None = None) -> GpcDesign:
     """Design the GPC of eqs. (28)-(38) on a CARIMA model.
 
@@ -314,12 +361,13 @@ def design_gpc(model: Any, spec: Gpc, observer_poles: tuple[float, ...] | None =
             r[:len(g)] += kj * g
         r = np.trim_zeros(r, "b")
     fold = model.y_scale / model.u_scale
+    kw = smoothed_preview(preview_weights(K, spec.reference_alpha), spec.preview_smoothing_s / float(model.Ts))
     if not (np.all(np.isfinite(K)) and np.all(np.isfinite(stilde)) and np.all(np.isfinite(r))):
         raise InfeasibleError("GPC gains are not finite; check the model and the weights")
     return GpcDesign(
         Ts=float(model.Ts), N1=spec.N1, N2=spec.N2, Nu=spec.Nu, lambda_=spec.lambda_, delta=spec.delta,
         d=d, A=A, B=B, G=G, Fm=Fm, Gp=Gp, K=K, R=R, S=S, T=np.array([ksum]),
-        ke=K * fold, ke_sum=ksum * fold, c_dy=stilde * fold, r=r,
+        ke=kw * fold, ke_sum=float(np.sum(kw)) * fold, c_dy=stilde * fold, r=r,
         y_scale=float(model.y_scale), u_scale=float(model.u_scale),
         load_unit=str(model.load_unit), ref_unit=str(model.ref_unit), t_filter=T,
     )
@@ -328,8 +376,9 @@ def design_gpc(model: Any, spec: Gpc, observer_poles: tuple[float, ...] | None =
 class FixedLaw:
     """The fixed-coefficient GPC recurrence, one outer sample per :meth:`step`, in SI units.
 
-    ``form="safe"`` is the firmware recurrence of the module docstring; ``form="naive"`` is
-    ``R du = T w - S theta`` on absolute positions (for comparison only). ``dtype`` sets the
+    ``form="safe"`` is the firmware recurrence of the module docstring, on increments filtered by
+    the observer polynomial (``GpcDesign.t_filter``); ``form="naive"`` is ``R du = T w - S theta``
+    on absolute positions (for comparison only, T = 1). ``dtype`` sets the
     arithmetic (``np.float32`` emulates float firmware: every product and sum is rounded,
     sums run in index order). Starts at rest at ``theta0`` with output ``yref0``.
     """
@@ -344,10 +393,14 @@ class FixedLaw:
         self.c_dy, self.r = c(design.c_dy), c(design.r)
         self.s_naive = c(design.S * fold)
         self.t_naive, self.t_sum = c(design.K * fold), dtype(design.T[0] * fold)
+        self.t = c(design.t_filter[1:])                              # T without its leading 1
+        if form == "naive" and len(self.t):
+            raise ValueError("the naive form is written for T = 1 only")
         self.theta_prev = dtype(theta0)
-        self.dtheta = np.zeros(len(design.c_dy), dtype=dtype)      # dtheta(t-1), dtheta(t-2), ...
+        n_hist = max(len(design.c_dy), len(self.t) + 1)
+        self.dtheta = np.zeros(n_hist, dtype=dtype)      # dtheta_f(t), dtheta_f(t-1), ... (filtered by 1/T)
         self.thetas = np.full(len(design.S), dtype(theta0), dtype=dtype)  # theta(t-1), ... (naive)
-        self.dyref = np.zeros(len(design.r), dtype=dtype)          # dyref(t-1), ...
+        self.dyref = np.zeros(max(len(design.r), len(self.t)), dtype=dtype)   # dyref_f(t-1), ...
         self.yref = dtype(yref0)
 
     def _dot(self, a: np.ndarray, b: np.ndarray) -> Any:
@@ -364,6 +417,7 @@ class FixedLaw:
         w = np.asarray(w, dtype=float).astype(dt)
         if self.form == "safe":
             dth = dt(theta - self.theta_prev)
+            dth = dt(dth - self._dot(self.t, self.dtheta)) if len(self.t) else dth   # dtheta / T
             self.dtheta = np.concatenate([[dth], self.dtheta[:-1]]).astype(dt)
             if w.ndim == 0:
                 du = dt(self.ke_sum * dt(w - theta))
@@ -376,6 +430,8 @@ class FixedLaw:
             du = dt(du - self._dot(self.s_naive, self.thetas))
         du = dt(du - self._dot(self.r, self.dyref))
         self.theta_prev = theta
-        self.dyref = np.concatenate([[du], self.dyref[:-1]]).astype(dt)
+        du_f = dt(du - self._dot(self.t, self.dyref)) if len(self.t) else du        # dyref / T
+        if self.dyref.size:
+            self.dyref = np.concatenate([[du_f], self.dyref[:-1]]).astype(dt)
         self.yref = dt(self.yref + du)
         return float(self.yref)

@@ -143,9 +143,12 @@ def test_published_config_is_paper_rodless_but_for_the_published_design():
     rod = config_to_dict(load_config(CONFIGS / "paper_rodless.toml"))
     for d in (pub, rod):
         d.pop("name"), d.pop("description")
-        for k in ("source", "published_num", "published_den", "region"):
+        # and the smooth-control re-tuning (docs/design-notes.md, section 9): the inner disk with
+        # its weights, and the GPC's observer polynomial
+        for k in ("source", "published_num", "published_den", "region", "weight_control", "weight_disturbance"):
             d["controller"]["hinf"].pop(k)
         d["controller"]["gpc"].pop("equivalent_mass_kg")
+        d["controller"]["gpc"].pop("observer_poles")
         d["controller"]["gpc"].pop("lambda")
         d["controller"].pop("inner_sample_time_s")
         d["controller"].pop("friction_feedforward_N")

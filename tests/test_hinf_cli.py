@@ -23,12 +23,13 @@ def test_synth_json_hinf_member():
     assert r.returncode == 0, r.stderr
     h = json.loads(r.stdout)["hinf"]
     assert set(h["plant"]) == {"A", "B1", "B2", "C1", "C2", "D11", "D12", "D21"}
-    assert h["region"]["kind"] == "disk" and h["region"]["center"] == -300.0 and h["region"]["radius"] == 15.0
+    # configs/paper_rodless.toml: disk centre -150, radius 15 (docs/design-notes.md, section 9)
+    assert h["region"]["kind"] == "disk" and h["region"]["center"] == -150.0 and h["region"]["radius"] == 15.0
     for key in ("num", "den", "poles", "discrete_poles", "gamma", "hinf_norm", "riccati_gamma", "solver",
                 "solve_seconds"):
         assert key in h, key
     # poles as [[re, im], ...], inside the disk (geometry, not the region's own test)
-    assert all(abs(complex(re, im) + 300.0) < 15.0 for re, im in h["poles"])
+    assert all(abs(complex(re, im) + 150.0) < 15.0 for re, im in h["poles"])
     # K(s) of the JSON gives the JSON's closed-loop poles: s den(s) - num(s) = 0 (integrator plant)
     roots = np.roots(np.polysub(np.polymul([1.0, 0.0], h["den"]), h["num"]))
     np.testing.assert_allclose(np.sort_complex(roots), np.sort_complex([complex(*p) for p in h["poles"]]), rtol=1e-6)

@@ -87,8 +87,11 @@ def test_tustin_prewarp_at_crossover():
 
 def test_inner_rate_multiple_moves_discrete_poles_towards_exp_sT():
     # At w Ts ~ 1.5 the discrete loop rings (a negative real pole); 5x faster it tracks e^(p Ts).
-    slow = hinf.design_inner(*_spec("controller.inner_sample_time_s=0.005"))
-    fast = hinf.design_inner(*_spec("controller.inner_sample_time_s=0.001"))
+    # the paper's -300 disk and its weights (docs/design-notes.md, sections 2 and 5)
+    paper = ('controller.hinf.region=[{kind="disk",center=-300.0,radius=15.0}]',
+             "controller.hinf.weight_control=4.714045e-3", "controller.hinf.weight_disturbance=212.132034")
+    slow = hinf.design_inner(*_spec(*paper, "controller.inner_sample_time_s=0.005"))
+    fast = hinf.design_inner(*_spec(*paper, "controller.inner_sample_time_s=0.001"))
     assert min(slow.discrete_poles.real) < 0.0
     err_fast = np.max(np.abs(np.sort_complex(fast.discrete_poles) - np.sort_complex(np.exp(fast.poles * 0.001))))
     err_slow = np.max(np.abs(np.sort_complex(slow.discrete_poles) - np.sort_complex(np.exp(slow.poles * 0.005))))

@@ -34,6 +34,12 @@ def spec(*overrides: str, rate: int = 1):
     return cfg.controller.hinf, cfg.controller.inner_sample_time_s
 
 
+# The paper's disk (section IV-A) with the weights that put the unconstrained optimum at its
+# centre (docs/design-notes.md, section 2); the shipped configs use a -150 disk (section 9).
+PAPER_DISK = ('controller.hinf.region=[{kind="disk",center=-300.0,radius=15.0}]',
+              "controller.hinf.weight_control=4.714045e-3", "controller.hinf.weight_disturbance=212.132034")
+
+
 def region_set(text: str) -> str:
     return f"controller.hinf.region={text}"
 
@@ -91,9 +97,9 @@ def test_paper_regions_verified(region, rate, inside):
 
 
 def test_default_design_costs_nothing_over_riccati():
-    # With the shipped weights the unconstrained optimum (control.hinfsyn, SB10AD) has its
+    # With the paper-disk weights the unconstrained optimum (control.hinfsyn, SB10AD) has its
     # closed-loop pole at -300 rad/s; the disk then costs < 0.1 % of gamma.
-    h, ts = spec()
+    h, ts = spec(*PAPER_DISK)
     d = hinf.design_inner(h, ts)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -151,9 +157,9 @@ def test_conditioning_fix_needed():
 
 
 def test_scs_alternative_agrees_with_clarabel():
-    h, ts = spec()
+    h, ts = spec(*PAPER_DISK)
     a = hinf.design_inner(h, ts)
-    b = hinf.design_inner(*spec('controller.hinf.solver="scs"'))
+    b = hinf.design_inner(*spec(*PAPER_DISK, 'controller.hinf.solver="scs"'))
     assert b.solver == "scs"
     assert math.isclose(a.gamma_optimal, b.gamma_optimal, rel_tol=1e-4)
     independent_checks(b, disk(-300.0, 15.0))
