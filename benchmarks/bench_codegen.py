@@ -97,16 +97,23 @@ def bench_config(config: Path, tmp: Path) -> dict:
     main = tmp / "bench_main.c"
     main.write_text(render("bench_main.c.j2", spec.precision, **ctx))
     sf_ctx = {k: getattr(spec, k) for k in spec.__dataclass_fields__}
-    sf_ctx.update(fm=np.asarray(g.Fm).tolist(), gp=np.asarray(g.Gp).tolist(), k=list(g.K),
+    from pneucascade.synthesis.gpc import filtered_prediction
+
+    _, fs, gs = filtered_prediction(g.A, g.B, g.d, g.t_filter, g.N1, g.N2, g.Nu)
+    t = list(g.t_filter[1:])
+    ny = max(max(len(f) for f in fs), len(t) + 1)
+    nu = max(max(len(x) for x in gs), len(t) + 1)
+    pad = (lambda rows, n: [list(r) + [0.0] * (n - len(r)) for r in rows])
+    sf_ctx.update(fm=pad(fs, ny), gp=pad(gs, nu), k=list(g.K), tf=t, t_sum=float(np.sum(g.t_filter)),
                   u_scale=g.u_scale, hinf_order=spec.hinf_order)
     (tmp / "bench_straightforward.c").write_text(render("bench_straightforward.c.j2", spec.precision, **sf_ctx))
     gen = p.gen_dir.resolve()
     flags = [*build.STRICT_FLAGS, "-O2", "-I", str(gen), "-I", str(tmp)]
     gen_exe, sf_exe = tmp / "bench_generated", tmp / "bench_straightforward"
     subprocess.run([build.tool("gcc"), *flags, str(main), str(gen / f"{spec.name}.c"),
-                    str(gen / f"{spec.name}_fl.c"), "-o", str(gen_exe)], cwd=tmp, check=True)
+                    str(gen / f"{spec.name}_fl.c"), "-o", str(gen_exe), "-lm"], cwd=tmp, check=True)
     subprocess.run([build.tool("gcc"), *flags, "-DBENCH_STRAIGHTFORWARD", "-Wno-missing-prototypes", str(main),
-                    str(gen / f"{spec.name}_fl.c"), "-o", str(sf_exe)], cwd=tmp, check=True)
+                    str(gen / f"{spec.name}_fl.c"), "-o", str(sf_exe), "-lm"], cwd=tmp, check=True)
     v_gen, gpc_gen = parse_output(build.run_host(gen_exe))
     v_sf, gpc_sf = parse_output(build.run_host(sf_exe))
     if len(v_gen) != STEPS or not np.array_equal(gpc_gen, gpc_sf):

@@ -71,8 +71,9 @@ class CasadiSources:
 
 
 def _renamed(fn: ca.Function, name: str) -> ca.Function:
+    """``fn`` under ``name``, its outputs through common-subexpression elimination."""
     sx_in = fn.sx_in()
-    return ca.Function(name, sx_in, fn.call(sx_in), fn.name_in(), fn.name_out())
+    return ca.Function(name, sx_in, [ca.cse(e) for e in fn.call(sx_in)], fn.name_in(), fn.name_out())
 
 
 def law_and_gain(plant: Any, name: str = "law_and_gain") -> ca.Function:

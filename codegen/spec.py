@@ -9,6 +9,7 @@ numbers. Units are SI; "y" is the linearized output (Pa for "pressure_difference
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import math
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -65,6 +66,10 @@ class ControllerSpec:
         Gains of ``dtheta(t), dtheta(t-1), ...`` [y unit / load unit].
     gpc_r:
         Gains of ``ddp_ref(t-1), ddp_ref(t-2), ...`` (dimensionless), filtered by 1/T.
+    linearization, law_digest:
+        ``controller.linearization`` ("paper_fit" or "piecewise") and the first 16 hex digits of
+        the SHA-256 of CasADi's serialization of NAME_law_and_gain: the law the C embeds, so that
+        two specs with the same digest carry the same law.
     payload_grid_kg, max_payload_kg:
         Payloads [kg] at the tip (on top of ``load.tip_mass_kg``) at which the GPC was designed,
         ascending from 0, and the largest payload NAME_set_payload accepts.
@@ -120,6 +125,8 @@ class ControllerSpec:
     gpc_c_dy: tuple[float, ...]
     gpc_r: tuple[float, ...]
     gpc_t: tuple[float, ...]
+    linearization: str
+    law_digest: str
     payload_grid_kg: tuple[float, ...]
     max_payload_kg: float
     gpc_ke_tab: tuple[tuple[float, ...], ...]
@@ -158,6 +165,8 @@ class ControllerSpec:
             "hinf_discrete": {"Ad": [list(r) for r in self.hinf_ad], "Bd": list(self.hinf_bd),
                               "Cd": list(self.hinf_cd), "Dd": self.hinf_dd,
                               "recurrence": "x+ = Ad x + Bd e, u_aux = Cd x + Dd e, e = y - dp_ref"},
+            "law": {"linearization": self.linearization, "digest": self.law_digest,
+                    "digest_of": "sha256 of casadi.Function.serialize() of NAME_law_and_gain, 16 hex digits"},
             "payload": {"grid_kg": list(self.payload_grid_kg), "max_kg": self.max_payload_kg,
                         "ke": [list(r) for r in self.gpc_ke_tab], "c_dy": [list(r) for r in self.gpc_c_tab],
                         "r": [list(r) for r in self.gpc_r_tab],
@@ -170,6 +179,13 @@ class ControllerSpec:
             "friction_feedforward": {"force": self.ff_force, "gain": self.ff_gain,
                                      "law": "ff = force * clip(gain * (ref[1] - ref[0]), -1, 1), e = y - (dp_ref + ff)"},
         }
+
+
+def law_digest(plant: Any) -> str:
+    """16 hex digits of the SHA-256 of the serialized NAME_law_and_gain of ``plant``."""
+    from .casadi_law import law_and_gain
+
+    return hashlib.sha256(law_and_gain(plant).serialize().encode()).hexdigest()[:16]
 
 
 def _vec(a: Any) -> tuple[float, ...]:
@@ -262,7 +278,7 @@ def controller_spec(cfg: Config, plant: Any, synthesis: Any) -> ControllerSpec:
         gpc_ke=ke_rows[0], gpc_c_dy=c_rows[0], gpc_r=r_rows[0], gpc_t=_vec(g.t_filter[1:]),
         payload_grid_kg=tuple(float(m) for m in (synthesis.payload_grid_kg if synthesis.gpc_payload else (0.0,))),
         max_payload_kg=float(cfg.load.max_payload_kg), gpc_ke_tab=tuple(ke_rows), gpc_c_tab=c_rows,
-        gpc_r_tab=r_rows,
+        gpc_r_tab=r_rows, linearization=ctl.linearization, law_digest=law_digest(plant),
         preview_limit=float(max(np.sum(np.abs(row)) for row in ke_rows) * 2 * pos_lim),
         ff_force=float(ff_force), ff_gain=float(ff_gain),
     )

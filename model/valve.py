@@ -127,19 +127,39 @@ def branch_mass_flows(cfg: Config, u_V, p1, p2, branch: str):
     With the spool at the commanded opening ``a = u / (max_voltage - neutral)`` (``branch="+"``,
     valid for ``u >= 0``) or ``a = u / (neutral - min_voltage)`` (``"-"``, for ``u <= 0``), the
     conductance of the opening edges is ``C_max |a| + C_leak`` and of the others ``C_leak``
-    (:func:`edge_conductances`), so each flow is ``leak(p) + u gain(p)``: the same expressions as
-    :func:`chamber_mass_flows`, without the clip at full opening. Supply at the config's pressure.
+    (:func:`edge_conductances`), so each flow is ``leak(p) + u gain(p)``. The chamber pressures
+    are clamped to [atmospheric, supply], where every edge flows one way (supply -> chamber ->
+    exhaust): on that range these are exactly :func:`chamber_mass_flows` with the spool at the
+    command (without the clip at full opening), at the config's supply pressure; each ISO 6358
+    flow factor is evaluated once and shared by the leak and the opening.
     """
-    v = cfg.valve
+    v, air = cfg.valve, cfg.air
     ps, p0 = cfg.supply.pressure_Pa, cfg.supply.atmospheric_Pa
     span = (v.max_voltage_V - v.neutral_voltage_V) if branch == "+" else (v.neutral_voltage_V - v.min_voltage_V)
     a = u_V / span
     cmax, leak = v.sonic_conductance_m3_per_s_Pa, v.leakage_conductance_m3_per_s_Pa
-    c_plus = cmax * a + leak if branch == "+" else leak + 0 * a
-    c_minus = leak + 0 * a if branch == "+" else -cmax * a + leak
-    q1 = _edge(cfg, c_plus, ps, p1) - _edge(cfg, c_minus, p1, p0)
-    q2 = _edge(cfg, c_minus, ps, p2) - _edge(cfg, c_plus, p2, p0)
+    kw = dict(b=v.critical_pressure_ratio, r_lam=v.laminar_pressure_ratio, temperature_K=air.temperature_K,
+              rho0_kg_per_m3=air.reference_density_kg_per_m3, T0_K=air.reference_temperature_K)
+    # per unit conductance: supply -> chamber i, chamber i -> exhaust (one way on [p0, ps])
+    pc1, pc2 = ca.fmin(ca.fmax(p1, p0), ps), ca.fmin(ca.fmax(p2, p0), ps)
+    in1, out1 = one_way_mass_flow(1.0, ps, pc1, **kw), one_way_mass_flow(1.0, pc1, p0, **kw)
+    in2, out2 = one_way_mass_flow(1.0, ps, pc2, **kw), one_way_mass_flow(1.0, pc2, p0, **kw)
+    if branch == "+":   # supply -> 1 and 2 -> exhaust open with a >= 0
+        q1 = (cmax * a + leak) * in1 - leak * out1
+        q2 = leak * in2 - (cmax * a + leak) * out2
+    else:               # 1 -> exhaust and supply -> 2 open with a <= 0
+        q1 = leak * in1 - (leak - cmax * a) * out1
+        q2 = (leak - cmax * a) * in2 - leak * out2
     return q1, q2
+
+
+def one_way_mass_flow(C, p_up, p_down, *, b: float, r_lam: float, temperature_K: float,
+                      rho0_kg_per_m3: float, T0_K: float):
+    """ISO 6358 mass flow [kg/s] from ``p_up`` to ``p_down`` [Pa abs], for ``p_up >= p_down``:
+    :func:`edge_mass_flow` without its reverse branch."""
+    k = rho0_kg_per_m3 * C * math.sqrt(T0_K / temperature_K)
+    p_up = ca.fmax(p_up, P_FLOOR_PA)
+    return k * p_up * flow_factor(ca.fmax(p_down, 0.0) / p_up, b, r_lam)
 
 
 def physics_flow(cfg: Config, u_V, p):

@@ -21,10 +21,11 @@ from conftest import require_tool
 
 @dataclass(frozen=True)
 class _StandInPlant:
-    """Stand-in with only the two SX functions casadi_sources() reads."""
+    """Stand-in with only the SX functions casadi_sources() reads."""
 
     law: ca.Function
     gain: ca.Function
+    law_gain: ca.Function
 
 
 def _stand_in() -> _StandInPlant:
@@ -33,7 +34,8 @@ def _stand_in() -> _StandInPlant:
     u = (ua - 2.0 * sd) / f2
     law = ca.Function("law", [s, sd, p1, p2, ua], [u], ["s", "sdot", "p1", "p2", "u_aux"], ["u"])
     gain = ca.Function("gain", [s, p1, p2], [f2], ["s", "p1", "p2"], ["f2"])
-    return _StandInPlant(law, gain)
+    law_gain = ca.Function("law_gain", [s, sd, p1, p2, ua], [f2], ["s", "sdot", "p1", "p2", "u_aux"], ["f2"])
+    return _StandInPlant(law, gain, law_gain)
 
 
 def test_libm_calls_map_to_float(tmp_path):
