@@ -149,6 +149,7 @@ def test_published_config_is_paper_rodless_but_for_the_published_design():
             d["controller"]["hinf"].pop(k)
         d["controller"]["gpc"].pop("equivalent_mass_kg")
         d["controller"]["gpc"].pop("observer_poles")
+        d["controller"]["gpc"].pop("preview_smoothing_s")
         d["controller"]["gpc"].pop("lambda")
         d["controller"].pop("inner_sample_time_s")
         d["controller"].pop("friction_feedforward_N")

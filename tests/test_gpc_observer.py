@@ -198,3 +198,39 @@ def test_payload_takes_effect_at_the_next_gpc_sample_and_matches_the_reference(b
         if k < 2 * m:
             assert told == untold       # before the next GPC sample nothing changed
     assert any(told != untold for k, told, untold in outs if k >= 2 * m)
+
+
+# ------------------------------------------------------------------ preview smoothing
+
+def test_smoothed_preview_keeps_the_feedback_and_has_no_phase_lag():
+    rng = np.random.default_rng(5)
+    kw = rng.uniform(0.0, 1.0, 50)
+    sigma = 4.0                                    # samples
+    out = gpc.smoothed_preview(kw, sigma)
+    assert np.sum(out) == pytest.approx(np.sum(kw), rel=1e-12)     # the gain on theta(t) is unchanged
+    assert np.array_equal(gpc.smoothed_preview(kw, 0.0), kw)
+    # on a slow sinusoid far from the window's ends, sum_i kw'_i w_i = sum_j kw_j w_s,j with w_s the
+    # Gaussian-smoothed sinusoid: amplitude exp(-(omega sigma)^2 / 2), no phase shift (analytic)
+    kw = np.zeros(200)
+    kw[100] = 1.0
+    omega = 0.2                                    # rad per sample
+    out = gpc.smoothed_preview(kw, sigma)
+    idx = np.arange(200)
+    for phase in (0.0, 0.7, 1.9):
+        w = np.sin(omega * idx + phase)
+        assert float(out @ w) == pytest.approx(math.exp(-0.5 * (omega * sigma) ** 2) * w[100], abs=2e-4)
+
+
+def test_reference_trajectory_weights():
+    # Clarke's r(t+j) = a r(t+j-1) + (1-a) w(t+j), r(t) = y(t): written out for three samples
+    K = np.array([1.0, 2.0, 3.0])
+    a = 0.5
+    kw = gpc.preview_weights(K, a)
+    # sum_j K_j (r_j - y) with r_1 = a y + (1-a) w1, r_2 = a r_1 + (1-a) w2, r_3 = a r_2 + (1-a) w3
+    y, w = 0.3, np.array([1.0, -2.0, 0.5])
+    r = []
+    prev = y
+    for wj in w:
+        prev = a * prev + (1 - a) * wj
+        r.append(prev)
+    assert float(K @ (np.array(r) - y)) == pytest.approx(float(kw @ (w - y)), rel=1e-12)
