@@ -3,8 +3,9 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
-# Debian packages the C tests need (cross compiler, emulator, sanitizers, static analysis).
-DEBS   := gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm clang libclang-rt-14-dev cppcheck
+# Debian packages the C tests need (cross compiler, emulator, sanitizers, static analysis, the
+# host gcc, and the CMake and Makefile builds of the generated code: cmake, g++, make).
+DEBS   := gcc gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm clang libclang-rt-14-dev cppcheck cmake g++ make
 REPORT := build/report
 
 .PHONY: all venv debs test demo bench check clean

@@ -1,12 +1,16 @@
 """Shared test fixtures.
 
-* ``require_tool(name)``: skip when an external tool is missing, or fail when CI=true (CI must
-  have every tool the suite needs; `make test` installs them).
+* ``skip_or_fail(reason)``: the one way a test skips. It skips, or fails when CI=true (CI must
+  have every tool and module the suite needs; `make test` installs them). Every other skip in
+  the suite goes through it: ``tests/test_skip_discipline.py`` greps the suite and checks.
+* ``require_tool(name)``: skip_or_fail when an external tool is missing.
+* ``require_module(name)``: skip_or_fail when a Python module cannot be imported.
 * ``run_cli(*args)``: run ``python -m pneucascade`` in a subprocess, as a user would.
 """
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import shutil
 import subprocess
@@ -20,15 +24,34 @@ CONFIGS = REPO / "configs"
 IN_CI = os.environ.get("CI", "").lower() == "true"
 
 
+def in_ci() -> bool:
+    """True when CI=true (read at call time, so a test can set it)."""
+    return os.environ.get("CI", "").lower() == "true"
+
+
+def skip_or_fail(reason: str) -> None:
+    """Skip the calling test with ``reason``; under CI=true fail instead (never returns)."""
+    if in_ci():
+        pytest.fail(f"CI=true and {reason}", pytrace=False)
+    pytest.skip(reason)
+
+
 def require_tool(name: str) -> str:
     """Return the path of executable ``name``; skip (or fail under CI=true) when it is missing."""
     path = shutil.which(name)
     if path is None:
-        msg = f"{name} is not installed (make test installs it when run as root)"
-        if IN_CI:
-            pytest.fail(f"CI=true and {msg}")
-        pytest.skip(msg)
+        skip_or_fail(f"{name} is not installed (make test installs it when run as root)")
     return path
+
+
+def require_module(name: str) -> None:
+    """Skip (or fail under CI=true) when Python module ``name`` cannot be found."""
+    try:
+        found = importlib.util.find_spec(name) is not None
+    except ModuleNotFoundError:   # a missing parent package
+        found = False
+    if not found:
+        skip_or_fail(f"Python module {name} is not importable (make venv installs it)")
 
 
 def run_cli(*args: str, cwd: Path | None = None, timeout: float = 600) -> subprocess.CompletedProcess:

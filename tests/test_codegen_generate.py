@@ -111,9 +111,15 @@ def test_manifest_members(rodless):
     assert m["valve"]["phi"] == list(plant.valve_fit.phi) and len(m["valve"]["psi"]) == cfg.valve.fit_order + 1
     assert m["linearized_output"] == "pressure_difference"
     assert m["embedded"]["gpc_safe"]["ke"][0] == spec.gpc_ke[0]
+    # the Cortex-M4 sizes need the cross compiler at generation time: require it, so that a
+    # missing tool skips (or fails under CI=true) instead of silently dropping these checks
+    from pneucascade.codegen import build
+
+    require_tool(build.ARM_GCC)
     sizes = m["sizes"]["cortex_m4_float"]
-    if sizes["text"] is not None:
-        assert sizes["double_precision_symbols"] == []
+    assert sizes["text"] is not None and sizes["text"] > 0, sizes
+    assert sizes["static_ram"] == sizes["data"] + sizes["bss"]
+    assert sizes["double_precision_symbols"] == []
 
 
 def test_bad_input_leaves_no_partial_write(rodless, tmp_path):

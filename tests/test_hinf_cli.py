@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 
 import numpy as np
@@ -12,10 +11,8 @@ from conftest import CONFIGS, run_cli
 
 RODLESS = CONFIGS / "paper_rodless.toml"
 
-# synth runs the whole pipeline (hinf -> cascade -> gpc); skip until the other stages exist.
-pytestmark = pytest.mark.skipif(
-    any(importlib.util.find_spec(f"pneucascade.synthesis.{m}") is None for m in ("cascade", "gpc")),
-    reason="synthesis.cascade / synthesis.gpc not written yet")
+# synth runs the whole pipeline (hinf -> cascade -> gpc). Every stage exists now, so nothing here
+# skips: a missing stage is an ImportError inside the CLI, and these tests fail on it (issue 17).
 
 
 def test_synth_json_hinf_member():
