@@ -117,7 +117,11 @@ def test_units_reading_with_the_paper_lambda():
     def sensible(e) -> bool:  # a well-damped step that settles within the 1 s hold
         return 0.05 < e.rise_time_s < 0.2 and e.overshoot_pct < 20 and math.isfinite(e.settling_time_s)
 
-    assert sensible(res["N->m"])          # measured 105 ms rise, 8.9 % overshoot
+    assert sensible(res["N->m"])
+    # measured (deterministic linear model): 105 ms rise, 8.878 % overshoot; margins one 5 ms
+    # sample and 0.1 %
+    assert res["N->m"].rise_time_s == pytest.approx(0.105, abs=0.0051)
+    assert res["N->m"].overshoot_pct == pytest.approx(8.878, abs=0.1)
     assert not sensible(res["Pa->rad"])   # with r = 0.2 m: never reaches 90 % in the hold
     assert not sensible(res["Pa->m"])     # never reaches 90 % in 1 s
 

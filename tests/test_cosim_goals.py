@@ -5,10 +5,24 @@ The shipped default is re-tuned from the paper's (docs/cosim.md, "Tuning"): the 
 at 1 kHz, lambda = 1e-8 m^2/N^2, a Coulomb friction feedforward of 2/3 of the testbed's
 friction, and an arm anchored to the paper's M = 8.85 kg. The paper's own tuning misses these
 numbers in our testbed; docs/cosim.md gives its figures and the commands that measure them.
+
+Every goal test also asserts what ran (issue 17): the generated C (``controller_impl ==
+"generated-c"``) in the compiled loop (``result.engine == "c"``), so that a silent fallback to the
+Python reference or loop cannot pass the goals.
+
+Below the goals, the measured figures of the shipped design are pinned with stated margins: the
+goals' thresholds are far from the measurements (settling 0.10 s against 0.24 s), so a halved
+valve command in the committed C (settling 0.19 s) still met every goal. The runs are
+deterministic (seeded noise, fixed-step RK4); the margins allow for compiler and libm
+differences between machines and say which physical quantity sets them.
+Measured with ``.venv/bin/python -c "from pneucascade.config import load_config; from
+pneucascade.cosim.run import simulate; print(simulate(load_config('configs/C.toml'), S).metrics)"``
+on 2026-12-15.
 """
 
 from __future__ import annotations
 
+import math
 from functools import lru_cache
 
 import pytest
@@ -26,10 +40,35 @@ RMS_RATIO_TO_SLIDING_MODE = 0.5   # issue 6: cascade RMS at most half the slidin
 
 CONFIG_NAMES = ("paper_rodless", "paper_double_acting")
 
+# measured figures of the shipped design (generated C, float build, compiled loop)
+MEASURED = {
+    "paper_rodless": {"rise": 0.02412, "settling": 0.10189, "overshoot": 11.609, "pulse_sse": 0.00676,
+                      "pulse_saturation": 0.026, "load_sse": 0.00175, "chirp_rms": 0.08148,
+                      "unmodeled_rms": 0.13136},
+    "paper_double_acting": {"rise": 0.02260, "settling": 0.09083, "overshoot": 12.131, "pulse_sse": 0.00617,
+                            "pulse_saturation": 0.07706, "load_sse": 0.00157, "chirp_rms": 0.06360,
+                            "unmodeled_rms": 0.12826},
+}
+TIME_RTOL = 0.05          # rise: 5 % (1.2 ms, about one 1 ms sample)
+SETTLING_ABS_S = 0.010    # settling: 10 ms, a few samples of the 2 % band crossing
+OVERSHOOT_ABS_PCT = 1.5   # percentage points
+RMS_RTOL = 0.05           # tracking RMS: 5 %
+ENCODER_COUNT_DEG = math.degrees(3.14159265358979e-4)   # configs: 20000 counts/rev
+SSE_MARGIN_DEG = 0.5 * ENCODER_COUNT_DEG                # a steady-state error is sub-count noise
+SATURATION_ABS = 0.01     # share of samples on a rail
+
 
 @lru_cache(maxsize=None)
+def _run(config: str, scenario: str, controller: str = "cascade"):
+    return simulate(load_config(CONFIGS / f"{config}.toml"), scenario, controller)
+
+
 def _metrics(config: str, scenario: str, controller: str = "cascade"):
-    return simulate(load_config(CONFIGS / f"{config}.toml"), scenario, controller).metrics
+    run = _run(config, scenario, controller)
+    if controller == "cascade":
+        assert run.controller_impl == "generated-c", run.controller_impl
+        assert run.result.engine == "c", run.result.engine
+    return run.metrics
 
 
 @pytest.mark.parametrize("config", CONFIG_NAMES)
@@ -56,5 +95,26 @@ def test_load_step_static_error(config):
 @pytest.mark.parametrize("config", CONFIG_NAMES)
 def test_tracking_rms_half_of_sliding_mode(config, scenario):
     cascade = _metrics(config, scenario).rms_error_deg
-    smc = _metrics(config, scenario, "sliding-mode").rms_error_deg
-    assert cascade <= RMS_RATIO_TO_SLIDING_MODE * smc
+    smc_run = _run(config, scenario, "sliding-mode")
+    assert smc_run.controller == "sliding-mode" and smc_run.controller_impl == "python"
+    assert cascade <= RMS_RATIO_TO_SLIDING_MODE * smc_run.metrics.rms_error_deg
+
+
+# --- measured figures, pinned (regression; the goals above are the requirement)
+
+@pytest.mark.parametrize("config", CONFIG_NAMES)
+def test_pulse_figures_pinned(config):
+    m, ref = _metrics(config, "pulse"), MEASURED[config]
+    assert m.rise_time_s == pytest.approx(ref["rise"], rel=TIME_RTOL)
+    assert m.settling_time_s == pytest.approx(ref["settling"], abs=SETTLING_ABS_S)
+    assert m.overshoot_pct == pytest.approx(ref["overshoot"], abs=OVERSHOOT_ABS_PCT)
+    assert m.steady_state_error_deg <= ref["pulse_sse"] + SSE_MARGIN_DEG
+    assert m.saturation_fraction == pytest.approx(ref["pulse_saturation"], abs=SATURATION_ABS)
+
+
+@pytest.mark.parametrize("config", CONFIG_NAMES)
+def test_tracking_figures_pinned(config):
+    ref = MEASURED[config]
+    assert _metrics(config, "chirp").rms_error_deg == pytest.approx(ref["chirp_rms"], rel=RMS_RTOL)
+    assert _metrics(config, "unmodeled-mass").rms_error_deg == pytest.approx(ref["unmodeled_rms"], rel=RMS_RTOL)
+    assert _metrics(config, "load-step").steady_state_error_deg <= ref["load_sse"] + SSE_MARGIN_DEG

@@ -46,12 +46,14 @@ def test_paper_pulse_response():
     res = pulse_response(design)
     assert [round(math.degrees(e.step)) for e in res.edges] == [15, -30]
     for e in res.edges:
-        # measured on this linear model: rise 105 ms, settling 310 ms, overshoot 8.9 % (the paper's
-        # experiment reports 45 ms and 240 ms; see docs/paper-notes.md)
-        assert 0.05 < e.rise_time_s < 0.2
-        assert 0.1 < e.settling_time_s < 0.5
-        assert 0.0 < e.overshoot_pct < 20.0
-        assert abs(e.steady_state_error) < math.radians(0.01)
+        # measured on this deterministic linear model (both edges): rise 105 ms, settling 310 ms,
+        # overshoot 8.878 %, steady-state error 6.5e-7 rad (the paper's experiment reports 45 ms and
+        # 240 ms; see docs/paper-notes.md). Margins: one 5 ms sample for the times (the simulation
+        # reports them on its sample grid), 0.1 % of overshoot, 1e-5 rad for the error.
+        assert e.rise_time_s == pytest.approx(0.105, abs=0.0051)
+        assert e.settling_time_s == pytest.approx(0.310, abs=0.0051)
+        assert e.overshoot_pct == pytest.approx(8.878, abs=0.1)
+        assert abs(e.steady_state_error) < 1e-5
     # the inner reference stays inside what a 7 bar supply can give (|p1 - p2| < 6 bar)
     assert res.peak_yref < 6e5
     assert "rise" in res.summary()
