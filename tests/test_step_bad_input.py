@@ -1,0 +1,160 @@
+"""NAME_step's input validation, field by field and on both sides (issue 17).
+
+For every field of NAME_in_t (position, p1, p2, each ref[i]) and both signs: a finite value just
+beyond the plausibility limit, NaN, +Inf and -Inf must give BAD_INPUT, the neutral voltage,
+u_aux = 0, the held dp_ref and a byte-for-byte unchanged state; a value just inside the limit
+must not. Limits (docs/firmware.md, status flags), taken from the controller spec:
+
+* position: ``|position| <= position_limit`` [rad];
+* p1, p2: ``[pressure_min_Pa, pressure_max_Pa]`` [Pa abs];
+* ref[i]: ``|sum_i ke[i] (ref[i] - position)| <= preview_limit``, checked on GPC calls (the only
+  calls that read ref). With every other entry at the position, one entry moved by
+  ``d`` gives the sum ``ke[i] d``: beyond the limit for ``|d| = 2 preview_limit / |ke[i]|``
+  (analytic), inside it for ``|d| = 0.5 preview_limit / |ke[i]|``.
+
+Checked for the generated C (double and float builds, through ctypes) and for the float64
+reference. ``FIELDS`` must name every field of NAME_in_t: a new input (the payload, from the
+payload issue) fails ``test_every_input_field_is_covered`` until its cases are added here.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from pneucascade.codegen import build, harness
+from pneucascade.codegen.ctypes_binding import Controller
+from pneucascade.codegen.reference import ReferenceController
+from pneucascade.codegen.spec import STATUS_BAD_INPUT
+
+from conftest import CONFIGS, require_tool
+
+FIELDS = ("position", "p1", "p2", "ref")   # hook: add "payload" (and its cases below) when NAME_in_t gets it
+BEYOND = 1e-3   # relative step beyond (or inside) a limit: well clear of float32 rounding (6e-8)
+P_OK = 3e5      # Pa, a plausible pressure
+WARMUP = 50     # good calls before the bad ones; a multiple of the inner-rate multiple (5), so
+                # that the next call is a GPC call
+
+
+@pytest.fixture(scope="module", params=["double", "float"])
+def built(request, tmp_path_factory):
+    require_tool("gcc")
+    precision = request.param
+    tmp = tmp_path_factory.mktemp(f"badin-{precision}")
+    p = harness.prepare(CONFIGS / "paper_rodless.toml", tmp / "gen", (f"codegen.precision={precision}",))
+    lib = build.build_shared_library(p.gen_dir, precision, tmp / "lib")
+    return p, lib, precision
+
+
+def _row(spec, **change):
+    """(position, p1, p2, ref) at rest with every ref entry at the position, then ``change``."""
+    row = {"position": 0.01, "p1": P_OK, "p2": P_OK + 1e4, "ref": np.full(spec.horizon, 0.01)}
+    for k, v in change.items():
+        if k.startswith("ref"):
+            row["ref"] = row["ref"].copy()
+            row["ref"][int(k[3:])] = row["position"] + v if math.isfinite(v) else v
+        else:
+            row[k] = v
+    return row["position"], row["p1"], row["p2"], row["ref"]
+
+
+def _cases(spec):
+    """(id, change, bad) for every field, sign and special value."""
+    lim, pmin, pmax, plim = spec.position_limit, spec.pressure_min_Pa, spec.pressure_max_Pa, spec.preview_limit
+    out = []
+    specials = [("nan", math.nan), ("+inf", math.inf), ("-inf", -math.inf)]
+    out += [("position+beyond", {"position": lim * (1 + BEYOND)}, True),
+            ("position-beyond", {"position": -lim * (1 + BEYOND)}, True),
+            ("position+inside", {"position": lim * (1 - BEYOND)}, False),
+            ("position-inside", {"position": -lim * (1 - BEYOND)}, False)]
+    out += [(f"position{n}", {"position": v}, True) for n, v in specials]
+    for f in ("p1", "p2"):
+        out += [(f"{f}+beyond", {f: pmax * (1 + BEYOND)}, True), (f"{f}-beyond", {f: pmin * (1 - BEYOND)}, True),
+                (f"{f}-negative", {f: -P_OK}, True),
+                (f"{f}+inside", {f: pmax * (1 - BEYOND)}, False), (f"{f}-inside", {f: pmin * (1 + BEYOND)}, False)]
+        out += [(f"{f}{n}", {f: v}, True) for n, v in specials]
+    for i, ke in enumerate(spec.gpc_ke):
+        out += [(f"ref{i}{n}", {f"ref{i}": v}, True) for n, v in specials]
+        if ke != 0.0:
+            big, small = 2 * plim / abs(ke), 0.5 * plim / abs(ke)
+            out += [(f"ref{i}+beyond", {f"ref{i}": big}, True), (f"ref{i}-beyond", {f"ref{i}": -big}, True),
+                    (f"ref{i}+inside", {f"ref{i}": small}, False), (f"ref{i}-inside", {f"ref{i}": -small}, False)]
+    return out
+
+
+def test_every_input_field_is_covered(built):
+    p, lib, precision = built
+    c = Controller.from_dir(p.gen_dir, lib, precision)
+    names = tuple(name for name, _ in type(c.inp)._fields_)
+    assert names == FIELDS, f"NAME_in_t has {names}; add the cases of the new fields to this file"
+    ids = {cid for cid, _, _ in _cases(p.spec)}
+    for f in ("position", "p1", "p2", *(f"ref{i}" for i in range(p.spec.horizon))):
+        for kind in ("+beyond", "-beyond", "nan", "+inf", "-inf"):
+            if f.startswith("ref") and "beyond" in kind and p.spec.gpc_ke[int(f[3:])] == 0.0:
+                continue   # a zero-weight entry (i < N1 - 1) has no finite limit: only NaN/Inf are bad
+            assert f + kind in ids, f + kind
+
+
+def _warm(step, spec):
+    rng = np.random.default_rng(11)
+    for k in range(WARMUP):
+        theta = 0.01 + 0.002 * math.sin(k / 7)
+        step(theta, P_OK + rng.uniform(-1e4, 1e4), P_OK + rng.uniform(-1e4, 1e4), np.full(spec.horizon, 0.02))
+
+
+def test_generated_c_rejects_each_field_on_both_sides(built):
+    p, lib, precision = built
+    spec = p.spec
+    c = Controller.from_dir(p.gen_dir, lib, precision)
+    _warm(c.step, spec)
+    assert c.state.phase == 0
+    wrong = []
+    for cid, change, bad in _cases(spec):
+        before = bytes(c.state)
+        v, dp, ua, st = c.step(*_row(spec, **change))
+        if bad:
+            ok = (st == STATUS_BAD_INPUT and v == spec.neutral_V and ua == 0.0 and bytes(c.state) == before
+                  and dp == c.state.dp_ref)
+        else:
+            ok = not st & STATUS_BAD_INPUT
+            ctypes_restore(c, before)   # an accepted call moves the state on; undo it for the next case
+        if not ok:
+            wrong.append(f"{cid}: status {st}, volts {v}")
+    assert not wrong, f"{precision} build:\n" + "\n".join(wrong)
+
+
+def ctypes_restore(c: Controller, raw: bytes) -> None:
+    import ctypes
+
+    ctypes.memmove(ctypes.byref(c.state), raw, len(raw))
+
+
+@pytest.fixture(scope="module")
+def prepared_double(tmp_path_factory):
+    return harness.prepare(CONFIGS / "paper_rodless.toml", tmp_path_factory.mktemp("badin-ref") / "gen",
+                           ("codegen.precision=double",))
+
+
+def test_reference_rejects_each_field_on_both_sides(prepared_double):
+    p = prepared_double
+    spec = p.spec
+    r = ReferenceController(spec, p.plant)
+    _warm(r.step, spec)
+    assert r.phase == 0
+    wrong = []
+    for cid, change, bad in _cases(spec):
+        snapshot = {k: (v.copy() if isinstance(v, np.ndarray) else list(v) if isinstance(v, list) else v)
+                    for k, v in vars(r).items() if not k.startswith("_") and k != "spec"}
+        out = r.step(*_row(spec, **change))
+        if bad:
+            same = all(np.array_equal(getattr(r, k), v) for k, v in snapshot.items())
+            ok = out.status == STATUS_BAD_INPUT and out.valve_voltage == spec.neutral_V and out.u_aux == 0.0 and same
+        else:
+            ok = not out.status & STATUS_BAD_INPUT
+            for k, v in snapshot.items():
+                setattr(r, k, v)
+        if not ok:
+            wrong.append(f"{cid}: status {out.status}")
+    assert not wrong, "reference:\n" + "\n".join(wrong)
