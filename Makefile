@@ -8,7 +8,7 @@ STAMP  := $(VENV)/.installed
 DEBS   := gcc gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm clang libclang-rt-14-dev cppcheck cmake g++ make
 REPORT := build/report
 
-.PHONY: all venv debs test demo bench check clean
+.PHONY: all venv debs test demo bench check mutate clean
 
 all: test
 
@@ -47,6 +47,10 @@ bench: venv debs
 
 check: venv
 	$(BIN)/pneucascade generate --check
+
+# Curated mutation suite (tests/mutation/, docs/testing.md): every mutation must be killed.
+mutate: venv debs
+	$(BIN)/python tests/mutation/run.py
 
 clean:
 	rm -rf build .pytest_cache

@@ -15,12 +15,16 @@ How it works:
 2. The repository is copied to a temporary folder: the files ``git ls-files`` lists (tracked,
    plus untracked files that are not ignored), so the copy is the working tree, not HEAD.
 3. Imports must come from the copy, not from the venv's editable install of the original tree.
-   A shim folder holds ``pneucascade/`` with symbolic links to the copy's ``pneucascade/*`` and to
-   its stage folders (``model``, ``synthesis``, ``codegen``, ``cosim``), mirroring
-   pyproject.toml's ``package-dir``; it goes first on PYTHONPATH. Python's path finder runs
-   before the editable finder, and every ``__file__`` resolves into the copy. This is checked
-   before anything runs (each stage's ``__file__`` must resolve inside the copy), and by the
-   sanity mutation of the table.
+   The trap: with the working folder on sys.path, ``import pneucascade`` finds the copy's
+   ``pneucascade/``, but ``pneucascade.model`` is not inside it (pyproject.toml's
+   ``package-dir`` maps it to the top-level ``model/``), so the editable finder supplies the
+   *original* tree's stage. A shim folder on PYTHONPATH therefore holds a ``sitecustomize.py``
+   that puts a finder first on ``sys.meta_path`` mapping ``pneucascade`` and
+   ``pneucascade.{model,synthesis,codegen,cosim}`` to the copy, as the editable finder maps
+   them to the original. Every Python started from the runner (pytest, and the CLI
+   subprocesses the tests start, which inherit PYTHONPATH) imports the copy, whatever its
+   working folder. Checked before anything runs (each stage's ``__file__`` and
+   ``config.repo_root()`` must resolve inside the copy), and by the table's sanity mutation.
 4. Baseline: the union of the named tests must pass on the unmutated copy (a kill of a test
    that already fails would mean nothing).
 5. For each mutation: apply its edits (``old`` exactly once, again, in the copy), regenerate the
@@ -125,26 +129,45 @@ def repo_files(root: Path = REPO) -> list[str]:
     return sorted({f for f in proc.stdout.decode().split("\0") if f and (root / f).is_file()})
 
 
+SHIM = """# written by tests/mutation/run.py: import pneucascade from the mutation copy
+import importlib.machinery
+import importlib.util
+import sys
+
+_ROOT = {root!r}
+_MAP = {{"pneucascade": _ROOT + "/pneucascade", **{{f"pneucascade.{{s}}": _ROOT + "/" + s for s in {stages!r}}}}}
+
+
+class _CopyFinder:
+    @classmethod
+    def find_spec(cls, name, path=None, target=None):
+        folder = _MAP.get(name)
+        if folder is None:
+            return None
+        return importlib.util.spec_from_file_location(name, folder + "/__init__.py",
+                                                      submodule_search_locations=[folder])
+
+
+sys.meta_path.insert(0, _CopyFinder)
+"""
+
+
 def make_copy(dest: Path, root: Path = REPO) -> Path:
-    """Copy the working tree's files to ``dest/repo``; build ``dest/shim``; return the copy."""
+    """Copy the working tree's files to ``dest/repo``; write ``dest/shim``; return the copy."""
     copy = dest / "repo"
     for rel in repo_files(root):
         target = copy / rel
         target.parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(root / rel, target)
-    shim = dest / "shim" / "pneucascade"
-    shim.mkdir(parents=True)
-    for entry in (copy / "pneucascade").iterdir():
-        if entry.name != "__pycache__":
-            (shim / entry.name).symlink_to(entry)
-    for stage in STAGES:
-        (shim / stage).symlink_to(copy / stage, target_is_directory=True)
+    shim = dest / "shim"
+    shim.mkdir()
+    (shim / "sitecustomize.py").write_text(SHIM.format(root=str(copy.resolve()), stages=STAGES))
     return copy
 
 
 def environment(dest: Path) -> dict[str, str]:
     env = dict(os.environ)
-    env["PYTHONPATH"] = str(dest / "shim") + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    env["PYTHONPATH"] = str(dest / "shim")
     env["PYTHONDONTWRITEBYTECODE"] = "1"
     env.pop("PYTEST_ADDOPTS", None)
     return env
@@ -168,16 +191,19 @@ def check_imports(copy: Path, env: dict[str, str]) -> None:
             raise TableError(f"import resolved outside the copy: {line} (expected under {base})")
 
 
-def run_pytest(copy: Path, env: dict[str, str], tests: tuple[str, ...] | list[str], stop_first: bool) -> int:
-    cmd = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-o", "addopts=", *(["-x"] if stop_first else []),
-           *tests]
+def run_pytest(copy: Path, env: dict[str, str], tests: tuple[str, ...] | list[str], stop_first: bool
+               ) -> tuple[int, str]:
+    """(pytest exit code, its first FAILED/ERROR line); exit code -1 on a timeout."""
+    cmd = [sys.executable, "-m", "pytest", "-q", "-rfE", "-p", "no:cacheprovider", "-o", "addopts=",
+           *(["-x"] if stop_first else []), *tests]
     try:
         proc = subprocess.run(cmd, cwd=copy, env=env, capture_output=True, text=True, timeout=TIMEOUT_S, check=False)
     except subprocess.TimeoutExpired:
-        return -1
+        return -1, f"timeout after {TIMEOUT_S} s"
     if proc.returncode not in (0, 1):
         sys.stderr.write(proc.stdout[-3000:] + proc.stderr[-3000:])
-    return proc.returncode
+    first = next((ln for ln in proc.stdout.splitlines() if ln.startswith(("FAILED", "ERROR"))), "")
+    return proc.returncode, first[:160]
 
 
 def regenerate(copy: Path, env: dict[str, str]) -> None:
@@ -245,9 +271,9 @@ def main(argv: list[str] | None = None) -> int:
             if not args.no_baseline:
                 union = sorted({t for m in mutations for t in m.tests})
                 t0 = time.monotonic()
-                rc = run_pytest(copy, env, union, stop_first=False)
+                rc, first = run_pytest(copy, env, union, stop_first=False)
                 if rc != 0:
-                    raise TableError(f"baseline: the named tests fail (pytest exit {rc}) on the unmutated copy")
+                    raise TableError(f"baseline: the named tests fail (pytest exit {rc}) on the unmutated copy: {first}")
                 print(f"baseline: {len(union)} test targets pass unmutated ({time.monotonic() - t0:.0f} s)",
                       file=sys.stderr, flush=True)
             killed, survived = 0, []
@@ -257,7 +283,7 @@ def main(argv: list[str] | None = None) -> int:
                 try:
                     if m.regenerate:
                         regenerate(copy, env)
-                    rc = run_pytest(copy, env, m.tests, stop_first=True)
+                    rc, first = run_pytest(copy, env, m.tests, stop_first=True)
                 finally:
                     restore(copy, saved, m.regenerate)
                 if rc == 1:
@@ -270,6 +296,8 @@ def main(argv: list[str] | None = None) -> int:
                     raise TableError(f"{m.id}: pytest exit {rc} (timeout, collection or usage error), not a kill")
                 print(f"  {verdict:8s} {m.id} ({time.monotonic() - t0:.0f} s): {m.description}", file=sys.stderr,
                       flush=True)
+                if first:
+                    print(f"           {first}", file=sys.stderr, flush=True)
         print(f"time: {time.monotonic() - t_start:.0f} s in all", file=sys.stderr)
         if survived:
             print(f"survivors: {', '.join(survived)}", file=sys.stderr)
