@@ -109,17 +109,18 @@ def _second_order(t: np.ndarray, zeta: float, wn: float) -> np.ndarray:
 
 
 def test_overshoot_per_edge():
-    """Two edges, up with zeta = 0.3 and down with zeta = 0.5: overshoot per edge
-    100 exp(-pi zeta / sqrt(1 - zeta^2)) = 37.23 % and 16.30 % (analytic); the worst is the first.
+    """Two edges, up with zeta = 0.5 and down with zeta = 0.3: overshoot per edge
+    100 exp(-pi zeta / sqrt(1 - zeta^2)) = 16.30 % and 37.23 % (analytic); the worst is the
+    second, so a metric that reports the first edge only is caught.
     Sampled at 10 us around a 5 ms peak period, the sampled peak is within 1e-4 % of it."""
     wn, dt = 60.0, 1e-5
     t = np.arange(0, 2.0, dt)
     t1, t2, a, b = 0.2, 1.1, 0.0, 10.0 * DEG
-    y = np.where(t < t1, a, a + (b - a) * _second_order(np.maximum(t - t1, 0), 0.3, wn))
-    y = np.where(t < t2, y, b + (a - b) * _second_order(np.maximum(t - t2, 0), 0.5, wn))
+    y = np.where(t < t1, a, a + (b - a) * _second_order(np.maximum(t - t1, 0), 0.5, wn))
+    y = np.where(t < t2, y, b + (a - b) * _second_order(np.maximum(t - t2, 0), 0.3, wn))
     ref = np.where(t < t1, a, np.where(t < t2, b, a))
     m = _run(t, ref, y, edges=[(t1, a, b), (t2, b, a)], plateaus=[t1, t2])
-    expect = [100 * math.exp(-math.pi * z / math.sqrt(1 - z**2)) for z in (0.3, 0.5)]
+    expect = [100 * math.exp(-math.pi * z / math.sqrt(1 - z**2)) for z in (0.5, 0.3)]
     assert [e.t_s for e in m.edges] == [t1, t2]
     assert m.edges[0].overshoot_pct == pytest.approx(expect[0], abs=1e-4)
     assert m.edges[1].overshoot_pct == pytest.approx(expect[1], abs=1e-4)
