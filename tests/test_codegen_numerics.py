@@ -260,7 +260,7 @@ def test_bad_input_keeps_state_and_output_neutral(rodless_double):
     lim = b.spec.position_limit
     h = b.spec.horizon
     bads = [(math.nan, 3e5, 3e5, 0.0), (0.0, math.nan, 3e5, 0.0), (0.0, 3e5, math.inf, 0.0),
-            (1.5 * lim, 3e5, 3e5, 0.0), (0.0, 0.0, 3e5, 0.0), (0.0, 3e5, 1e8, 0.0),
+            (1.5 * lim, 3e5, 3e5, 0.0), (-1.5 * lim, 3e5, 3e5, 0.0), (0.0, 0.0, 3e5, 0.0), (0.0, 3e5, 1e8, 0.0),
             (0.0, 3e5, 3e5, math.nan), (0.0, 3e5, 3e5, -math.inf), (0.0, 3e5, 3e5, 1e6 * lim),
             (0.0, 3e5, 3e5, [0.0] * (h - 1) + [math.nan])]
     for bad in bads:
