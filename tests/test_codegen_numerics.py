@@ -306,8 +306,9 @@ def test_output_always_finite_and_in_range(rodless_float):
 
 
 def test_saturation_anti_windup(rodless_double):
-    """A far set-point saturates the valve; the GPC and H-inf states stay bounded and the
-    controller leaves saturation within a few samples once the error is gone."""
+    """A far set-point saturates the valve; the GPC and H-inf states stay bounded. (That the
+    H-inf state is *held*, rather than settled elsewhere, is checked against a no-hold
+    counter-example in tests/test_anti_windup.py.)"""
     b = rodless_double
     c = b.controller()
     sp = b.spec
