@@ -14,7 +14,7 @@ import pytest
 
 import pneucascade
 
-from conftest import REPO
+from conftest import REPO, require_tool
 
 _spec = importlib.util.spec_from_file_location("mutation_run", REPO / "tests" / "mutation" / "run.py")
 run = importlib.util.module_from_spec(_spec)
@@ -63,6 +63,7 @@ def test_package_version_matches_pyproject():
 @pytest.mark.slow
 def test_copy_imports_from_itself(tmp_path):
     """The runner's copy and shim: every stage resolves inside the copy, not the editable install."""
+    require_tool("git")   # the copy is what git ls-files lists
     copy = run.make_copy(tmp_path)
     env = run.environment(tmp_path)
     run.check_imports(copy, env)   # raises TableError otherwise
