@@ -260,7 +260,7 @@ def test_bad_input_keeps_state_and_output_neutral(rodless_double):
     lim = b.spec.position_limit
     h = b.spec.horizon
     bads = [(math.nan, 3e5, 3e5, 0.0), (0.0, math.nan, 3e5, 0.0), (0.0, 3e5, math.inf, 0.0),
-            (1.5 * lim, 3e5, 3e5, 0.0), (0.0, 0.0, 3e5, 0.0), (0.0, 3e5, 1e8, 0.0),
+            (1.5 * lim, 3e5, 3e5, 0.0), (-1.5 * lim, 3e5, 3e5, 0.0), (0.0, 0.0, 3e5, 0.0), (0.0, 3e5, 1e8, 0.0),
             (0.0, 3e5, 3e5, math.nan), (0.0, 3e5, 3e5, -math.inf), (0.0, 3e5, 3e5, 1e6 * lim),
             (0.0, 3e5, 3e5, [0.0] * (h - 1) + [math.nan])]
     for bad in bads:
@@ -306,8 +306,9 @@ def test_output_always_finite_and_in_range(rodless_float):
 
 
 def test_saturation_anti_windup(rodless_double):
-    """A far set-point saturates the valve; the GPC and H-inf states stay bounded and the
-    controller leaves saturation within a few samples once the error is gone."""
+    """A far set-point saturates the valve; the GPC and H-inf states stay bounded. (That the
+    H-inf state is *held*, rather than settled elsewhere, is checked against a no-hold
+    counter-example in tests/test_anti_windup.py.)"""
     b = rodless_double
     c = b.controller()
     sp = b.spec
