@@ -3,11 +3,12 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
-# Debian packages the C tests need (cross compiler, emulator, sanitizers, static analysis).
-DEBS   := gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm clang libclang-rt-14-dev cppcheck
+# Debian packages the C tests need (cross compiler, emulator, sanitizers, static analysis, the
+# host gcc, and the CMake and Makefile builds of the generated code: cmake, g++, make).
+DEBS   := gcc gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm clang libclang-rt-14-dev cppcheck cmake g++ make
 REPORT := build/report
 
-.PHONY: all venv debs test demo bench check clean
+.PHONY: all venv debs test demo bench check mutate clean
 
 all: test
 
@@ -46,6 +47,10 @@ bench: venv debs
 
 check: venv
 	$(BIN)/pneucascade generate --check
+
+# Curated mutation suite (tests/mutation/, docs/testing.md): every mutation must be killed.
+mutate: venv debs
+	$(BIN)/python tests/mutation/run.py
 
 clean:
 	rm -rf build .pytest_cache
