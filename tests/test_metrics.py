@@ -17,7 +17,8 @@ import math
 import numpy as np
 import pytest
 
-from pneucascade.cosim.metrics import BAND, WINDOW_S, Metrics, compute_metrics, edge_metrics
+from pneucascade.cosim.metrics import (BAND, WINDOW_S, Metrics, air_normal_litres, compute_metrics, edge_metrics,
+                                       valve_jump_fraction, valve_total_variation)
 
 DEG = math.pi / 180.0
 V_MIN, V_MAX = 0.0, 10.0
@@ -33,6 +34,12 @@ COVERED = {
     "limit_cycle_deg": "test_limit_cycle_is_half_the_peak_to_peak",
     "edges": "test_overshoot_per_edge",
     "plateau_errors_deg": "test_steady_state_error_uses_the_last_window_of_each_plateau",
+    # issue 10: the valve and the air
+    "valve_total_variation_V_per_s": "test_total_variation_and_jumps_of_a_square_wave",
+    "valve_jump_fraction": "test_jump_threshold_is_strictly_more_than_one_volt",
+    "plateau_valve_total_variation_V_per_s": "test_plateau_total_variation_uses_the_steady_state_windows",
+    "plateau_valve_tv_V_per_s": "test_plateau_total_variation_uses_the_steady_state_windows",
+    "air_consumption_NL": "test_normal_litres",   # the meter itself: tests/test_cosim_air.py
 }
 
 
@@ -178,3 +185,76 @@ def test_edge_metrics_in_any_unit():
     assert e.rise_time_s == pytest.approx(0.08, abs=1e-9)
     assert e.settling_time_s == pytest.approx(0.098, abs=1e-9)
     assert e.overshoot_pct == 0.0
+
+
+# ---- issue 10: valve total variation, jumps, plateau TV, normal litres ----------------------
+
+TS = 1e-3
+
+
+def _metrics(volts, t, edges=(), starts=(), **kw):
+    ref = np.zeros_like(t)
+    return compute_metrics(t, ref, ref, volts, 0.0, 10.0, list(edges), list(starts), **kw)
+
+
+def test_total_variation_of_a_ramp_is_its_slope():
+    # analytic: v = 2 + a t has |dv| = a Ts per sample pair, so sum / ((n - 1) Ts) = a
+    t = np.arange(2000) * TS
+    a = 3.0
+    m = _metrics(2.0 + a * t, t)
+    assert m.valve_total_variation_V_per_s == pytest.approx(a, rel=1e-12)
+    assert m.valve_jump_fraction == 0.0          # 3 mV per sample, no jump
+    assert valve_total_variation(2.0 - a * t, TS) == pytest.approx(a, rel=1e-12)   # direction-free
+
+
+def test_total_variation_and_jumps_of_a_square_wave():
+    # analytic: a square wave 5 +- A V at f Hz toggles 2 f times a second by 2 A: TV = 4 A f;
+    # every toggle is a jump when 2 A > 1 V. 1 s at 1 kHz, f = 10 Hz: toggles at every 50th sample
+    n, f, amp = 1001, 10.0, 1.5
+    k = np.arange(n)
+    v = 5.0 + amp * np.where((k // 50) % 2 == 0, 1.0, -1.0)
+    toggles = int(np.count_nonzero(np.diff(v)))
+    assert toggles == 20                          # 2 f toggles over the 1 s the 1000 pairs span
+    t = k * TS
+    m = _metrics(v, t)
+    assert m.valve_total_variation_V_per_s == pytest.approx(4 * amp * f, rel=1e-12)
+    assert m.valve_jump_fraction == pytest.approx(toggles / (n - 1), rel=1e-12)
+    # a small square wave (2 A = 0.8 V < 1 V) has the same formula but no jumps
+    small = 5.0 + 0.4 * np.where((k // 50) % 2 == 0, 1.0, -1.0)
+    assert _metrics(small, t).valve_total_variation_V_per_s == pytest.approx(4 * 0.4 * f, rel=1e-12)
+    assert _metrics(small, t).valve_jump_fraction == 0.0
+
+
+def test_jump_threshold_is_strictly_more_than_one_volt():
+    # by hand: steps of 1.0 (not a jump), 1.5, -2.0 (jumps), 0.2 over 4 pairs
+    v = np.array([5.0, 6.0, 7.5, 5.5, 5.7])
+    assert valve_jump_fraction(v) == pytest.approx(2 / 4)
+    assert valve_total_variation(v, TS) == pytest.approx((1.0 + 1.5 + 2.0 + 0.2) / (4 * TS))
+
+
+def test_plateau_total_variation_uses_the_steady_state_windows():
+    # two plateaus starting at 0.5 s and 2.0 s of a 3.5 s run: windows [1.5, 2.0) and [3.0, 3.5)
+    # (the last WINDOW_S of each). The command chatters outside them (10 V jumps), is a ramp of
+    # 4 V/s in the first window and of 1 V/s in the second: per-window TV 4 and 1 V/s (analytic,
+    # as for the ramp), aggregate (4 * 0.499 + 1 * 0.499) / (2 * 0.499) = 2.5 V/s
+    t = np.arange(3500) * TS
+    k = np.arange(t.size)
+    v = np.where(k % 2 == 0, 0.0, 10.0)
+    w1 = (t >= 1.5 - 1e-12) & (t < 2.0 - 1e-12)
+    w2 = (t >= 3.0 - 1e-12)
+    v = np.where(w1, 2.0 + 4.0 * (t - 1.5), v)
+    v = np.where(w2, 6.0 + 1.0 * (t - 3.0), v)
+    assert np.count_nonzero(w1) == np.count_nonzero(w2) == round(WINDOW_S / TS)
+    m = _metrics(v, t, edges=[(0.5, 0.0, 1.0), (2.0, 1.0, 0.0)], starts=[0.5, 2.0])
+    assert m.plateau_valve_tv_V_per_s == pytest.approx((4.0, 1.0), rel=1e-9)
+    assert m.plateau_valve_total_variation_V_per_s == pytest.approx(2.5, rel=1e-9)
+    assert m.valve_total_variation_V_per_s > 1000.0     # the chatter outside counts in the full TV
+    # no plateau (a chirp without its end), no plateau TV
+    assert _metrics(v, t).plateau_valve_total_variation_V_per_s is None
+
+
+def test_normal_litres():
+    # ISO 8778 ANR: rho0 = 1.185 kg/m^3, so 1.185 g of air is 1 NL
+    assert air_normal_litres(1.185e-3, 1.185) == pytest.approx(1.0, rel=1e-15)
+    m = _metrics(np.full(10, 5.0), np.arange(10) * TS, air_consumption_NL=2.5)
+    assert m.air_consumption_NL == 2.5 and m.to_json()["air_consumption_NL"] == 2.5
