@@ -128,7 +128,37 @@ def bench_config(config: Path, tmp: Path) -> dict:
         "valve_voltage_range_V": float(np.ptp(v_gen)),
         "cortex_m4_float": {**m4, "static_ram": m4["data"] + m4["bss"]},
         "struct_bytes": json.loads((p.gen_dir / "manifest.json").read_text())["sizes"]["struct_bytes"],
+        "payload": payload_costs(p.gen_dir, spec, tmp),
     }
+
+
+def payload_costs(gen_dir: Path, spec, tmp: Path) -> dict:
+    """The payload scheduling's cost: callgrind instructions of one NAME_set_payload (mean over
+    calls at 0.3 .. 4.9 kg, all segments), and the bytes of its tables in the Cortex-M4 float
+    objects (``arm-none-eabi-nm -S``: ``*_gpc_*_tab`` and ``*_payload_grid``)."""
+    main = tmp / "bench_payload.c"
+    kgs = [0.3 + 0.4 * i for i in range(12) if 0.3 + 0.4 * i <= spec.max_payload_kg]
+    main.write_text(
+        f'#include <stdio.h>\n#include "{spec.name}.h"\n'
+        f"static const {spec.name}_real_t kg[{len(kgs)}] = {{ {', '.join(f'({spec.name}_real_t){float(k)!r}' for k in kgs)} }};\n"
+        f"int main(void) {{ static {spec.name}_t c; unsigned i; uint32_t st = 0u; {spec.name}_init(&c);\n"
+        f"  for (i = 0u; i < {len(kgs)}u; ++i) {{ st |= {spec.name}_set_payload(&c, kg[i]); }}\n"
+        f'  printf("%u %.9g\\n", (unsigned)st, (double)c.gpc_ke[0]); return 0; }}\n')
+    exe = tmp / "bench_payload"
+    subprocess.run([build.tool("gcc"), *build.STRICT_FLAGS, "-O2", "-I", str(gen_dir), str(main),
+                    str(gen_dir / f"{spec.name}.c"), str(gen_dir / f"{spec.name}_fl.c"), "-o", str(exe), "-lm"],
+                   cwd=tmp, check=True)
+    calls = callgrind_calls(exe, f"{spec.name}_set_payload", np.zeros(len(kgs), dtype=bool))
+    objs = build.build_m4_objects(gen_dir, tmp / "m4-payload")
+    res = subprocess.run([build.tool("arm-none-eabi-nm"), "-S", "-t", "d", *map(str, objs)], cwd=tmp,
+                         check=True, capture_output=True, text=True)
+    table = 0
+    for line in res.stdout.splitlines():
+        parts = line.split()
+        if len(parts) == 4 and (parts[3].endswith("_tab") or parts[3].endswith("_payload_grid")):
+            table += int(parts[1])
+    return {"set_payload_instructions": float(calls.per_call.mean()), "table_bytes": table,
+            "grid_kg": list(spec.payload_grid_kg)}
 
 
 def as_json(r: dict) -> dict:
@@ -168,6 +198,16 @@ def run() -> list[dict]:
                              "ok": (c.gpc_max < 400) if target else None,
                              "detail": f"{how}; max over the GPC calls (mean {c.gpc_mean:.1f}); worst call without "
                                        f"the GPC {c.inner_max}"})
+            pay = r["payload"]
+            rows.append({"name": f"{name}: payload tables (Cortex-M4 float, flash)", "value": pay["table_bytes"],
+                         "unit": "B", "target": "", "ok": None,
+                         "detail": f"GPC gains at {pay['grid_kg']} kg: the *_gpc_*_tab and *_payload_grid arrays "
+                                   f"(arm-none-eabi-nm -S); NAME_t {r['struct_bytes']['NAME_t']} B holds the "
+                                   "interpolated gains"})
+            rows.append({"name": f"{name}: instructions of one NAME_set_payload", "value": round(pay["set_payload_instructions"], 1),
+                         "unit": "instr", "target": "", "ok": None,
+                         "detail": "callgrind inside NAME_set_payload, mean over calls from 0.3 to 4.9 kg (every "
+                                   "segment), gcc -O2 x86-64; called when the payload changes, not per step"})
             rows.append({"name": f"{name}: straightforward vs generated, same valve voltages", "value": dv,
                          "unit": "V", "target": "< 1e-2", "ok": dv < 1e-2,
                          "detail": f"max |dV| over {r['calls']} calls; mean-instruction ratio "

@@ -348,7 +348,9 @@ def test_inner_rate_multiple(tmp_path_factory):
     rows = _random_run(b.spec, 600, seed=8)
     _compare(c, r, rows, DOUBLE_REL, (1.0, 1.0, 1.0))
     c.reset(0.0)
-    outs = [c.step(*row)[1] for row in rows[:100]]
+    # set-points near the position, so that the GPC moves stay inside the dp_ref clamp
+    near = [[th, p1, p2, th + 0.01 * math.sin(0.1 * k)] for k, (th, p1, p2, _) in enumerate(rows[:100])]
+    outs = [c.step(*row)[1] for row in near]
     assert all(outs[k] == outs[k + 1] for k in range(0, 100, 2))
     assert any(outs[k] != outs[k - 1] for k in range(2, 100, 2))
 

@@ -1,9 +1,10 @@
 """Issue 6 goals for the default cascade design, in co-simulation (generated C, config precision).
 
 Thresholds are the paper's measured values (section IV-A/B) and the issue's comparison rule.
-The shipped default is re-tuned from the paper's (docs/cosim.md, "Tuning"): the inner loop runs
-at 1 kHz, lambda = 1e-8 m^2/N^2, a Coulomb friction feedforward of 2/3 of the testbed's
-friction, and an arm anchored to the paper's M = 8.85 kg. The paper's own tuning misses these
+The shipped default is re-tuned from the paper's (docs/cosim.md, "Tuning"; docs/design-notes.md,
+section 9): the inner loop runs at 1 kHz in a disk at -150 rad/s, lambda = 1e-8 m^2/N^2 with an
+observer polynomial and preview smoothing, a Coulomb friction feedforward of 2/3 of the
+testbed's friction, and an arm anchored to the paper's M = 8.85 kg. The paper's own tuning misses these
 numbers in our testbed; docs/cosim.md gives its figures and the commands that measure them.
 
 Every goal test also asserts what ran (issue 17): the generated C (``controller_impl ==
@@ -40,14 +41,16 @@ RMS_RATIO_TO_SLIDING_MODE = 0.5   # issue 6: cascade RMS at most half the slidin
 
 CONFIG_NAMES = ("paper_rodless", "paper_double_acting")
 
-# measured figures of the shipped design (generated C, float build, compiled loop)
+# measured figures of the shipped design (generated C, float build, compiled loop), after the
+# smooth-control re-tuning (docs/design-notes.md, section 9: disk -150, T = (1 - 0.6 z^-1)^2,
+# 20 ms preview smoothing)
 MEASURED = {
-    "paper_rodless": {"rise": 0.02412, "settling": 0.10189, "overshoot": 11.609, "pulse_sse": 0.00676,
-                      "pulse_saturation": 0.026, "load_sse": 0.00175, "chirp_rms": 0.08148,
-                      "unmodeled_rms": 0.13136},
-    "paper_double_acting": {"rise": 0.02260, "settling": 0.09083, "overshoot": 12.131, "pulse_sse": 0.00617,
-                            "pulse_saturation": 0.07706, "load_sse": 0.00157, "chirp_rms": 0.06360,
-                            "unmodeled_rms": 0.12826},
+    "paper_rodless": {"rise": 0.02997, "settling": 0.14119, "overshoot": 6.553, "pulse_sse": 0.03455,
+                      "pulse_saturation": 0.0, "load_sse": 0.02339, "chirp_rms": 0.08345,
+                      "unmodeled_rms": 0.2063},
+    "paper_double_acting": {"rise": 0.02893, "settling": 0.12298, "overshoot": 5.700, "pulse_sse": 0.0091,
+                            "pulse_saturation": 0.0, "load_sse": 0.00323, "chirp_rms": 0.09151,
+                            "unmodeled_rms": 0.20423},
 }
 TIME_RTOL = 0.05          # rise: 5 % (1.2 ms, about one 1 ms sample)
 SETTLING_ABS_S = 0.010    # settling: 10 ms, a few samples of the 2 % band crossing

@@ -7,6 +7,8 @@ Properties of every call (docs: generated NAME.h, status flags):
     the neutral voltage and leaves the state bytes unchanged;
   * SINGULAR gives the neutral voltage, SATURATED exactly a rail;
   * the state stays finite;
+  * NAME_set_payload(kg), interleaved with the steps: BAD_INPUT with the state bytes unchanged
+    exactly when kg is non-finite or outside [0, load.max_payload_kg] (from the config), else OK;
   * recovery: after the sequence, valid samples are accepted (no BAD_INPUT), and every output
     equals bit for bit that of a second controller that received only the accepted calls.
 The voltage range comes from the config (an independent source); the plausibility limits from
@@ -58,6 +60,7 @@ class Pair:
         self.p_min = float(np.float32(lim["pressure_min_Pa"]))
         self.p_max = float(np.float32(lim["pressure_max_Pa"]))
         self.vmin, self.vmax = cfg.valve.min_voltage_V, cfg.valve.max_voltage_V
+        self.max_payload = cfg.load.max_payload_kg
         self.neutral = cfg.valve.neutral_voltage_V
         flags = manifest["status_flags"]
         self.SAT, self.BAD, self.SING = flags["SATURATED"], flags["BAD_INPUT"], flags["SINGULAR"]
@@ -101,7 +104,8 @@ positions = st.one_of(st.floats(-1.8, 1.8), special)
 pressures = st.one_of(st.floats(5.0e3, 1.6e6), st.floats(1.0e5, 7.0e5), special)
 refs = st.one_of(st.none(), st.floats(-1.8, 1.8), special,
                  st.tuples(st.integers(0, 49), st.one_of(st.floats(-1e6, 1e6), special)))
-samples = st.tuples(positions, pressures, pressures, refs)
+payloads = st.tuples(st.just("payload"), st.one_of(st.floats(0.0, 5.0), st.floats(-10.0, 10.0), special))
+samples = st.one_of(st.tuples(positions, pressures, pressures, refs), payloads)
 
 
 @pytest.mark.parametrize("precision", ["float", "double"])
@@ -119,7 +123,21 @@ def run_sequence(pr: Pair, seq, tail_pos: float) -> None:
     ctl.init()
     shadow.init()
     horizon = ctl.horizon
-    for k, (pos, p1, p2, ref) in enumerate(seq):
+    for k, item in enumerate(seq):
+        if item[0] == "payload":
+            kg = item[1]
+            rkg = pr.as_real(kg)
+            before = state_bytes(ctl)
+            status = ctl.set_payload(kg)
+            where = f"call {k}: set_payload({kg!r}) -> {status}"
+            if math.isfinite(rkg) and 0.0 <= rkg <= pr.max_payload:
+                assert status == 0, where
+                assert shadow.set_payload(kg) == 0 and state_bytes(ctl) == state_bytes(shadow), where
+            else:
+                assert status == pr.BAD and state_bytes(ctl) == before, where
+            assert state_finite(ctl), where
+            continue
+        pos, p1, p2, ref = item
         if ref is None:
             ref_vec = np.full(horizon, pos)
         elif isinstance(ref, tuple):

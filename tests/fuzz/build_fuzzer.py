@@ -75,6 +75,10 @@ def seed_corpus(corpus: Path, precision: Precision) -> list[Path]:
                                                           1e-45, -0.0, 3.4e38)) + plausible_all * 5,
         "reset_nan": bytes([0xFF, 1, 0]) + plausible_all * 10 + bytes([0xFF, 2]) + raw(float("nan")) + nominal * 10,
         "saturate": b"".join(bytes([0b00_00_00_00, 0xFF, 0xFF, 0, 0, 0xFF, 0xFF, 0, 0]) for _ in range(40)),
+        # set_payload: plausible (about half the maximum), NaN, raw 1e9 and -1, then steps and a reset
+        "payload": bytes([0xFE, 0, 0x00, 0x80]) + plausible_all * 10 + bytes([0xFE, 1, 0])
+        + bytes([0xFE, 2]) + raw(1e9) + bytes([0xFE, 2]) + raw(-1.0) + plausible_all * 10
+        + bytes([0xFF, 0, 0x00, 0x80]) + nominal * 10,
     }
     paths = []
     for name, data in seeds.items():

@@ -8,6 +8,8 @@
  *
  * Input bytes -> a sequence of calls. Each call starts with one opcode byte:
  *   0xFF            NAME_reset(position): position from the next value (may be NaN);
+ *   0xFE            NAME_set_payload(kg): kg from the next value (plausible in [0, MAX_PAYLOAD_KG],
+ *                   special or raw, may be NaN or out of range);
  *   otherwise       NAME_step; bits 0-1 pick how position is made, bits 2-3 p1, bits 4-5 p2,
  *                   bits 6-7 the preview ref[HORIZON]:
  *                   0 plausible (2 bytes mapped into the valid range), 1 special value (NaN,
@@ -21,7 +23,9 @@
  *      gives status == BAD_INPUT, the neutral voltage, and leaves the state bytes unchanged;
  *   P3 SINGULAR gives the neutral voltage; SATURATED gives exactly VALVE_MIN_V or VALVE_MAX_V;
  *   P4 the state stays finite (no NaN/Inf is ever stored);
- *   P5 a plausible sample (inputs within limits, ref = position) never reports BAD_INPUT.
+ *   P5 a plausible sample (inputs within limits, ref = position) never reports BAD_INPUT;
+ *   P6 set_payload returns BAD_INPUT, and leaves the state bytes unchanged, exactly when kg is
+ *      non-finite or outside [0, MAX_PAYLOAD_KG]; otherwise OK (the shadow gets the same call).
  * After the sequence, recovery: NOMINAL_TAIL valid samples are fed; none may report BAD_INPUT,
  * and each output must equal bit for bit that of a shadow controller which received only the
  * calls that were not BAD_INPUT (the garbage left no trace).
@@ -56,6 +60,8 @@ typedef F(_out_t) out_t;
 #define POS_LIM U(_POS_LIM)
 #define P_MIN U(_P_MIN)
 #define P_MAX U(_P_MAX)
+#define MAX_PAYLOAD U(_MAX_PAYLOAD_KG)
+#define ST_OK U(_STATUS_OK)
 
 #ifndef FZ_MAX_CALLS
 #define FZ_MAX_CALLS 2048
@@ -189,11 +195,29 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             const real_t pos = make_value(&b, take_u8(&b) & 3u, -POS_LIM, POS_LIM, (real_t)0.0);
             ctl_t zero;
             memset(&zero, 0, sizeof zero);
+            (void)F(_set_payload)(&zero, c.payload_kg);   /* reset keeps the payload told */
             F(_reset)(&c, pos);
             F(_reset)(&shadow, pos);
             last_pos = in_limits(pos, -POS_LIM, POS_LIM) ? pos : (real_t)0.0;
             F(_reset)(&zero, last_pos);
             CHECK(memcmp(&c, &zero, sizeof c) == 0, "reset with a bad position is reset(0)");
+            continue;
+        }
+        if (op == 0xFEu) {
+            const real_t kg = make_value(&b, take_u8(&b) & 3u, (real_t)0.0, MAX_PAYLOAD, (real_t)1.0);
+            const int valid = in_limits(kg, (real_t)0.0, MAX_PAYLOAD);
+            uint32_t st, st_shadow;
+            before = c;
+            st = F(_set_payload)(&c, kg);
+            if (valid) {
+                CHECK(st == ST_OK, "P6 a payload in [0, MAX] is accepted");
+                st_shadow = F(_set_payload)(&shadow, kg);
+                CHECK(st_shadow == ST_OK && memcmp(&c, &shadow, sizeof c) == 0, "P6 shadow takes the same payload");
+            } else {
+                CHECK(st == ST_BAD, "P6 a bad payload is BAD_INPUT");
+                CHECK(memcmp(&before, &c, sizeof c) == 0, "P6 a bad payload leaves the state unchanged");
+            }
+            CHECK(state_finite(&c), "P4 state finite");
             continue;
         }
         in.position = make_value(&b, op & 3u, -POS_LIM, POS_LIM, (real_t)0.0);
