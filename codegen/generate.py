@@ -1,8 +1,10 @@
 """The code-generation stage: spec -> render -> (cross-)compile for the manifest -> move into place.
 
-``generate(cfg, out_dir)`` runs the real model and synthesis stages, renders every file into
-a temporary folder beside ``out_dir`` and replaces ``out_dir`` only when everything succeeded,
-so bad input never leaves a partial write. Output is byte-for-byte deterministic: no
+``generate(cfg, out_dir)`` runs the real model and synthesis stages, renders and measures every
+file in a temporary folder and writes ``out_dir`` only when everything succeeded, so bad input
+never leaves a partial write. ``out_dir`` is replaced only when it is new, empty or holds nothing
+but a previous generation (see :func:`write_tree`): no file that pneucascade did not write is
+ever deleted or overwritten. Output is byte-for-byte deterministic: no
 timestamps, no absolute paths; the tool version and the config hash are stamped instead.
 """
 
@@ -11,6 +13,7 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import json
+import os
 import shutil
 import tempfile
 from pathlib import Path
@@ -118,27 +121,141 @@ def manifest(cfg: Config, spec: ControllerSpec, plant: Any, synthesis: Any, file
     })
 
 
-def write_tree(out_dir: Path, files: dict[str, str]) -> None:
-    """Write ``files`` into a fresh temporary sibling of ``out_dir``, then swap it into place."""
+class NotOurFolderError(ConfigError):
+    """The output folder holds files that pneucascade did not write; nothing was changed."""
+
+
+def previous_generation(out_dir: Path) -> list[str] | None:
+    """The file names of the previous generation in ``out_dir`` (manifest.json included), or
+    None when ``out_dir`` holds anything else.
+
+    A folder counts as a previous generation only if every entry in it is a regular file listed
+    in its manifest.json, each with the sha256 recorded there (an edited file is the user's).
+    An empty folder is an empty generation ([]).
+    """
+    entries = sorted(p.name for p in Path(out_dir).iterdir())
+    if not entries:
+        return []
+    try:
+        man = json.loads((Path(out_dir) / "manifest.json").read_text(encoding="utf-8"))
+        listed = {f["name"]: f["sha256"] for f in man["files"]}
+        if not isinstance(man.get("name"), str) or not isinstance(man.get("tool_version"), str):
+            return None
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    for fname in entries:
+        path = Path(out_dir) / fname
+        if fname == "manifest.json":
+            continue
+        if fname not in listed or path.is_symlink() or not path.is_file():
+            return None
+        if hashlib.sha256(path.read_bytes()).hexdigest() != listed[fname]:
+            return None
+    return entries
+
+
+def foreign_entries(out_dir: Path) -> list[str]:
+    """The entries of an existing ``out_dir`` that stop :func:`write_tree` from replacing it:
+    [] when it is empty or holds only a previous generation, else the names that are not ours
+    (files not in its manifest.json, edited files, folders), at most five."""
+    out_dir = Path(out_dir)
+    if previous_generation(out_dir) is not None:
+        return []
+    try:
+        man = json.loads((out_dir / "manifest.json").read_text(encoding="utf-8"))
+        listed = {f["name"]: f["sha256"] for f in man["files"]}
+    except (OSError, ValueError, KeyError, TypeError):
+        listed = {}
+    bad = []
+    for path in sorted(out_dir.iterdir()):
+        if path.name == "manifest.json" and listed:
+            continue
+        if path.name in listed and path.is_file() and not path.is_symlink():
+            if hashlib.sha256(path.read_bytes()).hexdigest() != listed[path.name]:
+                bad.append(f"{path.name}, changed since it was generated")
+        else:
+            bad.append(path.name + ("/" if path.is_dir() else ""))
+    return bad[:5] or ["manifest.json"]
+
+
+def check_out_dir(out_dir: Path) -> None:
+    """Raise :class:`NotOurFolderError` (one line) unless :func:`write_tree` may write ``out_dir``:
+    a new folder, an empty one, or one holding only a previous generation."""
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
-        raise ConfigError("--out", str(out_dir), "exists and is not a folder")
+        raise ConfigError("--out", str(out_dir), "is an existing file; give a folder")
+    if out_dir.is_dir():
+        bad = foreign_entries(out_dir)
+        if bad:
+            raise NotOurFolderError(
+                "--out", str(out_dir),
+                f"holds files pneucascade did not write ({'; '.join(bad)}); give a new or empty folder, "
+                "or a folder of a previous generation (nothing was written)")
+
+
+def _same_content(folder: Path, files: dict[str, str]) -> bool:
+    try:
+        return sorted(p.name for p in folder.iterdir()) == sorted(files) and all(
+            (folder / n).read_bytes() == t.encode("utf-8") for n, t in files.items())
+    except OSError:
+        return False
+
+
+def write_tree(out_dir: Path, files: dict[str, str]) -> None:
+    """Write ``files`` (name -> text) as the folder ``out_dir``, never deleting a file that
+    pneucascade did not write.
+
+    * ``out_dir`` missing: the files are written into a fresh temporary sibling, which is then
+      renamed into place (missing parents are created), so a reader sees all or nothing.
+    * ``out_dir`` empty or holding only a previous generation (:func:`previous_generation`):
+      the new files are staged in a hidden temporary folder inside it and moved over the old
+      ones one by one (``os.replace``); files of the previous generation that are no longer
+      generated are removed. This also works for the current folder (``--out .``).
+    * anything else: :class:`NotOurFolderError` and nothing is written.
+    """
+    out_dir = Path(out_dir)
+    check_out_dir(out_dir)
+    if out_dir.is_dir():
+        _replace_in_place(out_dir, files)
+        return
     out_dir.parent.mkdir(parents=True, exist_ok=True)  # OSError: the generate command reports it
     tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.tmp-", dir=out_dir.parent))
     try:
         tmp.chmod(0o755)  # mkdtemp makes it private; the result is an ordinary folder
         for fname, text in files.items():
             (tmp / fname).write_text(text, encoding="utf-8", newline="\n")
-        old = None
-        if out_dir.exists():
-            old = out_dir.parent / f".{out_dir.name}.old-{tmp.name[-8:]}"
-            out_dir.rename(old)
-        tmp.rename(out_dir)
-        if old is not None:
-            shutil.rmtree(old)
+        try:
+            tmp.rename(out_dir)
+        except OSError:
+            # someone created out_dir meanwhile (a concurrent run of the same design): keep theirs
+            # if it is identical, else replace it only if it is ours to replace
+            if out_dir.is_dir() and _same_content(out_dir, files):
+                shutil.rmtree(tmp)
+                return
+            check_out_dir(out_dir)
+            _replace_in_place(out_dir, files)
+            shutil.rmtree(tmp, ignore_errors=True)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
+
+
+def _replace_in_place(out_dir: Path, files: dict[str, str]) -> None:
+    """Replace a previous generation (or fill an empty folder) inside ``out_dir`` itself."""
+    old = previous_generation(out_dir) or []
+    tmp = Path(tempfile.mkdtemp(prefix=".pneucascade.tmp-", dir=out_dir))
+    try:
+        for fname, text in files.items():
+            (tmp / fname).write_text(text, encoding="utf-8", newline="\n")
+            (tmp / fname).chmod(0o644)
+        # manifest.json last: until then the folder's manifest still describes the old files
+        for fname in sorted(files, key=lambda n: n == "manifest.json"):
+            os.replace(tmp / fname, out_dir / fname)
+        for fname in old:
+            if fname not in files:
+                (out_dir / fname).unlink(missing_ok=True)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
 
 
 def generate(cfg: Config, out_dir: Path, *, plant: Any = None, synthesis: Any = None) -> dict[str, str]:
@@ -147,6 +264,7 @@ def generate(cfg: Config, out_dir: Path, *, plant: Any = None, synthesis: Any = 
     ``plant`` and ``synthesis`` default to the real stages (``model.build_plant``,
     ``synthesis.pipeline.synthesize``); passing them avoids recomputing.
     """
+    check_out_dir(out_dir)  # refuse a folder of someone else's files before any work
     if plant is None:
         from ..model import build_plant
 

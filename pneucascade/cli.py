@@ -51,9 +51,17 @@ def build_parser() -> argparse.ArgumentParser:
     _add_config(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
-    p = sub.add_parser("generate", help="generate the static C controller into generated/NAME")
+    p = sub.add_parser(
+        "generate", help="generate the static C controller into generated/NAME",
+        description="Generate the static C controller of CONFIG. The output folder is --out DIR if given, "
+        "else the repository's generated/NAME for a shipped config (in configs/), else generated/NAME "
+        "beside the config file. Without CONFIG: every shipped config, into the repository's generated/NAME. "
+        "A folder is replaced only if it is new, empty or holds only a previous generation (per its "
+        "manifest.json); a folder with other files is refused (exit 2) and nothing is written.")
     _add_config(p, optional=True)
-    p.add_argument("--out", metavar="DIR", help="output folder (default: generated/NAME)")
+    p.add_argument("--out", metavar="DIR",
+                   help="the folder that receives NAME.h, NAME.c, ... and manifest.json (needs a CONFIG; "
+                        "created if missing)")
     p.add_argument("--check", action="store_true",
                    help="regenerate and compare with the committed files; fail naming the files that differ")
 
@@ -69,17 +77,24 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("report", help="run every scenario for every controller and write an HTML report")
     _add_config(p, many=True)
-    p.add_argument("--out", required=True, metavar="DIR", help="folder for index.html and its plots")
+    p.add_argument("--out", required=True, metavar="DIR",
+                   help="folder for index.html and its PNGs (created with its parents if missing; other files "
+                        "in it are left alone)")
     p.add_argument("--robustness-samples", type=int, default=200, metavar="N",
                    help="Monte-Carlo robustness samples per config, with a histogram (default 200; 0: none)")
 
     p = sub.add_parser("robustness", help="Monte-Carlo robustness of the cascade over plant variations")
     _add_config(p)
-    p.add_argument("--samples", type=int, required=True, metavar="N")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--jobs", type=int, default=0, metavar="J", help="worker processes (default: all cores)")
+    p.add_argument("--samples", type=int, required=True, metavar="N",
+                   help="number of perturbed testbeds to simulate (1 to 1000000)")
+    p.add_argument("--seed", type=int, default=0, metavar="S",
+                   help="seed of the perturbations and sensor noise (>= 0, default 0): the same seed gives "
+                        "the same samples")
+    p.add_argument("--jobs", type=int, default=None, metavar="J",
+                   help="worker processes, >= 1 (default: every local core)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--out", metavar="DIR", help="write the histogram PNG and results JSON here")
+    p.add_argument("--out", metavar="DIR",
+                   help="folder for NAME_robustness.png and NAME_robustness.json (created if missing)")
     return parser
 
 

@@ -467,7 +467,7 @@ def apply_overrides(table: dict, overrides: list[str], source: str) -> dict:
             if child is None:
                 child = node[part] = {}
             if not isinstance(child, dict):
-                raise ConfigError(f"{source} (--set)", ".".join(path[: i + 1]), "is not a table; cannot set a key below it")
+                raise ConfigError(f"--set {text}", ".".join(path[: i + 1]), "is not a table; cannot set a key below it")
             node = child
         node[path[-1]] = value
     return table
@@ -494,7 +494,29 @@ def load_config(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -
     except tomllib.TOMLDecodeError as err:
         raise ConfigError(source, "(syntax)", f"not valid TOML: {err}") from None
     table = apply_overrides(table, list(overrides), source)
-    return schema.build(Config, table, source)
+    try:
+        return schema.build(Config, table, source)
+    except ConfigError as err:
+        raise _blame_override(err, list(overrides)) from None
+
+
+def _blame_override(err: ConfigError, overrides: list[str]) -> ConfigError:
+    """``err`` with its source changed to the ``--set`` that caused it.
+
+    An error at the key an override set (or below it) names ``--set KEY=VALUE``; an error at a
+    sibling key of an override (a cross-field check such as min < neutral < max) names the file
+    "with --set KEY=VALUE". Other errors keep the file as their source. The last override of a
+    key wins, as when applying them.
+    """
+    for text in reversed(overrides):
+        key = ".".join(_parse_override(text)[0])
+        if err.key == key or err.key.startswith((key + ".", key + "[")):
+            return ConfigError(f"--set {text}", err.key, err.message)
+    for text in reversed(overrides):
+        path = _parse_override(text)[0]
+        if err.key.rsplit(".", 1)[0] == ".".join(path[:-1]) and len(path) > 1:
+            return ConfigError(f"{err.source} with --set {text}", err.key, err.message)
+    return err
 
 
 def config_to_dict(cfg: Config) -> dict:

@@ -13,6 +13,7 @@ synthesis/hinf.py); the plausibility ranges are those of pneucascade/config.py.
 from __future__ import annotations
 
 import hashlib
+import json
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -169,13 +170,20 @@ def run_case(case: Case, command: str, tmp_path: Path, *, use_out: bool = True) 
     out_parent = tmp_path / "out_parent"
     out = out_parent / "previous"
     out.mkdir(parents=True)
-    (out / "previous.c").write_text("/* a previous generation that a failed run must keep */\n")
+    prev = "/* a previous generation that a failed run must keep */\n"
+    (out / "previous.c").write_text(prev)
+    # a genuine previous generation (every file in its manifest), which generate may replace
+    (out / "manifest.json").write_text(json.dumps({
+        "name": "previous", "tool_version": "0", "files": [
+            {"name": "previous.c", "sha256": hashlib.sha256(prev.encode()).hexdigest()}]}))
     before_out, before_gen = tree_hashes(out_parent), tree_hashes(GENERATED)
     args = [command, cfg, *sets]
     if command == "generate" and use_out:
         args += ["--out", out]
     line = assert_one_line_error(run_cli(*args, timeout=300), case.expect)
-    if case.names_file:
+    if case.names_file and case.sets:  # a mistake made by --set names that --set, not the file
+        assert any(f"--set {s}" in line for s in case.sets), line
+    elif case.names_file:
         assert str(cfg) in line, line
     assert tree_hashes(out_parent) == before_out, "a failed run changed the --out folder or left files beside it"
     assert tree_hashes(GENERATED) == before_gen, "a failed run changed generated/"
@@ -212,12 +220,18 @@ def test_generate_into_generated_leaves_it_untouched(case: Case, tmp_path: Path)
 
 def test_every_shipped_config_with_a_bad_override_writes_nothing(tmp_path: Path) -> None:
     """``generate`` without CONFIG loads every shipped config before writing any of them."""
-    out = tmp_path / "all"
     before = tree_hashes(GENERATED)
-    proc = run_cli("generate", "--out", out, "--set", "controller.gpc.N2=0")
-    assert_one_line_error(proc, ("controller.gpc.N2", "must be in [1, 1000]"))
-    assert not out.exists()
+    proc = run_cli("generate", "--set", "controller.gpc.N2=0")
+    assert_one_line_error(proc, ("--set controller.gpc.N2=0", "controller.gpc.N2", "must be in [1, 1000]"))
     assert tree_hashes(GENERATED) == before
+
+
+def test_out_without_config_is_refused(tmp_path: Path) -> None:
+    """--out names one output folder, so it needs a CONFIG (one meaning, see generate --help)."""
+    before = tree_hashes(GENERATED)
+    proc = run_cli("generate", "--out", tmp_path / "all")
+    assert_one_line_error(proc, ("--out", "needs a CONFIG"))
+    assert not (tmp_path / "all").exists() and tree_hashes(GENERATED) == before
 
 
 def test_missing_and_directory_config(tmp_path: Path) -> None:

@@ -123,7 +123,8 @@ def test_cli_json_out_and_progress(tmp_path) -> None:
 
 @pytest.mark.parametrize(("args", "fragment"), [
     (("--samples", "0"), "--samples"), (("--samples", "-3"), "--samples"),
-    (("--samples", "2", "--jobs", "-1"), "--jobs"), (("--samples", "2", "--seed", "-1"), "--seed"),
+    (("--samples", "2", "--jobs", "-1"), "--jobs"), (("--samples", "2", "--jobs", "0"), "--jobs"),
+    (("--samples", "2", "--seed", "-1"), "--seed"),
     (("--samples", "many"), "invalid int value"),
 ])
 def test_cli_bad_arguments(args, fragment) -> None:

@@ -1,9 +1,19 @@
 """``pneucascade generate [CONFIG] [--set k=v] [--out DIR] [--check]``.
 
-With CONFIG: write the controller into DIR (default generated/NAME). Without CONFIG: every
-shipped config (generated/NAME each, or DIR/NAME with --out). ``--check`` regenerates into a
-temporary folder and compares with the committed files: exit 1, naming every file that
-differs, is missing or is extra.
+``--out DIR`` has one meaning: DIR is the folder that receives NAME.h, NAME.c, ... and
+manifest.json. It therefore needs a CONFIG. Without ``--out`` the folder is
+
+* the repository's generated/NAME for a config in the repository's configs/ folder, and
+* generated/NAME beside the config file for any other config.
+
+Without CONFIG every shipped config is generated into the repository's generated/NAME.
+
+The folder is replaced only if it is new, empty or holds nothing but a previous generation
+(every file listed, unedited, in its manifest.json); otherwise the command refuses with one
+line and exit 2 and writes nothing: it never deletes a file it did not write.
+
+``--check`` regenerates into a temporary folder and compares with the files in the same output
+folder: exit 1, naming every file that differs, is missing or is extra.
 """
 
 from __future__ import annotations
@@ -20,11 +30,27 @@ from ..errors import ConfigError, UserError
 GENERATED = configs_dir().parent / "generated"
 
 
-def _configs(args: Any) -> list[Config]:
+def _configs(args: Any) -> list[tuple[Config, Path]]:
+    """(config, its output folder) for every config the command works on."""
     if args.config:
-        return [load_config(args.config, args.overrides)]
+        cfg = load_config(args.config, args.overrides)
+        return [(cfg, Path(args.out) if args.out else default_out_dir(Path(args.config), cfg.name))]
+    if args.out:
+        raise ConfigError("--out", args.out, "names one output folder, so it needs a CONFIG (without CONFIG "
+                          "every shipped config goes to the repository's generated/NAME)")
     paths = [configs_dir() / f"{n}.toml" for n in SHIPPED_CONFIGS]
-    return [load_config(p, args.overrides) for p in paths if p.is_file()]
+    cfgs = [load_config(p, args.overrides) for p in paths if p.is_file()]
+    return [(c, GENERATED / c.name) for c in cfgs]
+
+
+def default_out_dir(config_path: Path, name: str) -> Path:
+    """The output folder without ``--out``: the repository's generated/NAME for a config in the
+    repository's configs/ folder (the shipped ones), otherwise generated/NAME beside the config file."""
+    try:
+        shipped = config_path.resolve().parent == configs_dir().resolve()
+    except OSError:
+        shipped = False
+    return GENERATED / name if shipped else config_path.parent / "generated" / name
 
 
 def _differences(fresh: Path, committed: Path) -> list[str]:
@@ -54,35 +80,27 @@ def _generate(generate: Any, cfg: Any, out: Path) -> Any:
 
 
 def run(args: Any) -> int:
-    from ..codegen.generate import generate
+    from ..codegen.generate import check_out_dir, generate
 
-    cfgs = _configs(args)
+    jobs = _configs(args)
     if args.check:
-        # the folder that holds NAME/ for every config; with one CONFIG and --out, --out is NAME's own
-        # folder, as when writing
-        single = bool(args.out and args.config)
-        base = Path(args.out) if args.out else GENERATED
         bad: list[str] = []
         with tempfile.TemporaryDirectory(prefix="pneucascade-check-") as tmp:
-            for cfg in cfgs:
+            for cfg, out in jobs:
                 fresh = Path(tmp) / cfg.name
                 _generate(generate, cfg, fresh)
-                bad += _differences(fresh, base if single else base / cfg.name)
+                bad += _differences(fresh, out)
         if bad:
             print("pneucascade generate --check: generated code is out of date; run `pneucascade generate`:",
                   file=sys.stderr)
             for line in bad:
                 print(f"  {line}", file=sys.stderr)
             return 1
-        print(f"generated code is up to date ({', '.join(c.name for c in cfgs)})")
+        print(f"generated code is up to date ({', '.join(c.name for c, _ in jobs)})")
         return 0
-    for cfg in cfgs:
-        if args.out and args.config:
-            out = Path(args.out)
-        else:
-            out = (Path(args.out) if args.out else GENERATED) / cfg.name
-        if out.exists() and not out.is_dir():  # never replace a user's file by a folder
-            raise ConfigError("--out", str(out), "is an existing file; give a folder")
+    for _, out in jobs:  # every target is checked before anything is written
+        check_out_dir(out)
+    for cfg, out in jobs:
         try:
             files = _generate(generate, cfg, out)
         except OSError as err:  # an unwritable --out: one line, and write_tree leaves nothing behind

@@ -1,4 +1,8 @@
-"""``pneucascade report [CONFIG ...] --out DIR``: every scenario, every controller, one HTML page."""
+"""``pneucascade report [CONFIG ...] --out DIR``: every scenario, every controller, one HTML page.
+
+DIR is the folder that receives index.html and its PNGs; it and any missing parents are created.
+Only those files are written: nothing else in DIR is touched.
+"""
 
 from __future__ import annotations
 
@@ -7,6 +11,7 @@ from typing import Any
 
 from ..config import SHIPPED_CONFIGS, configs_dir, load_config
 from ..errors import ConfigError
+from .common import check_out_folder
 
 
 def run(args: Any) -> int:
@@ -14,13 +19,13 @@ def run(args: Any) -> int:
     cfgs = [load_config(p, args.overrides) for p in paths]
     from ..cosim.report import write_report
 
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise ConfigError("--out", args.out, "is a file; give a folder for index.html and its plots")
-    if not out.parent.is_dir():
-        raise ConfigError("--out", args.out, "must be inside an existing folder")
+    out = check_out_folder("--out", args.out)
     if args.robustness_samples < 0:
         raise ConfigError("--robustness-samples", str(args.robustness_samples), "must be >= 0 (0: no robustness study)")
+    try:  # missing parents are created, as mkdir -p would
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise ConfigError("--out", args.out, f"cannot be created ({err.strerror or err})") from None
     index = write_report(cfgs, Path(args.out), robustness_samples=args.robustness_samples)
     print(f"report: {index}")
     return 0

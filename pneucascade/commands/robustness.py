@@ -1,5 +1,7 @@
 """``pneucascade robustness CONFIG --samples N [--seed S] [--jobs J] [--json] [--out DIR]``.
 
+``--jobs`` is >= 1; without it every local core is used.
+
 Monte-Carlo robustness of the generated cascade over perturbed testbeds (cosim/robustness.py):
 prints the fraction of samples meeting the paper's 1 deg precision goal. A progress bar goes to
 stderr. ``--out DIR`` writes ``NAME_robustness.png`` (histogram) and ``NAME_robustness.json``
@@ -16,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import ConfigError
-from .common import config_from_args, print_json
+from .common import check_out_folder, config_from_args, print_json
 
 MAX_SAMPLES = 1_000_000
 
@@ -50,15 +52,13 @@ class ProgressBar:
 def _check_args(args: Any) -> None:
     if not 1 <= args.samples <= MAX_SAMPLES:
         raise ConfigError("--samples", str(args.samples), f"must be an integer in [1, {MAX_SAMPLES}]")
-    if not 0 <= args.jobs <= 4 * (os.cpu_count() or 1):
+    if args.jobs is not None and not 1 <= args.jobs <= 4 * (os.cpu_count() or 1):
         raise ConfigError("--jobs", str(args.jobs),
-                          f"must be in [0, {4 * (os.cpu_count() or 1)}] (0: every local core)")
+                          f"must be an integer in [1, {4 * (os.cpu_count() or 1)}] (omit it for every local core)")
     if args.seed < 0:
         raise ConfigError("--seed", str(args.seed), "must be >= 0")
-    if args.out and Path(args.out).exists() and not Path(args.out).is_dir():
-        raise ConfigError("--out", args.out, "is an existing file; give a folder")
-    if args.out and not Path(args.out).resolve().parent.is_dir():
-        raise ConfigError("--out", args.out, "must be inside an existing folder")
+    if args.out:
+        check_out_folder("--out", args.out)
 
 
 def _write_outputs(res: Any, out: Path) -> list[Path]:
@@ -86,7 +86,7 @@ def run(args: Any) -> int:
     cfg = config_from_args(args)
     from ..cosim.robustness import run_robustness
 
-    res = run_robustness(cfg, args.samples, seed=args.seed, jobs=args.jobs,
+    res = run_robustness(cfg, args.samples, seed=args.seed, jobs=args.jobs or 0,
                          progress=ProgressBar(f"robustness {cfg.name}"))
     written = _write_outputs(res, Path(args.out)) if args.out else []
     if args.json:
