@@ -39,7 +39,6 @@ test: venv debs
 demo: venv
 	$(BIN)/pneucascade generate
 	$(BIN)/pneucascade report configs/paper_rodless.toml configs/paper_double_acting.toml --out $(REPORT)
-	@echo "report: $(REPORT)/index.html"
 
 bench: venv debs
 	$(BIN)/python benchmarks/run

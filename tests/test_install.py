@@ -42,9 +42,22 @@ def test_fresh_venv_imports_the_package(tmp_path: Path, editable: bool) -> None:
     python = venv / "bin" / "python"
     site = _site_packages(python)
     (site / "zz_project_deps.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
+    # the fresh venv's bundled setuptools may predate pyproject's SPDX license string (>= 77): use
+    # the project venv's one, through the .pth line
+    subprocess.run([str(python), "-m", "pip", "uninstall", "-q", "-y", "setuptools"], check=False,
+                   capture_output=True, text=True)
     cmd = [str(python), "-m", "pip", "install", "-q", "--no-deps", "--no-build-isolation", "--no-index"]
     cmd += ["-e", str(src)] if editable else [str(src)]
-    subprocess.run(cmd, check=True, capture_output=True, text=True, cwd=tmp_path)
+    proc = subprocess.run(cmd, check=True, capture_output=True, text=True, cwd=tmp_path)
+    # a clean install: no setuptools deprecation (license table) and no "Package ... absent from
+    # the packages configuration" for the data folders (issue 11, item 17)
+    noise = proc.stdout + proc.stderr
+    assert "deprecated" not in noise and "absent from" not in noise, noise[-3000:]
+    if not editable:  # the data folders and the sub-commands are in the wheel
+        pkg = site / "pneucascade"
+        for data in ("codegen/templates/source.c.j2", "codegen/support/startup_m4.c", "cosim/csrc/loop.c",
+                     "commands/generate.py"):
+            assert (pkg / data).is_file(), data
 
     probe = ("import importlib, pneucascade; "
              "mods = [importlib.import_module('pneucascade.' + s) for s in %r]; "
