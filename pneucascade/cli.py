@@ -73,7 +73,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--impl", default="generated-c", choices=("generated-c", "python"),
                    help="run the generated C (default) or the Python reference of the cascade")
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--plot", metavar="FILE.png", help="write a PNG plot of the run")
+    p.add_argument("--plot", metavar="FILE.png",
+                   help="write a PNG plot of the run to FILE.png (the name must end in .png; its folder must "
+                        "exist); the path written is printed")
 
     p = sub.add_parser("report", help="run every scenario for every controller and write an HTML report")
     _add_config(p, many=True)
@@ -106,13 +108,23 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     module = importlib.import_module(f"pneucascade.commands.{args.command}")
     try:
-        return int(module.run(args) or 0)
+        code = int(module.run(args) or 0)
+        sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's exit
+        return code
     except UserError as err:
         print(f"pneucascade {args.command}: error: {err}", file=sys.stderr)
         return err.exit_code
     except KeyboardInterrupt:
         print(f"pneucascade {args.command}: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        # the reader went away (`pneucascade synth ... | head -5`): stop quietly, as other CLI tools
+        # do. Point stdout at /dev/null so that the interpreter's final flush does not fail again.
+        import os
+
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 141  # 128 + SIGPIPE, what a shell reports for a process killed by the signal
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -16,18 +16,21 @@ def run(args: Any) -> int:
     cfg = config_from_args(args)
     if args.plot:                         # so is a plot that could not be written
         plot = Path(args.plot)
+        if plot.suffix.lower() != ".png":
+            raise ConfigError("--plot", args.plot, "must be a file name ending in .png")
         if plot.is_dir() or not plot.parent.is_dir():
             raise ConfigError("--plot", args.plot, "must be a PNG file name in an existing folder")
     from ..cosim.run import simulate
 
     impl = args.impl if args.controller == "cascade" else "python"
     result = simulate(cfg, args.scenario, args.controller, impl)
+    written = None
     if args.plot:
         from ..cosim.plots import plot_runs
 
-        plot_runs([result], args.plot, f"{cfg.name}: {args.scenario} ({result.scenario.figure})")
+        written = plot_runs([result], args.plot, f"{cfg.name}: {args.scenario} ({result.scenario.figure})")
     if args.json:
-        print_json(result.to_json())
+        print_json({**result.to_json(), **({"plot": str(written)} if written else {})})
     else:
         m = result.metrics
         fmt = (lambda v, spec: "n/a" if v is None else format(v, spec))
@@ -41,4 +44,6 @@ def run(args: Any) -> int:
         print(f"  valve saturated       {100 * m.saturation_fraction:.1f} % of samples")
         print(f"  wall time             {result.result.wall_seconds:.3f} s "
               f"({result.result.realtime_factor:.0f}x real time)")
+        if written:
+            print(f"  plot                  {written}")
     return 0
