@@ -17,6 +17,21 @@ edge, or after the end of a chirp, until the next change):
 Step metrics are ``None`` for a run without edges (the chirp). The output is the true arm angle
 of the simulated plant, not the quantised encoder reading.
 
+A *disturbance* (a load added at the arm tip while the reference is constant, as in ``load-step``)
+is not a set-point edge. An edge's window ends at the next disturbance, and each disturbance has
+its own metrics over the stretch until the next edge or the end of the run:
+
+* ``disturbance_peak_deg``: the largest ``|reference - output|`` after the disturbance; worst.
+* ``disturbance_recovery_s``: from the disturbance until the error last leaves the band of
+  +-2 % of the preceding step (``BAND``; +-0.3 deg for a 15 deg step), interpolated; worst;
+  ``inf`` if the error never comes back into the band.
+
+Both are ``None`` for a run without disturbances.
+
+Words: a time that never happened (never settled, never recovered) is ``inf`` in Python,
+printed ``never`` and written ``"never"`` in JSON; a metric that does not apply to the run is
+``None``, printed ``n/a`` and written ``null`` (:func:`format_metric`, :meth:`Metrics.to_json`).
+
 A controller with reference preview (the GPC sees ``N2`` samples ahead) starts moving before an
 edge. Each edge's window and each plateau's window therefore end ``preview_s`` before the next
 set-point change, so that anticipation of the next edge is not counted as overshoot, lack of
@@ -47,6 +62,15 @@ class EdgeMetrics:
 
 
 @dataclass(frozen=True)
+class DisturbanceMetrics:
+    """The response to a disturbance (load change) at ``t_s`` [s] under a constant reference."""
+
+    t_s: float
+    peak_deviation_deg: float
+    recovery_time_s: float
+
+
+@dataclass(frozen=True)
 class Metrics:
     """The metrics of one run (names as in ``pneucascade simulate --json``)."""
 
@@ -60,12 +84,29 @@ class Metrics:
     limit_cycle_deg: float | None
     edges: tuple[EdgeMetrics, ...] = ()
     plateau_errors_deg: tuple[float, ...] = ()
+    disturbance_peak_deg: float | None = None
+    disturbance_recovery_s: float | None = None
+    disturbances: tuple[DisturbanceMetrics, ...] = ()
 
     def to_json(self) -> dict:
+        """Plain data: ``"never"`` for a time that never happened (inf), ``null`` for n/a (None)."""
         d = asdict(self)
-        d.pop("edges")
-        d.pop("plateau_errors_deg")
-        return d
+        for k in ("edges", "plateau_errors_deg", "disturbances"):
+            d.pop(k)
+        return {k: NEVER if isinstance(v, float) and math.isinf(v) and v > 0 else v for k, v in d.items()}
+
+
+NEVER = "never"          # the word (and JSON string) for a time that never happened
+NOT_APPLICABLE = "n/a"   # the word for a metric that does not apply (JSON null)
+
+
+def format_metric(value: float | None, spec: str) -> str:
+    """One wording everywhere: ``n/a`` for None, ``never`` for +inf, else ``format(value, spec)``."""
+    if value is None:
+        return NOT_APPLICABLE
+    if isinstance(value, float) and math.isinf(value) and value > 0:
+        return NEVER
+    return format(value, spec)
 
 
 def _crossing(t: np.ndarray, y: np.ndarray, level: float) -> float:
@@ -102,9 +143,29 @@ def edge_metrics(t: np.ndarray, y: np.ndarray, t0: float, t_end: float, y_from: 
                        overshoot_pct=overshoot)
 
 
+def disturbance_metrics(t: np.ndarray, reference: np.ndarray, output: np.ndarray, t0: float, t_end: float,
+                        band_rad: float) -> DisturbanceMetrics:
+    """Peak deviation and recovery time of ``output`` [rad] after a disturbance at ``t0`` [s],
+    over ``[t0, t_end)``; recovery is into ``|reference - output| <= band_rad``."""
+    sel = (t >= t0 - 1e-12) & (t < t_end - 1e-12)
+    ts, e = t[sel], np.abs(reference[sel] - output[sel])
+    peak = float(np.max(e)) * RAD2DEG if e.size else math.nan
+    out = np.nonzero(e > band_rad)[0]
+    if out.size == 0:
+        rec = 0.0
+    elif out[-1] == e.size - 1:
+        rec = math.inf
+    else:
+        i = int(out[-1])
+        frac = (e[i] - band_rad) / (e[i] - e[i + 1]) if e[i] != e[i + 1] else 0.0
+        rec = float(ts[i] + frac * (ts[i + 1] - ts[i]) - t0)
+    return DisturbanceMetrics(t_s=t0, peak_deviation_deg=peak, recovery_time_s=rec)
+
+
 def compute_metrics(t: np.ndarray, reference: np.ndarray, output: np.ndarray, volts: np.ndarray,
                     v_min: float, v_max: float, edges: list[tuple[float, float, float]],
-                    plateau_starts: list[float], preview_s: float = 0.0) -> Metrics:
+                    plateau_starts: list[float], preview_s: float = 0.0,
+                    disturbance_times: tuple[float, ...] | list[float] = ()) -> Metrics:
     """Metrics of a run.
 
     Parameters
@@ -118,6 +179,8 @@ def compute_metrics(t: np.ndarray, reference: np.ndarray, output: np.ndarray, vo
         chirp); each lasts until the next start or the end of the run
     preview_s : how far ahead [s] the controller sees the reference; windows that end at a
         following set-point change end this much earlier
+    disturbance_times : times [s] of disturbances (load changes) under a constant reference;
+        an edge's window ends at the next one, and each gets :class:`DisturbanceMetrics`
     """
     err = reference - output
     rms = float(np.sqrt(np.mean(err**2))) * RAD2DEG
@@ -125,10 +188,19 @@ def compute_metrics(t: np.ndarray, reference: np.ndarray, output: np.ndarray, vo
     tol = 1e-9 * (v_max - v_min)
     sat = float(np.mean((volts <= v_min + tol) | (volts >= v_max - tol)))
     t_end = float(t[-1]) + (float(t[1] - t[0]) if t.size > 1 else 0.0)
+    dist = sorted(float(td) for td in disturbance_times)
     ems = []
     for i, (t0, a, b) in enumerate(edges):
         nxt = edges[i + 1][0] - preview_s if i + 1 < len(edges) else t_end
+        nxt = min([nxt] + [td for td in dist if td > t0])
         ems.append(edge_metrics(t, output, t0, nxt, a, b))
+    dms = []
+    for td in dist:
+        before = [e for e in edges if e[0] <= td]
+        after = [e[0] - preview_s for e in edges if e[0] > td] + [d for d in dist if d > td]
+        step = abs(before[-1][2] - before[-1][1]) if before else 0.0
+        band = BAND * step if step > 0 else BAND * float(np.max(np.abs(reference)) or 1.0)
+        dms.append(disturbance_metrics(t, reference, output, td, min(after + [t_end]), band))
     starts = sorted(plateau_starts)
     sse, lc = [], []
     for i, t0 in enumerate(starts):
@@ -143,4 +215,6 @@ def compute_metrics(t: np.ndarray, reference: np.ndarray, output: np.ndarray, vo
         rise_time_s=worst([e.rise_time_s for e in ems]), settling_time_s=worst([e.settling_time_s for e in ems]),
         overshoot_pct=worst([e.overshoot_pct for e in ems]), steady_state_error_deg=worst(sse),
         rms_error_deg=rms, max_error_deg=mx, saturation_fraction=sat, limit_cycle_deg=worst(lc),
-        edges=tuple(ems), plateau_errors_deg=tuple(sse))
+        edges=tuple(ems), plateau_errors_deg=tuple(sse),
+        disturbance_peak_deg=worst([d.peak_deviation_deg for d in dms]),
+        disturbance_recovery_s=worst([d.recovery_time_s for d in dms]), disturbances=tuple(dms))

@@ -13,6 +13,7 @@ from pneucascade.config import Config
 
 from .plots import plot_runs, plt
 from .run import CONTROLLERS, Run, simulate, with_overrides
+from .metrics import format_metric
 from .scenarios import SCENARIO_NAMES, get_scenario
 
 # The paper's measured values (section IV), per scenario: (metric key, text).
@@ -26,15 +27,15 @@ PAPER = {
 COLUMNS = (("rise_time_s", "rise [s]", ".4f"), ("settling_time_s", "settling 2 % [s]", ".3f"),
            ("overshoot_pct", "overshoot [%]", ".1f"), ("steady_state_error_deg", "steady-state error [deg]", ".4f"),
            ("limit_cycle_deg", "limit cycle [deg]", ".3f"), ("rms_error_deg", "RMS error [deg]", ".3f"),
-           ("max_error_deg", "max error [deg]", ".2f"), ("saturation_fraction", "valve saturated", ".1%"))
+           ("max_error_deg", "max error [deg]", ".2f"), ("saturation_fraction", "valve saturated", ".1%"),
+           ("disturbance_peak_deg", "load: peak deviation [deg]", ".3f"),
+           ("disturbance_recovery_s", "load: recovery 2 % [s]", ".3f"))
 
 
 def _fmt(v, spec: str) -> str:
-    if v is None:
-        return "–"
-    if isinstance(v, float) and not math.isfinite(v):
-        return "never"
-    return format(v, spec)
+    """``n/a`` for a metric that does not apply, ``never`` for a time that never came (as in
+    ``pneucascade simulate``)."""
+    return format_metric(v, spec)
 
 
 def pole_map(cfg: Config, path: Path) -> Path:

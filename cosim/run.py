@@ -137,6 +137,7 @@ def simulate(cfg: Config, scenario_name: str, controller: ControllerName = "casc
                       sensor_model(sim_cfg), sim_cfg.simulation.seed, model.linearized_output, engine)
     metrics = compute_metrics(result.t, result.reference, result.theta, result.volts,
                               cfg.valve.min_voltage_V, cfg.valve.max_voltage_V, scenario.edges(),
-                              scenario.plateau_starts(), preview_s=preview_seconds(design_cfg))
+                              scenario.plateau_starts(), preview_s=preview_seconds(design_cfg),
+                              disturbance_times=[t0 for t0, _ in scenario.tip_mass_events if t0 > 0])
     return Run(config_name=cfg.name, scenario=scenario, controller=controller, controller_impl=impl,
                result=result, metrics=metrics, design_overrides=scenario.design_overrides)

@@ -137,7 +137,9 @@ def test_cli_simulate_json(tmp_path):
     assert obj["scenario"] == "pulse" and obj["controller"] == "cascade"
     assert obj["controller_impl"] == "generated-c"
     assert set(obj["metrics"]) == {"rise_time_s", "settling_time_s", "overshoot_pct", "steady_state_error_deg",
-                                   "rms_error_deg", "max_error_deg", "saturation_fraction", "limit_cycle_deg"}
+                                   "rms_error_deg", "max_error_deg", "saturation_fraction", "limit_cycle_deg",
+                                   "disturbance_peak_deg", "disturbance_recovery_s"}
+    assert obj["metrics"]["disturbance_peak_deg"] is None  # n/a: the pulse has no load step
     assert obj["wall_seconds"] > 0 and obj["realtime_factor"] > 0
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 

@@ -32,14 +32,21 @@ def run(args: Any) -> int:
     if args.json:
         print_json({**result.to_json(), **({"plot": str(written)} if written else {})})
     else:
+        from ..cosim.metrics import format_metric as fmt
+
         m = result.metrics
-        fmt = (lambda v, spec: "n/a" if v is None else format(v, spec))
+        unit = (lambda v, u: f" {u}" if v is not None and fmt(v, "g") != "never" else "")
         print(f"{cfg.name} {args.scenario} ({result.scenario.figure}), {args.controller} [{result.controller_impl}]")
-        print(f"  rise time (10-90 %)   {fmt(m.rise_time_s, '.4f')} s")
-        print(f"  settling time (2 %)   {fmt(m.settling_time_s, '.4f')} s")
-        print(f"  overshoot             {fmt(m.overshoot_pct, '.2f')} %")
-        print(f"  steady-state error    {fmt(m.steady_state_error_deg, '.4f')} deg")
-        print(f"  limit cycle           {fmt(m.limit_cycle_deg, '.4f')} deg")
+        for label, v, spec, u in (("rise time (10-90 %)", m.rise_time_s, ".4f", "s"),
+                                  ("settling time (2 %)", m.settling_time_s, ".4f", "s"),
+                                  ("overshoot", m.overshoot_pct, ".2f", "%"),
+                                  ("steady-state error", m.steady_state_error_deg, ".4f", "deg"),
+                                  ("limit cycle", m.limit_cycle_deg, ".4f", "deg")):
+            print(f"  {label:<22}{fmt(v, spec)}{unit(v, u)}")
+        if m.disturbances:
+            print(f"  {'load peak deviation':<22}{fmt(m.disturbance_peak_deg, '.4f')}{unit(m.disturbance_peak_deg, 'deg')}")
+            print(f"  {'load recovery (2 %)':<22}{fmt(m.disturbance_recovery_s, '.4f')}"
+                  f"{unit(m.disturbance_recovery_s, 's')}")
         print(f"  RMS / max error       {m.rms_error_deg:.4f} / {m.max_error_deg:.4f} deg")
         print(f"  valve saturated       {100 * m.saturation_fraction:.1f} % of samples")
         print(f"  wall time             {result.result.wall_seconds:.3f} s "
