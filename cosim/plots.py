@@ -30,9 +30,11 @@ def plot_runs(runs: Sequence, path: str | Path, title: str | None = None) -> Pat
         r, c = run.result, COLORS.get(run.controller, None)
         label = f"{run.controller} ({run.controller_impl})"
         ax1.plot(r.t, r.theta * RAD2DEG, color=c, lw=1.2, label=label)
-        ax2.plot(r.t, r.y * scale, color=c, lw=1.0, label=f"{run.controller}: measured")
+        ax2.plot(r.t, r.y * scale, color=c, lw=1.0, alpha=0.8, label=f"{run.controller}: measured")
         if np.any(np.isfinite(r.y_ref)):
-            ax2.plot(r.t, r.y_ref * scale, color=c, lw=0.8, ls=":", label=f"{run.controller}: inner reference")
+            # drawn on top, in black dashes: the measured output tracks it closely and would hide it
+            ax2.plot(r.t, r.y_ref * scale, color="k", lw=1.1, ls="--", dashes=(4, 2), zorder=3,
+                     label=f"{run.controller}: inner reference")
         ax3.plot(r.t, r.volts, color=c, lw=0.8, label=run.controller)
     ax1.set_ylabel("arm angle [deg]")
     ax2.set_ylabel(yname)

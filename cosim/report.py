@@ -38,8 +38,11 @@ def _fmt(v, spec: str) -> str:
     return format_metric(v, spec)
 
 
-def pole_map(cfg: Config, path: Path) -> Path:
-    """Fig. 7 style: the LMI region (shaded) and the inner loop's closed-loop poles."""
+def pole_map(cfg: Config, path: Path, title: str | None = None) -> Path:
+    """Fig. 7 style: the LMI region (shaded, with a legend entry) and the inner loop's closed-loop
+    poles. ``title`` defaults to "NAME: inner-loop poles and LMI region"."""
+    from matplotlib.patches import Patch
+
     from .cascade import design
 
     _, syn, _ = design(cfg)
@@ -47,19 +50,23 @@ def pole_map(cfg: Config, path: Path) -> Path:
     poles = np.asarray(hinf.poles).reshape(-1)
     re_lo = min(-1.0, float(np.min(poles.real)) * 1.6)
     span = max(abs(re_lo), 10.0)
-    xs = np.linspace(re_lo, 0.1 * span, 160)
-    ys = np.linspace(-0.5 * span, 0.5 * span, 120)
+    xs = np.linspace(re_lo, 0.1 * span, 480)
+    ys = np.linspace(-0.5 * span, 0.5 * span, 360)
     inside = np.array([[hinf.region.contains(complex(x, y)) for x in xs] for y in ys], dtype=float)
     fig, ax = plt.subplots(figsize=(6, 4.2))
-    ax.contourf(xs, ys, inside, levels=[0.5, 1.5], colors=["tab:cyan"], alpha=0.35)
-    ax.contour(xs, ys, inside, levels=[0.5], colors=["tab:cyan"])
-    ax.plot(poles.real, poles.imag, "rx", ms=9, mew=2, label="closed-loop poles")
+    fill, edge = "#4c9fd6", "#1f5f8b"
+    ax.contourf(xs, ys, inside, levels=[0.5, 1.5], colors=[fill], alpha=0.55)
+    ax.contour(xs, ys, inside, levels=[0.5], colors=[edge], linewidths=1.2)
+    ax.plot(poles.real, poles.imag, "rx", ms=9, mew=2, label="closed-loop poles", zorder=3)
     ax.axvline(0, color="k", lw=0.8)
     ax.axhline(0, color="k", lw=0.5)
+    ax.set_aspect("equal")   # a disk looks like a disk
     ax.set_xlabel("Re [rad/s]")
     ax.set_ylabel("Im [rad/s]")
-    ax.set_title(f"{cfg.name}: inner-loop poles and LMI region")
-    ax.legend(loc="upper left", fontsize=8)
+    ax.set_title(title or f"{cfg.name}: inner-loop poles and LMI region", fontsize=10)
+    handles, _ = ax.get_legend_handles_labels()
+    handles.insert(0, Patch(facecolor=fill, edgecolor=edge, alpha=0.55, label="LMI region (pole set)"))
+    ax.legend(handles=handles, loc="upper left", fontsize=8)
     ax.grid(True, alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=90)
@@ -105,8 +112,21 @@ def _synthesis_summary(cfg: Config) -> str:
     num = ", ".join(f"{v:.4g}" for v in np.asarray(h.num).reshape(-1))
     den = ", ".join(f"{v:.4g}" for v in np.asarray(h.den).reshape(-1))
     return (f"<p>K(s) = [{num}] / [{den}] (descending s); closed-loop poles {poles} rad/s; "
-            f"gamma (LMI) {h.gamma}, independent H-inf norm {h.hinf_norm:.4g}; GPC N2 = {g.N2}, "
+            f"γ (LMI) {h.gamma:.4g}, independent H∞ norm {h.hinf_norm:.4g}; GPC N2 = {g.N2}, "
             f"lambda = {g.lambda_:g}, Ts = {g.Ts:g} s; inner sample {cfg.controller.inner_sample_time_s:g} s.</p>")
+
+
+def _provenance(cfgs: Sequence[Config]) -> str:
+    """The line that says what made the report: tool version, each config's hash, the date (UTC).
+    The report is not committed, so a date does not break any determinism."""
+    import datetime
+
+    from pneucascade import __version__
+    from pneucascade.config import config_hash
+
+    when = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    hashes = "; ".join(f"{html.escape(c.name)} config hash {config_hash(c)[:16]}" for c in cfgs)
+    return f"<p class='prov'>pneucascade {html.escape(__version__)}; {hashes}; written {when}.</p>"
 
 
 def write_report(cfgs: Sequence[Config], out: Path, robustness_samples: int = 0) -> Path:
@@ -122,17 +142,19 @@ def write_report(cfgs: Sequence[Config], out: Path, robustness_samples: int = 0)
              "font-size:13px}td,th{border:1px solid #bbb;padding:3px 6px;text-align:right}"
              "th{background:#eee}td.l{text-align:left}img{max-width:100%}</style></head><body>",
              "<h1>pneucascade: co-simulation of the generated C against the nonlinear testbed</h1>",
-             "<p>Chikh et al., section IV, Figs. 6-11. Plant: model/'s testbed ODE (physics valve with spool "
-             "dynamics, friction, gravity, end stops, added mass), RK4 in compiled C; encoder quantisation, "
-             "pressure noise, DAC quantisation and a one-sample computation delay (docs/cosim.md). The cascade "
-             "is the generated C called through ctypes; the baselines are Python.</p>"]
+             "<p>Chikh et al., section IV, Figs. 6-11. Plant: the nonlinear testbed model (ISO 6358 valve "
+             "with spool dynamics, friction, gravity, end stops, added mass), integrated with RK4; encoder "
+             "quantisation, pressure noise, DAC quantisation and a one-sample computation delay (docs/cosim.md). "
+             "The cascade is the generated C controller itself; the sliding-mode and PID baselines run in "
+             "Python.</p>", _provenance(cfgs)]
     for cfg in cfgs:
         parts.append(f"<h2>{html.escape(cfg.name)}</h2><p>{html.escape(cfg.description)}</p>")
         parts.append("<h3>Synthesis summary</h3>")
         pm = pole_map(cfg, out / f"{cfg.name}_poles.png")
         bd = inner_bode(cfg, out / f"{cfg.name}_bode.png")
         hg = with_overrides(cfg, get_scenario("high-gain-step").design_overrides)
-        pm2 = pole_map(hg, out / f"{cfg.name}_poles_high_gain.png")
+        pm2 = pole_map(hg, out / f"{cfg.name}_poles_high_gain.png",
+                       title=f"{cfg.name}, high-gain design (high-gain-step): inner-loop poles and LMI region")
         parts.append(_synthesis_summary(cfg))
         parts.append(f"<img src='{pm.name}' width='45%'> <img src='{pm2.name}' width='45%'> "
                      f"<img src='{bd.name}' width='45%'>")

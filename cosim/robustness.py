@@ -295,8 +295,13 @@ def histogram_png(result: RobustnessResult, path: Path) -> Path:
     prec = np.array([r.precision_deg for r in result.results])
     finite = prec[np.isfinite(prec)]
     fig, ax = plt.subplots(figsize=(7.0, 3.6), dpi=100)
-    top = max(2.0 * GOAL_DEG, float(np.percentile(finite, 99)) * 1.05 if finite.size else 0.0)
-    ax.hist(np.clip(finite, 0.0, top), bins=40, range=(0.0, top), color="#4477aa", edgecolor="white")
+    # a fixed axis up to twice the goal; every sample at or beyond it is counted in the last bin,
+    # which is labelled accordingly ("≥ 2°")
+    top, bins = 2.0 * GOAL_DEG, 40
+    width = top / bins
+    ax.hist(np.clip(finite, 0.0, top - width / 2), bins=bins, range=(0.0, top), color="#4477aa", edgecolor="white")
+    ticks = [k * GOAL_DEG / 2 for k in range(4)]
+    ax.set_xticks(ticks + [top - width / 2], [f"{x:g}°" for x in ticks] + [f"≥ {top:g}°"])
     ax.axvline(GOAL_DEG, color="#cc3311", linestyle="--", label=f"goal: {GOAL_DEG:g} deg (paper)")
     ax.set_xlabel("precision: worst |reference - angle| at rest over the pulse plateaus [deg]")
     ax.set_ylabel("samples")
@@ -327,4 +332,4 @@ def report_section(cfg: Config, n_samples: int, out_dir: Path, *, seed: int = 0,
             f"95th percentile {pct['p95']:.3g} deg; {res.failures} failed simulations). "
             f"{html.escape(f'Load {r.tip_mass_kg[0]:g}-{r.tip_mass_kg[1]:g} kg, supply +-1 bar, friction x0.5-x2, ')}"
             f"{html.escape('valve flow +-20 %, dead volumes +-30 %, pressure noise x0-x2')} "
-            f"(cosim/robustness.py).</p><img src='{png.name}'>")
+            f"(docs/robustness.md).</p><img src='{png.name}'>")

@@ -6,6 +6,8 @@ from __future__ import annotations
 import re
 from html.parser import HTMLParser
 
+from pneucascade import __version__
+from pneucascade.config import config_hash, load_config
 from pneucascade.cosim.run import CONTROLLERS
 from pneucascade.cosim.scenarios import SCENARIO_NAMES
 
@@ -44,10 +46,25 @@ class _Collect(HTMLParser):
 
 
 def test_report_renders_every_scenario_controller_and_figure(tmp_path):
-    out = tmp_path / "report"
+    out = tmp_path / "missing" / "parents" / "report"   # created with its parents (issue 11, item 1)
     proc = run_cli("report", CONFIGS / "paper_rodless.toml", "--out", out, "--robustness-samples", "4")
     assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.count("index.html") == 1
     page = (out / "index.html").read_text()
+    # what made it: version, config hash, date; no internal wording; gamma to 4 significant digits
+    cfg = load_config(CONFIGS / "paper_rodless.toml")
+    assert f"pneucascade {__version__}; paper_rodless config hash {config_hash(cfg)[:16]}; written 20" in page
+    assert "model/'s" not in page and "cosim/robustness.py" not in page
+    gamma = re.search(r"γ \(LMI\) ([0-9.e+-]+),", page)
+    assert gamma and len(gamma.group(1).replace(".", "").lstrip("0")) <= 4, gamma
+    # load-step has its own columns: peak deviation and recovery; the pulse has no load (n/a)
+    parsed0 = _Collect()
+    parsed0.feed(page)
+    head = next(r for r in parsed0.rows if r and r[0] == "scenario")
+    i_peak, i_rec = head.index("load: peak deviation [deg]"), head.index("load: recovery 2 % [s]")
+    casc = {r[0]: r for r in parsed0.rows if len(r) > 2 and r[1].startswith("cascade")}
+    assert float(casc["load-step"][i_peak]) > 0 and casc["load-step"][i_rec] not in ("", "n/a")
+    assert casc["pulse"][i_peak] == "n/a" and "–" not in page
     parsed = _Collect()
     parsed.feed(page)
 
@@ -82,3 +99,49 @@ def test_report_and_plot_targets_that_cannot_be_written_are_one_line_errors(tmp_
         lines = proc.stderr.strip().splitlines()
         assert proc.returncode == 2 and len(lines) == 1 and key in lines[0] and "Traceback" not in proc.stderr
     assert target.read_text() == "keep me"   # nothing written over the user's file
+
+
+def _capture_figures(monkeypatch):
+    """Record every matplotlib figure saved, instead of only its PNG."""
+    import matplotlib.figure
+
+    saved = []
+    real = matplotlib.figure.Figure.savefig
+
+    def spy(self, *a, **k):
+        saved.append(self)
+        return real(self, *a, **k)
+
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", spy)
+    return saved
+
+
+def test_pole_maps_have_a_region_legend_and_their_own_titles(tmp_path, monkeypatch):
+    from pneucascade.cosim import report
+
+    saved = _capture_figures(monkeypatch)
+    cfg = load_config(CONFIGS / "paper_rodless.toml")
+    report.pole_map(cfg, tmp_path / "a.png")
+    report.pole_map(cfg, tmp_path / "b.png", title="high-gain title")
+    titles = [f.axes[0].get_title() for f in saved]
+    assert titles[0] == "paper_rodless: inner-loop poles and LMI region" and titles[1] == "high-gain title"
+    legend = [t.get_text() for t in saved[0].axes[0].get_legend().get_texts()]
+    assert legend[0].startswith("LMI region") and "closed-loop poles" in legend
+
+
+def test_inner_reference_is_drawn_on_top_and_histogram_ends_at_2_deg(tmp_path, monkeypatch):
+    from pneucascade.cosim import robustness as rb
+    from pneucascade.cosim.plots import plot_runs
+    from pneucascade.cosim.run import simulate
+
+    saved = _capture_figures(monkeypatch)
+    cfg = load_config(CONFIGS / "paper_rodless.toml")
+    plot_runs([simulate(cfg, "pulse", "cascade")], tmp_path / "p.png")
+    ax2 = saved[0].axes[1]
+    ref = next(ln for ln in ax2.get_lines() if ln.get_label().endswith("inner reference"))
+    meas = next(ln for ln in ax2.get_lines() if ln.get_label().endswith("measured"))
+    assert ref.get_zorder() > meas.get_zorder() and ref.get_color() != meas.get_color()
+    res = rb.run_robustness(cfg, 2, seed=0, jobs=1)
+    rb.histogram_png(res, tmp_path / "h.png")
+    labels = [t.get_text() for t in saved[1].axes[0].get_xticklabels()]
+    assert labels[-1] == "≥ 2°", labels
