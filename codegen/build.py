@@ -18,6 +18,9 @@ from .render import SUPPORT, Precision
 STRICT_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Wshadow", "-Wdouble-promotion",
                 "-Wconversion", "-Werror")
 M4_FLAGS = ("-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16", "-Os")
+# The one Cortex-M4F size measurement (generate's manifest.json, make bench and the docs quote it):
+# the float build of NAME.c and NAME_fl.c, each function and object in its own section.
+M4_SIZE_FLAGS = (*M4_FLAGS, "-ffunction-sections", "-fdata-sections")
 ARM_GCC = "arm-none-eabi-gcc"
 
 
@@ -86,8 +89,14 @@ def build_shared_library(gen_dir: Path, precision: Precision, out_dir: Path) -> 
 
 def build_m4_objects(gen_dir: Path, out_dir: Path) -> list[Path]:
     """Cross-compile the float build for the Cortex-M4F (strict warnings, -Os)."""
-    return compile_objects(gen_dir, out_dir, cc=ARM_GCC, precision="float",
-                           flags=(*M4_FLAGS, "-ffunction-sections", "-fdata-sections"))
+    return compile_objects(gen_dir, out_dir, cc=ARM_GCC, precision="float", flags=M4_SIZE_FLAGS)
+
+
+def m4_size_method(name: str) -> str:
+    """The exact command line of :func:`build_m4_objects` and how :func:`object_sizes` sums, for
+    the manifest (so that anyone can repeat the measurement)."""
+    return (f"{ARM_GCC} {' '.join((*STRICT_FLAGS, *M4_SIZE_FLAGS))} -D{name.upper()}_USE_DOUBLE=0 -c, "
+            f"for {name}.c and {name}_fl.c; text, data and bss summed over both objects by arm-none-eabi-size")
 
 
 def object_sizes(objs: list[Path], size_tool: str = "arm-none-eabi-size") -> dict[str, int]:

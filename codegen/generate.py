@@ -69,7 +69,7 @@ def measure(gen_dir: Path) -> tuple[list[str], dict[str, Any]]:
             m4 = build.build_m4_objects(gen_dir, Path(tmp) / "m4")
             sizes: dict[str, Any] = build.object_sizes(m4)
             sizes["static_ram"] = sizes["data"] + sizes["bss"]
-            sizes["tool"] = "arm-none-eabi-gcc " + " ".join(build.M4_FLAGS) + " (objects of NAME.c and NAME_fl.c)"
+            sizes["tool"] = build.m4_size_method(build.controller_name(gen_dir))
             sizes["double_precision_symbols"] = [s for s in build.undefined_symbols(m4)
                                                  if s.startswith("__aeabi_d") or s == "__aeabi_f2d"]
         except ToolMissingError as err:
