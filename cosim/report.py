@@ -38,6 +38,16 @@ def _fmt(v, spec: str) -> str:
     return format_metric(v, spec)
 
 
+def _inside(region, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
+    """1.0 where ``x + iy`` is in the LMI region (``f_D(z) < 0``, as ``region.contains``), else 0.0;
+    shape (len(ys), len(xs)). All points at once: one batched Hermitian eigenvalue problem."""
+    alpha, beta = np.asarray(region.alpha, float), np.asarray(region.beta, float)
+    z = (xs[None, :] + 1j * ys[:, None]).reshape(-1, 1, 1)
+    f = alpha[None] + z * beta[None] + np.conj(z) * beta.T[None]
+    top = np.linalg.eigvalsh(0.5 * (f + np.conj(np.swapaxes(f, 1, 2))))[:, -1]
+    return (top < 0.0).astype(float).reshape(len(ys), len(xs))
+
+
 def pole_map(cfg: Config, path: Path, title: str | None = None) -> Path:
     """Fig. 7 style: the LMI region (shaded, with a legend entry) and the inner loop's closed-loop
     poles. ``title`` defaults to "NAME: inner-loop poles and LMI region"."""
@@ -52,7 +62,7 @@ def pole_map(cfg: Config, path: Path, title: str | None = None) -> Path:
     span = max(abs(re_lo), 10.0)
     xs = np.linspace(re_lo, 0.1 * span, 480)
     ys = np.linspace(-0.5 * span, 0.5 * span, 360)
-    inside = np.array([[hinf.region.contains(complex(x, y)) for x in xs] for y in ys], dtype=float)
+    inside = _inside(hinf.region, xs, ys)
     fig, ax = plt.subplots(figsize=(6, 4.2))
     fill, edge = "#4c9fd6", "#1f5f8b"
     ax.contourf(xs, ys, inside, levels=[0.5, 1.5], colors=[fill], alpha=0.55)

@@ -145,3 +145,19 @@ def test_inner_reference_is_drawn_on_top_and_histogram_ends_at_2_deg(tmp_path, m
     rb.histogram_png(res, tmp_path / "h.png")
     labels = [t.get_text() for t in saved[1].axes[0].get_xticklabels()]
     assert labels[-1] == "≥ 2°", labels
+
+
+def test_pole_map_shading_is_the_regions_own_membership():
+    """The batched shading equals region.contains point by point (synthesis/regions.py)."""
+    import numpy as np
+
+    from pneucascade.cosim.report import _inside
+    from pneucascade.synthesis.regions import from_spec
+
+    cfg = load_config(CONFIGS / "paper_rodless.toml", [
+        'controller.hinf.region=[{kind="disk",center=-300.0,radius=60.0},{kind="sector",min_damping=0.9}]'])
+    region = from_spec(cfg.controller.hinf.region)
+    xs, ys = np.linspace(-420, 20, 37), np.linspace(-90, 90, 23)
+    want = np.array([[region.contains(complex(x, y)) for x in xs] for y in ys], dtype=float)
+    got = _inside(region, xs, ys)
+    assert 0 < got.sum() < got.size and np.array_equal(got, want)
