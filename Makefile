@@ -14,7 +14,8 @@ all: test
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
-	$(BIN)/python -m pip install -q -e '.[dev]'
+	@# -qq: errors still show; setuptools' informational "Editable installation" notice does not
+	$(BIN)/python -m pip install -qq -e '.[dev]'
 	@touch $@
 
 venv: $(STAMP)
