@@ -63,7 +63,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the folder that receives NAME.h, NAME.c, ... and manifest.json (needs a CONFIG; "
                         "created if missing)")
     p.add_argument("--check", action="store_true",
-                   help="regenerate and compare with the committed files; fail naming the files that differ")
+                   help="regenerate and compare with the files in the output folder (for shipped configs the "
+                        "committed generated/NAME); exit 1 naming the files that differ; writes nothing")
 
     p = sub.add_parser("simulate", help="co-simulate the generated C controller against the nonlinear testbed")
     _add_config(p)
