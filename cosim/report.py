@@ -32,6 +32,10 @@ COLUMNS = (("rise_time_s", "rise [s]", ".4f"), ("settling_time_s", "settling 2 %
            ("disturbance_recovery_s", "load: recovery 2 % [s]", ".3f"))
 
 
+# Marks an index.html as a pneucascade report: `pneucascade report` overwrites only such a file.
+GENERATOR_META = "<meta name='generator' content='pneucascade report'>"
+
+
 def _fmt(v, spec: str) -> str:
     """``n/a`` for a metric that does not apply, ``never`` for a time that never came (as in
     ``pneucascade simulate``)."""
@@ -147,7 +151,8 @@ def write_report(cfgs: Sequence[Config], out: Path, robustness_samples: int = 0)
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    parts = ["<!doctype html><html><head><meta charset='utf-8'><title>pneucascade co-simulation report</title>",
+    parts = ["<!doctype html><html><head><meta charset='utf-8'>" + GENERATOR_META +
+             "<title>pneucascade co-simulation report</title>",
              "<style>body{font-family:sans-serif;max-width:1200px;margin:auto}table{border-collapse:collapse;"
              "font-size:13px}td,th{border:1px solid #bbb;padding:3px 6px;text-align:right}"
              "th{background:#eee}td.l{text-align:left}img{max-width:100%}</style></head><body>",

@@ -55,6 +55,9 @@ def test_report_renders_every_scenario_controller_and_figure(tmp_path):
     cfg = load_config(CONFIGS / "paper_rodless.toml")
     assert f"pneucascade {__version__}; paper_rodless config hash {config_hash(cfg)[:16]}; written 20" in page
     assert "model/'s" not in page and "cosim/robustness.py" not in page
+    from pneucascade.cosim.report import GENERATOR_META
+
+    assert GENERATOR_META in page[:500]   # so that a later run may replace it (and only it)
     gamma = re.search(r"γ \(LMI\) ([0-9.e+-]+),", page)
     assert gamma and len(gamma.group(1).replace(".", "").lstrip("0")) <= 4, gamma
     # load-step has its own columns: peak deviation and recovery; the pulse has no load (n/a)
@@ -161,3 +164,19 @@ def test_pole_map_shading_is_the_regions_own_membership():
     want = np.array([[region.contains(complex(x, y)) for x in xs] for y in ys], dtype=float)
     got = _inside(region, xs, ys)
     assert 0 < got.sum() < got.size and np.array_equal(got, want)
+
+
+def test_report_overwrites_only_its_own_index(tmp_path):
+    """A previous report's index.html may be replaced; a user's own index.html is refused and kept."""
+    from pneucascade.commands.report import _is_a_report
+    from pneucascade.cosim.report import GENERATOR_META
+
+    ours, theirs = tmp_path / "ours.html", tmp_path / "site" / "index.html"
+    ours.write_text(f"<!doctype html><html><head><meta charset='utf-8'>{GENERATOR_META}<title>x</title>")
+    theirs.parent.mkdir()
+    theirs.write_text("<html>my project page</html>")
+    assert _is_a_report(ours) and not _is_a_report(theirs)
+    proc = run_cli("report", CONFIGS / "paper_rodless.toml", "--out", theirs.parent, "--robustness-samples", "0")
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2 and len(lines) == 1 and "not a pneucascade report" in lines[0]
+    assert theirs.read_text() == "<html>my project page</html>" and [p.name for p in theirs.parent.iterdir()] == ["index.html"]

@@ -28,7 +28,7 @@ def snapshot(root: Path) -> dict[str, str]:
 def test_no_command_removes_a_users_file(tmp_path: Path) -> None:
     work = tmp_path / "firmware"
     user_files = ["main.c", "notes.txt", "src/main.c", "src/board.h", "plots/keep.png", "report/style.css",
-                  "rob/results.csv", "generated/paper_rodless_notes.txt"]
+                  "rob/results.csv", "generated/paper_rodless_notes.txt", "site/index.html"]
     for i, name in enumerate(user_files):
         (work / name).parent.mkdir(parents=True, exist_ok=True)
         (work / name).write_bytes(f"the user's file {i}\n".encode())
@@ -43,7 +43,8 @@ def test_no_command_removes_a_users_file(tmp_path: Path) -> None:
           ("robustness", RODLESS, "--samples", "2", "--jobs", "1", "--out", "rob"),
           ("generate", my_cfg, "--out", "gen_new"),
           ("generate", my_cfg)]   # default: generated/paper_rodless beside the config, i.e. in work/
-    refused = [("generate", RODLESS, "--out", "src"), ("generate", RODLESS, "--out", "."),
+    refused = [("report", RODLESS, "--out", "site", "--robustness-samples", "0"),  # the user's own index.html
+               ("generate", RODLESS, "--out", "src"), ("generate", RODLESS, "--out", "."),
                ("generate", RODLESS, "--out", "generated"), ("generate", RODLESS, "--out", "main.c")]
     for args in ok:
         proc = run_cli(*args, cwd=work)
