@@ -15,7 +15,8 @@ all: test
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
-	$(BIN)/python -m pip install -q -e '.[dev]'
+	@# -qq: errors still show; setuptools' informational "Editable installation" notice does not
+	$(BIN)/python -m pip install -qq -e '.[dev]'
 	@touch $@
 
 venv: $(STAMP)
@@ -40,7 +41,6 @@ test: venv debs
 demo: venv
 	$(BIN)/pneucascade generate
 	$(BIN)/pneucascade report configs/paper_rodless.toml configs/paper_double_acting.toml --out $(REPORT)
-	@echo "report: $(REPORT)/index.html"
 
 bench: venv debs
 	$(BIN)/python benchmarks/run

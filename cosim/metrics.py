@@ -31,6 +31,21 @@ edge, or after the end of a chirp, until the next change):
 Step metrics are ``None`` for a run without edges (the chirp). The output is the true arm angle
 of the simulated plant, not the quantised encoder reading.
 
+A *disturbance* (a load added at the arm tip while the reference is constant, as in ``load-step``)
+is not a set-point edge. An edge's window ends at the next disturbance, and each disturbance has
+its own metrics over the stretch until the next edge or the end of the run:
+
+* ``disturbance_peak_deg``: the largest ``|reference - output|`` after the disturbance; worst.
+* ``disturbance_recovery_s``: from the disturbance until the error last leaves the band of
+  +-2 % of the preceding step (``BAND``; +-0.3 deg for a 15 deg step), interpolated; worst;
+  ``inf`` if the error never comes back into the band.
+
+Both are ``None`` for a run without disturbances.
+
+Words: a time that never happened (never settled, never recovered) is ``inf`` in Python,
+printed ``never`` and written ``"never"`` in JSON; a metric that does not apply to the run is
+``None``, printed ``n/a`` and written ``null`` (:func:`format_metric`, :meth:`Metrics.to_json`).
+
 A controller with reference preview (the GPC sees ``N2`` samples ahead) starts moving before an
 edge. Each edge's window and each plateau's window therefore end ``preview_s`` before the next
 set-point change, so that anticipation of the next edge is not counted as overshoot, lack of
@@ -62,6 +77,15 @@ class EdgeMetrics:
 
 
 @dataclass(frozen=True)
+class DisturbanceMetrics:
+    """The response to a disturbance (load change) at ``t_s`` [s] under a constant reference."""
+
+    t_s: float
+    peak_deviation_deg: float
+    recovery_time_s: float
+
+
+@dataclass(frozen=True)
 class Metrics:
     """The metrics of one run (names as in ``pneucascade simulate --json``)."""
 
@@ -80,12 +104,29 @@ class Metrics:
     edges: tuple[EdgeMetrics, ...] = ()
     plateau_errors_deg: tuple[float, ...] = ()
     plateau_valve_tv_V_per_s: tuple[float, ...] = ()
+    disturbance_peak_deg: float | None = None
+    disturbance_recovery_s: float | None = None
+    disturbances: tuple[DisturbanceMetrics, ...] = ()
 
     def to_json(self) -> dict:
+        """Plain data: ``"never"`` for a time that never happened (inf), ``null`` for n/a (None)."""
         d = asdict(self)
-        for key in ("edges", "plateau_errors_deg", "plateau_valve_tv_V_per_s"):
-            d.pop(key)
-        return d
+        for k in ("edges", "plateau_errors_deg", "plateau_valve_tv_V_per_s", "disturbances"):
+            d.pop(k)
+        return {k: NEVER if isinstance(v, float) and math.isinf(v) and v > 0 else v for k, v in d.items()}
+
+
+NEVER = "never"          # the word (and JSON string) for a time that never happened
+NOT_APPLICABLE = "n/a"   # the word for a metric that does not apply (JSON null)
+
+
+def format_metric(value: float | None, spec: str) -> str:
+    """One wording everywhere: ``n/a`` for None, ``never`` for +inf, else ``format(value, spec)``."""
+    if value is None:
+        return NOT_APPLICABLE
+    if isinstance(value, float) and math.isinf(value) and value > 0:
+        return NEVER
+    return format(value, spec)
 
 
 def _crossing(t: np.ndarray, y: np.ndarray, level: float) -> float:
@@ -122,6 +163,25 @@ def edge_metrics(t: np.ndarray, y: np.ndarray, t0: float, t_end: float, y_from: 
                        overshoot_pct=overshoot)
 
 
+def disturbance_metrics(t: np.ndarray, reference: np.ndarray, output: np.ndarray, t0: float, t_end: float,
+                        band_rad: float) -> DisturbanceMetrics:
+    """Peak deviation and recovery time of ``output`` [rad] after a disturbance at ``t0`` [s],
+    over ``[t0, t_end)``; recovery is into ``|reference - output| <= band_rad``."""
+    sel = (t >= t0 - 1e-12) & (t < t_end - 1e-12)
+    ts, e = t[sel], np.abs(reference[sel] - output[sel])
+    peak = float(np.max(e)) * RAD2DEG if e.size else math.nan
+    out = np.nonzero(e > band_rad)[0]
+    if out.size == 0:
+        rec = 0.0
+    elif out[-1] == e.size - 1:
+        rec = math.inf
+    else:
+        i = int(out[-1])
+        frac = (e[i] - band_rad) / (e[i] - e[i + 1]) if e[i] != e[i + 1] else 0.0
+        rec = float(ts[i] + frac * (ts[i + 1] - ts[i]) - t0)
+    return DisturbanceMetrics(t_s=t0, peak_deviation_deg=peak, recovery_time_s=rec)
+
+
 def valve_total_variation(volts: np.ndarray, ts: float) -> float:
     """``sum |v(k) - v(k-1)| / ((n - 1) ts)`` [V/s] of ``volts`` [V] sampled every ``ts`` [s]."""
     if volts.size < 2:
@@ -144,6 +204,7 @@ def air_normal_litres(mass_kg: float, reference_density_kg_per_m3: float) -> flo
 def compute_metrics(t: np.ndarray, reference: np.ndarray, output: np.ndarray, volts: np.ndarray,
                     v_min: float, v_max: float, edges: list[tuple[float, float, float]],
                     plateau_starts: list[float], preview_s: float = 0.0,
+                    disturbance_times: tuple[float, ...] | list[float] = (),
                     air_consumption_NL: float | None = None) -> Metrics:
     """Metrics of a run.
 
@@ -158,6 +219,8 @@ def compute_metrics(t: np.ndarray, reference: np.ndarray, output: np.ndarray, vo
         chirp); each lasts until the next start or the end of the run
     preview_s : how far ahead [s] the controller sees the reference; windows that end at a
         following set-point change end this much earlier
+    disturbance_times : times [s] of disturbances (load changes) under a constant reference;
+        an edge's window ends at the next one, and each gets :class:`DisturbanceMetrics`
     air_consumption_NL : the run's supply air [NL] (see :func:`air_normal_litres`), passed through
     """
     err = reference - output
@@ -169,10 +232,19 @@ def compute_metrics(t: np.ndarray, reference: np.ndarray, output: np.ndarray, vo
     t_end = float(t[-1]) + ts
     tv = valve_total_variation(volts, ts) if ts > 0 else math.nan
     jumps = valve_jump_fraction(volts)
+    dist = sorted(float(td) for td in disturbance_times)
     ems = []
     for i, (t0, a, b) in enumerate(edges):
         nxt = edges[i + 1][0] - preview_s if i + 1 < len(edges) else t_end
+        nxt = min([nxt] + [td for td in dist if td > t0])
         ems.append(edge_metrics(t, output, t0, nxt, a, b))
+    dms = []
+    for td in dist:
+        before = [e for e in edges if e[0] <= td]
+        after = [e[0] - preview_s for e in edges if e[0] > td] + [d for d in dist if d > td]
+        step = abs(before[-1][2] - before[-1][1]) if before else 0.0
+        band = BAND * step if step > 0 else BAND * float(np.max(np.abs(reference)) or 1.0)
+        dms.append(disturbance_metrics(t, reference, output, td, min(after + [t_end]), band))
     starts = sorted(plateau_starts)
     sse, lc, w_tv, w_sum, w_span = [], [], [], 0.0, 0.0
     for i, t0 in enumerate(starts):
@@ -194,4 +266,5 @@ def compute_metrics(t: np.ndarray, reference: np.ndarray, output: np.ndarray, vo
         valve_total_variation_V_per_s=tv, valve_jump_fraction=jumps,
         plateau_valve_total_variation_V_per_s=(w_sum / w_span) if w_span > 0 else None,
         air_consumption_NL=air_consumption_NL, edges=tuple(ems), plateau_errors_deg=tuple(sse),
-        plateau_valve_tv_V_per_s=tuple(w_tv))
+        plateau_valve_tv_V_per_s=tuple(w_tv), disturbance_peak_deg=worst([d.peak_deviation_deg for d in dms]),
+        disturbance_recovery_s=worst([d.recovery_time_s for d in dms]), disturbances=tuple(dms))

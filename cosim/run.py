@@ -174,6 +174,7 @@ def simulate(cfg: Config, scenario_name: str, controller: ControllerName = "casc
     metrics = compute_metrics(result.t, result.reference, result.theta, result.volts,
                               cfg.valve.min_voltage_V, cfg.valve.max_voltage_V, scenario.edges(),
                               scenario.plateau_starts(), preview_s=preview_seconds(design_cfg),
+                              disturbance_times=[t0 for t0, _ in scenario.tip_mass_events if t0 > 0],
                               air_consumption_NL=air_normal_litres(result.supply_air_kg,
                                                                    cfg.air.reference_density_kg_per_m3))
     return Run(config_name=cfg.name, scenario=scenario, controller=controller, controller_impl=impl,
