@@ -29,7 +29,11 @@ COLUMNS = (("rise_time_s", "rise [s]", ".4f"), ("settling_time_s", "settling 2 %
            ("limit_cycle_deg", "limit cycle [deg]", ".3f"), ("rms_error_deg", "RMS error [deg]", ".3f"),
            ("max_error_deg", "max error [deg]", ".2f"), ("saturation_fraction", "valve saturated", ".1%"),
            ("disturbance_peak_deg", "load: peak deviation [deg]", ".3f"),
-           ("disturbance_recovery_s", "load: recovery 2 % [s]", ".3f"))
+           ("disturbance_recovery_s", "load: recovery 2 % [s]", ".3f"),
+           # issue 10: the valve and the air (docs/cosim.md)
+           ("valve_total_variation_V_per_s", "valve TV [V/s]", ".0f"),
+           ("plateau_valve_total_variation_V_per_s", "plateau valve TV [V/s]", ".1f"),
+           ("valve_jump_fraction", "valve jumps > 1 V", ".1%"), ("air_consumption_NL", "air [NL]", ".1f"))
 
 
 # Marks an index.html as a pneucascade report: `pneucascade report` overwrites only such a file.
@@ -174,7 +178,7 @@ def write_report(cfgs: Sequence[Config], out: Path, robustness_samples: int = 0,
         parts.append(_synthesis_summary(cfg))
         parts.append(f"<img src='{pm.name}' width='45%'> <img src='{pm2.name}' width='45%'> "
                      f"<img src='{bd.name}' width='45%'>")
-        rows, all_runs = [], []
+        rows = []
         for name in SCENARIO_NAMES:
             sc = get_scenario(name)
             runs: list[Run] = [simulate(cfg, name, c) for c in CONTROLLERS]
@@ -182,7 +186,6 @@ def write_report(cfgs: Sequence[Config], out: Path, robustness_samples: int = 0,
             parts.append(f"<h3>{html.escape(name)} ({sc.figure}): {html.escape(sc.description)}</h3>"
                          f"<img src='{png.name}'>")
             parts.append(valve_sentence(runs))
-            all_runs.extend(runs)
             for r in runs:
                 cells = "".join(f"<td>{_fmt(getattr(r.metrics, k), f)}</td>" for k, _, f in COLUMNS)
                 rows.append(f"<tr><td class='l'>{name}</td><td class='l'>{r.controller} ({r.controller_impl})</td>"
@@ -194,7 +197,7 @@ def write_report(cfgs: Sequence[Config], out: Path, robustness_samples: int = 0,
         head = "".join(f"<th>{h}</th>" for _, h, _ in COLUMNS)
         parts.append(f"<h3>Metrics beside the paper's measured values</h3><table><tr><th>scenario</th>"
                      f"<th>controller</th>{head}<th>real time</th></tr>{''.join(rows)}</table>")
-        parts.append(valve_table(all_runs))
+        parts.append(valve_note())
         if with_load_sweep:
             parts.append(load_sweep_section(cfg, out))
         if robustness_samples > 0:
@@ -209,10 +212,6 @@ def write_report(cfgs: Sequence[Config], out: Path, robustness_samples: int = 0,
 
 # ---- issue 10: the valve, the air and the load sweep --------------------------------------------
 
-VALVE_COLUMNS = (("valve_total_variation_V_per_s", "valve TV [V/s]", ".0f"),
-                 ("plateau_valve_total_variation_V_per_s", "plateau TV [V/s]", ".1f"),
-                 ("valve_jump_fraction", "jumps > 1 V", ".1%"), ("saturation_fraction", "on a rail", ".1%"),
-                 ("air_consumption_NL", "air [NL]", ".1f"))
 QUIET_PLATEAU_V_PER_S = 10.0      # issue 10's plateau goal: a valve this calm at rest is "quiet"
 SWEEP_PAYLOADS_KG = (0.0, 1.0, 2.0, 3.0, 4.0, 5.0)
 SWEEP_CONTROLLERS = ("cascade", "sliding-mode")
@@ -235,20 +234,13 @@ def valve_sentence(runs: Sequence[Run]) -> str:
     return "<p>" + " ".join(parts) + "</p>"
 
 
-def valve_table(runs: Sequence[Run]) -> str:
-    """The valve and air metrics of ``runs`` (every scenario and controller of a config), HTML."""
-    head = "".join(f"<th>{h}</th>" for _, h, _ in VALVE_COLUMNS)
-    rows = []
-    for r in runs:
-        cells = "".join(f"<td>{_fmt(getattr(r.metrics, k), f)}</td>" for k, _, f in VALVE_COLUMNS)
-        rows.append(f"<tr><td class='l'>{r.scenario.name}</td><td class='l'>{r.controller} ({r.controller_impl})</td>"
-                    f"{cells}</tr>")
-    return ("<h3>Valve and air</h3><p>Total variation: sum of |v(k) - v(k-1)| of the commanded voltage at "
-            "the 1 kHz controller rate over the time; plateau TV: the same over the steady-state windows "
-            "(last 0.5 s of each plateau); air: drawn from the supply, normal litres (ISO 8778); "
-            f"docs/cosim.md. The sentences under each scenario call the valve quiet on the plateaus at "
-            f"&le; {QUIET_PLATEAU_V_PER_S:g} V/s (issue 10's plateau goal).</p>"
-            f"<table><tr><th>scenario</th><th>controller</th>{head}</tr>{''.join(rows)}</table>")
+def valve_note() -> str:
+    """What the valve columns of the metrics table mean (HTML)."""
+    return ("<p>Valve TV: sum of |v(k) - v(k-1)| of the commanded voltage at the 1 kHz controller rate over "
+            "the time; plateau valve TV: the same over the steady-state windows (last 0.5 s of each plateau); "
+            "jumps: share of samples whose command moves by more than 1 V; air: drawn from the supply, normal "
+            "litres (ISO 8778); docs/cosim.md. The sentence under each scenario calls the valve quiet on the "
+            f"plateaus at &le; {QUIET_PLATEAU_V_PER_S:g} V/s (issue 10's plateau goal).</p>")
 
 
 def load_sweep(cfg: Config, payloads: Sequence[float] = SWEEP_PAYLOADS_KG,

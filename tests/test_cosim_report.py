@@ -91,13 +91,14 @@ def test_report_renders_every_scenario_controller_and_figure(tmp_path):
     assert "0.045" in "".join(pulse_paper) and "0.24" in "".join(pulse_paper)
     assert "meet the paper" in page  # the robustness section's goal fraction
 
-    # issue 10: the valve and air table (one row per scenario and controller, after the metrics
-    # table's rows), a sentence per scenario on the valve, and the load sweep 0 to 5 kg
-    valve_rows = [r for r in rows if len(r) == 7]
-    assert {(r[0], re.sub(r" \(.*\)$", "", r[1])) for r in valve_rows} == \
-        {(s, c) for s in SCENARIO_NAMES for c in CONTROLLERS}
-    assert all(r[6].replace(".", "").isdigit() for r in valve_rows)     # air [NL] is a number
-    assert page.count("of samples jump &gt; 1 V") == len(SCENARIO_NAMES) * len(CONTROLLERS) + 0
+    # issue 10: the valve and air columns of the metrics table (a number for every scenario and
+    # controller), a sentence per scenario on the valve, and the load sweep 0 to 5 kg
+    head = next(r for r in parsed.rows if r and r[0] == "scenario")
+    i_tv, i_air = head.index("valve TV [V/s]"), head.index("air [NL]")
+    ours = [r for r in rows if not r[1].startswith("paper")]
+    assert {(r[0], re.sub(r" \(.*\)$", "", r[1])) for r in ours} == {(s, c) for s in SCENARIO_NAMES for c in CONTROLLERS}
+    assert all(float(r[i_tv]) >= 0 and float(r[i_air]) > 0 for r in ours)
+    assert page.count("of samples jump &gt; 1 V") == len(SCENARIO_NAMES) * len(CONTROLLERS)
     sweep = [r for r in parsed.rows if r[:2] in (["cascade", "told"], ["cascade", "untold"],
                                                  ["sliding-mode", "told"], ["sliding-mode", "untold"])]
     assert len(sweep) == 4 and all(len(r) == 2 + 6 for r in sweep)      # payloads 0, 1, ..., 5 kg

@@ -43,24 +43,48 @@ def test_trace_reads_back_and_gives_the_json_metrics(tmp_path, controller):
     # the metrics again, from the trace alone (rotary arm: load unit = rad)
     m = compute_metrics(c["t_s"], c["reference"], c["true_position"], c["valve_V"], cfg.valve.min_voltage_V,
                         cfg.valve.max_voltage_V, sc.edges(), sc.plateau_starts(),
-                        preview_s=preview_seconds(with_overrides(cfg, sc.design_overrides))).to_json()
+                        preview_s=preview_seconds(with_overrides(cfg, sc.design_overrides)),
+                        disturbance_times=[t0 for t0, _ in sc.tip_mass_events if t0 > 0]).to_json()
     for key, value in js["metrics"].items():
         if key == "air_consumption_NL":       # needs the spool state, not in the trace
             continue
-        assert m[key] == pytest.approx(value, rel=1e-12, abs=1e-15), key
+        if value is None or isinstance(value, str):      # n/a (null) or "never"
+            assert m[key] == value, key
+        else:
+            assert m[key] == pytest.approx(value, rel=1e-12, abs=1e-15), key
     # what the controller saw: whole encoder counts, pressures with the sensor noise (150 Pa std)
     q = cfg.sensors.encoder_resolution
     counts = c["position"] / q
     assert np.max(np.abs(counts - np.round(counts))) < 1e-6
     assert np.max(np.abs(c["position"] - c["true_position"])) <= q / 2 * (1 + 1e-9)
     assert np.std(c["p1_Pa"] - c["true_p1_Pa"]) == pytest.approx(cfg.sensors.pressure_noise_std_Pa, rel=0.05)
-    # status: the generated C flags saturation (bit 1) exactly on the samples it clipped; 0 for the baselines
+    # status: the generated C flags saturation (bit 1) exactly on the samples it clipped (the pulse
+    # may have none: test_trace_status_flags_saturation covers a run that does); 0 for the baselines
     status = c["status"].astype(int)
     if controller == "cascade":
-        rail = (c["valve_V"] <= cfg.valve.min_voltage_V + 1e-6) | (c["valve_V"] >= cfg.valve.max_voltage_V - 1e-6)
-        assert rail.any() and np.array_equal((status & 1) == 1, rail)
+        assert np.array_equal((status & 1) == 1, _on_a_rail(cfg, c["valve_V"]))
     else:
         assert not status.any()
+
+
+def _on_a_rail(cfg, volts):
+    return (volts <= cfg.valve.min_voltage_V + 1e-6) | (volts >= cfg.valve.max_voltage_V - 1e-6)
+
+
+def test_trace_status_flags_saturation(tmp_path):
+    # high-gain-step saturates the valve (a few % of the samples): the status column's bit 1
+    # (NAME_STATUS_SATURATED) is set on exactly those samples, in the compiled loop as logged
+    from pneucascade.cosim.run import simulate
+    from pneucascade.cosim.trace import write_trace
+
+    cfg = load_config(RODLESS)
+    run = simulate(cfg, "high-gain-step", "cascade")
+    tr = read_trace(write_trace(run, tmp_path / "hg.csv", 1.0, "rad"))
+    c = tr.columns
+    rail = _on_a_rail(cfg, c["valve_V"])
+    assert rail.any() and tr.meta["loop"] == "c"
+    assert np.array_equal((c["status"].astype(int) & 1) == 1, rail)
+    assert np.array_equal(c["status"].astype(np.uint32), run.result.status)
 
 
 def test_trace_targets_that_cannot_be_written_are_refused_before_the_run(tmp_path):
