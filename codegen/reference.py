@@ -90,7 +90,10 @@ class ReferenceController:
         self.phase = 0
 
     def _bad(self) -> StepOutput:
-        return StepOutput(self.spec.neutral_V, self.dp_ref, 0.0, STATUS_BAD_INPUT)
+        sp = self.spec
+        if sp.inner_rate_multiple > 1:   # the phase counts calls, BAD_INPUT ones included, as the C
+            self.phase = 0 if self.phase + 1 >= sp.inner_rate_multiple else self.phase + 1
+        return StepOutput(sp.neutral_V, self.dp_ref, 0.0, STATUS_BAD_INPUT)
 
     def step(self, position: float, p1: float, p2: float, ref: Any) -> StepOutput:
         """One call: ``position`` [load unit], ``p1``, ``p2`` [Pa abs], ``ref`` [load unit],

@@ -263,10 +263,14 @@ def test_bad_input_keeps_state_and_output_neutral(rodless_double):
             (1.5 * lim, 3e5, 3e5, 0.0), (-1.5 * lim, 3e5, 3e5, 0.0), (0.0, 0.0, 3e5, 0.0), (0.0, 3e5, 1e8, 0.0),
             (0.0, 3e5, 3e5, math.nan), (0.0, 3e5, 3e5, -math.inf), (0.0, 3e5, 3e5, 1e6 * lim),
             (0.0, 3e5, 3e5, [0.0] * (h - 1) + [math.nan])]
+    m = b.spec.inner_rate_multiple
     for bad in bads:
         before = bytes(c.state)
+        phase = c.state.phase
         v, dp, ua, st = c.step(*bad)
         assert st == STATUS_BAD_INPUT and v == b.spec.neutral_V and ua == 0.0, bad
+        assert c.state.phase == (phase + 1) % m, f"the phase did not count {bad}"   # time moves on
+        c.state.phase = phase       # every bad case on the same (GPC) call
         assert bytes(c.state) == before, f"state changed by {bad}"
     for row in rows[150:]:  # recovers exactly as if the bad samples never came
         assert c.step(*row) == twin.step(*row)
@@ -372,3 +376,25 @@ def test_struct_layout_matches_header(rodless_double, tmp_path):
     got = [int(v) for v in subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.split()]
     st, inp, out = type(c.state), type(c.inp), type(c.out)
     assert got == [ctypes.sizeof(st), ctypes.sizeof(inp), ctypes.sizeof(out), st.dp_ref.offset, out.status.offset]
+
+
+def test_bad_sample_keeps_the_gpc_on_the_callers_schedule(rodless_double):
+    """Issue 11 item 5: after a BAD_INPUT call the GPC still runs on the calls k with k % m == 0,
+    k counted by the caller, so its tick / m preview indexing stays aligned."""
+    b = rodless_double
+    m = b.spec.inner_rate_multiple
+    c = b.controller()
+    c.reset(0.0)
+    rows = _random_run(b.spec, 60, seed=6)
+    for k, row in enumerate(rows):
+        if k == 17:
+            row = [math.nan, row[1], row[2], row[3]]
+        assert c.state.phase == k % m, f"call {k}: phase {c.state.phase}, caller's tick says {k % m}"
+        out = c.step(*row)
+        assert (out[3] == STATUS_BAD_INPUT) == (k == 17)
+    # the reference does the same
+    r = b.reference()
+    r.reset(0.0)
+    for k, row in enumerate(rows):
+        assert r.phase == k % m
+        r.step(*([math.nan] + list(row[1:])) if k == 17 else row)

@@ -4,7 +4,8 @@ configs, float and double builds) - the same ground as the libFuzzer harness, fr
 Properties of every call (docs: generated NAME.h, status flags):
   * valve_voltage is finite and within [valve.min_voltage_V, valve.max_voltage_V] of the config;
   * a NaN, Inf or out-of-limit position/p1/p2, or a non-finite ref, gives status == BAD_INPUT,
-    the neutral voltage and leaves the state bytes unchanged;
+    the neutral voltage and leaves the state bytes unchanged but the phase, which advances by one
+    call (time moves on: the GPC keeps the caller's schedule);
   * SINGULAR gives the neutral voltage, SATURATED exactly a rail;
   * the state stays finite;
   * NAME_set_payload(kg), interleaved with the steps: BAD_INPUT with the state bytes unchanged
@@ -64,6 +65,11 @@ class Pair:
         self.neutral = cfg.valve.neutral_voltage_V
         flags = manifest["status_flags"]
         self.SAT, self.BAD, self.SING = flags["SATURATED"], flags["BAD_INPUT"], flags["SINGULAR"]
+        self.multiple = int(manifest["embedded"]["inner_rate_multiple"])
+
+    def advance(self, ctl) -> None:
+        """One call of time on ``ctl``: its phase as NAME_step advances it."""
+        ctl.state.phase = 0 if ctl.state.phase + 1 >= self.multiple else ctl.state.phase + 1
 
     def as_real(self, v: float) -> float:
         """``v`` as the C real type holds it (float overflows to inf)."""
@@ -150,6 +156,7 @@ def run_sequence(pr: Pair, seq, tail_pos: float) -> None:
         gpc_call = ctl.state.phase == 0
         bad_expected = (not (-pr.pos_lim <= rpos <= pr.pos_lim) or not (pr.p_min <= rp1 <= pr.p_max)
                         or not (pr.p_min <= rp2 <= pr.p_max) or (gpc_call and not np.all(np.isfinite(ref_real))))
+        phase_before = ctl.state.phase
         before = state_bytes(ctl)
         v, dp_ref, u_aux, status = ctl.step(pos, p1, p2, ref_vec)
         where = f"call {k}: in={pos!r},{p1!r},{p2!r} -> V={v!r} status={status}"
@@ -158,7 +165,11 @@ def run_sequence(pr: Pair, seq, tail_pos: float) -> None:
             assert status == pr.BAD, where
         if status & pr.BAD:
             assert status == pr.BAD and v == pr.neutral, where
+            assert ctl.state.phase == (phase_before + 1) % pr.multiple, where + ": BAD_INPUT kept the phase"
+            ctl.state.phase = phase_before
             assert state_bytes(ctl) == before, where + ": BAD_INPUT changed the state"
+            pr.advance(ctl)
+            pr.advance(shadow)
         else:
             got = shadow.step(pos, p1, p2, ref_vec)
             assert got == (v, dp_ref, u_aux, status), where + ": the shadow disagrees"

@@ -115,11 +115,14 @@ def test_generated_c_rejects_each_field_on_both_sides(built):
         before = bytes(c.state)
         v, dp, ua, st = c.step(*_row(spec, **change))
         if bad:
+            # the state is unchanged but the phase, which counts the call (time moves on)
+            advanced = c.state.phase == 1 % spec.inner_rate_multiple
+            c.state.phase = 0
             ok = (st == STATUS_BAD_INPUT and v == spec.neutral_V and ua == 0.0 and bytes(c.state) == before
-                  and dp == c.state.dp_ref)
+                  and dp == c.state.dp_ref and advanced)
         else:
             ok = not st & STATUS_BAD_INPUT
-            ctypes_restore(c, before)   # an accepted call moves the state on; undo it for the next case
+        ctypes_restore(c, before)   # every case starts from the same state, on a GPC call
         if not ok:
             wrong.append(f"{cid}: status {st}, volts {v}")
     assert not wrong, f"{precision} build:\n" + "\n".join(wrong)
@@ -149,12 +152,15 @@ def test_reference_rejects_each_field_on_both_sides(prepared_double):
                     for k, v in vars(r).items() if not k.startswith("_") and k != "spec"}
         out = r.step(*_row(spec, **change))
         if bad:
+            advanced = r.phase == 1 % spec.inner_rate_multiple    # the phase counts the call
+            r.phase = 0
             same = all(np.array_equal(getattr(r, k), v) for k, v in snapshot.items())
-            ok = out.status == STATUS_BAD_INPUT and out.valve_voltage == spec.neutral_V and out.u_aux == 0.0 and same
+            ok = (out.status == STATUS_BAD_INPUT and out.valve_voltage == spec.neutral_V and out.u_aux == 0.0
+                  and same and advanced)
         else:
             ok = not out.status & STATUS_BAD_INPUT
-            for k, v in snapshot.items():
-                setattr(r, k, v)
+        for k, v in snapshot.items():
+            setattr(r, k, v)
         if not ok:
             wrong.append(f"{cid}: status {out.status}")
     assert not wrong, "reference:\n" + "\n".join(wrong)

@@ -4,7 +4,7 @@
  * Do not edit: regenerate with `pneucascade generate`.
  *
  * One call of paper_double_acting_step:
- *   1. validate the inputs (BAD_INPUT: neutral output, state unchanged);
+ *   1. validate the inputs (BAD_INPUT: neutral output, state unchanged but the phase, which counts calls);
  *      the GPC gains in NAME_t are those that paper_double_acting_set_payload interpolated for the payload;
  *   2. s = S_PER_LOAD * position [m];
  *   3. on a GPC call: dp_ref += ddp, the GPC law in its safe fixed-coefficient form,
@@ -614,6 +614,9 @@ void paper_double_acting_step(paper_double_acting_t *c, const paper_double_actin
     return;
 
 bad_input:
+    /* time moves on: the phase counts calls, so the GPC keeps the caller's schedule; nothing
+     * else of the state changes */
+    c->phase = c->phase + 1u >= PAPER_DOUBLE_ACTING_INNER_RATE_MULTIPLE ? 0u : c->phase + 1u;
     out->valve_voltage = PAPER_DOUBLE_ACTING_VALVE_NEUTRAL_V;
     out->dp_ref = c->dp_ref;
     out->u_aux = PAPER_DOUBLE_ACTING_K(0.0);

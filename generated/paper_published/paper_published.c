@@ -4,7 +4,7 @@
  * Do not edit: regenerate with `pneucascade generate`.
  *
  * One call of paper_published_step:
- *   1. validate the inputs (BAD_INPUT: neutral output, state unchanged);
+ *   1. validate the inputs (BAD_INPUT: neutral output, state unchanged but the phase, which counts calls);
  *      the GPC gains in NAME_t are those that paper_published_set_payload interpolated for the payload;
  *   2. s = S_PER_LOAD * position [m];
  *   3. on a GPC call: dp_ref += ddp, the GPC law in its safe fixed-coefficient form,
@@ -581,6 +581,8 @@ void paper_published_step(paper_published_t *c, const paper_published_in_t *in, 
     return;
 
 bad_input:
+    /* time moves on: the phase counts calls, so the GPC keeps the caller's schedule; nothing
+     * else of the state changes */
     out->valve_voltage = PAPER_PUBLISHED_VALVE_NEUTRAL_V;
     out->dp_ref = c->dp_ref;
     out->u_aux = PAPER_PUBLISHED_K(0.0);

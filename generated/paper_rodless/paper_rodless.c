@@ -4,7 +4,7 @@
  * Do not edit: regenerate with `pneucascade generate`.
  *
  * One call of paper_rodless_step:
- *   1. validate the inputs (BAD_INPUT: neutral output, state unchanged);
+ *   1. validate the inputs (BAD_INPUT: neutral output, state unchanged but the phase, which counts calls);
  *      the GPC gains in NAME_t are those that paper_rodless_set_payload interpolated for the payload;
  *   2. s = S_PER_LOAD * position [m];
  *   3. on a GPC call: dp_ref += ddp, the GPC law in its safe fixed-coefficient form,
@@ -607,6 +607,9 @@ void paper_rodless_step(paper_rodless_t *c, const paper_rodless_in_t *in, paper_
     return;
 
 bad_input:
+    /* time moves on: the phase counts calls, so the GPC keeps the caller's schedule; nothing
+     * else of the state changes */
+    c->phase = c->phase + 1u >= PAPER_RODLESS_INNER_RATE_MULTIPLE ? 0u : c->phase + 1u;
     out->valve_voltage = PAPER_RODLESS_VALVE_NEUTRAL_V;
     out->dp_ref = c->dp_ref;
     out->u_aux = PAPER_RODLESS_K(0.0);

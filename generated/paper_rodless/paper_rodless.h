@@ -44,7 +44,7 @@ typedef float paper_rodless_real_t;
 /* Bit flags of paper_rodless_out_t.status. */
 #define PAPER_RODLESS_STATUS_OK 0u
 #define PAPER_RODLESS_STATUS_SATURATED 1u  /* the valve command was clipped to [MIN_V, MAX_V] */
-#define PAPER_RODLESS_STATUS_BAD_INPUT 2u  /* NaN, Inf or implausible input: neutral output, state unchanged */
+#define PAPER_RODLESS_STATUS_BAD_INPUT 2u  /* NaN, Inf or implausible input: neutral output, state unchanged but the phase */
 #define PAPER_RODLESS_STATUS_SINGULAR 4u   /* linearizing gain |f2| below its guard: neutral output */
 
 /* All controller state; no pointers. Fields are private: use init/reset/step. */
@@ -61,7 +61,7 @@ typedef struct {
     paper_rodless_real_t gpc_r[3];     /* GPC gains of the past moves, for the payload */
     paper_rodless_real_t payload_kg; /* kg, payload at the tip told by set_payload */
     int32_t saturation;           /* -1, 0, +1: direction of the last valve saturation */
-    uint32_t phase;               /* calls since the last GPC update, modulo the multiple */
+    uint32_t phase;               /* calls since the last GPC call, modulo the multiple (every call counts) */
 } paper_rodless_t;
 
 /* Inputs of one call, SI units. */

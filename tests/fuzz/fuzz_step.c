@@ -20,7 +20,8 @@
  * Every call must satisfy (abort() with a message otherwise, which libFuzzer reports):
  *   P1 valve_voltage is finite and within [VALVE_MIN_V, VALVE_MAX_V];
  *   P2 a non-finite or out-of-limit position, p1 or p2, or a non-finite ref on a GPC call,
- *      gives status == BAD_INPUT, the neutral voltage, and leaves the state bytes unchanged;
+ *      gives status == BAD_INPUT, the neutral voltage, and leaves the state bytes unchanged but
+ *      the phase, which advances by one call (the GPC keeps the caller's schedule);
  *   P3 SINGULAR gives the neutral voltage; SATURATED gives exactly VALVE_MIN_V or VALVE_MAX_V;
  *   P4 the state stays finite (no NaN/Inf is ever stored);
  *   P5 a plausible sample (inputs within limits, ref = position) never reports BAD_INPUT;
@@ -28,7 +29,8 @@
  *      non-finite or outside [0, MAX_PAYLOAD_KG]; otherwise OK (the shadow gets the same call).
  * After the sequence, recovery: NOMINAL_TAIL valid samples are fed; none may report BAD_INPUT,
  * and each output must equal bit for bit that of a shadow controller which received only the
- * calls that were not BAD_INPUT (the garbage left no trace).
+ * calls that were not BAD_INPUT, its phase advanced for each rejected one (the garbage left no
+ * trace but the time it took).
  */
 #include <float.h>
 #include <math.h>
@@ -61,6 +63,13 @@ typedef F(_out_t) out_t;
 #define P_MIN U(_P_MIN)
 #define P_MAX U(_P_MAX)
 #define MAX_PAYLOAD U(_MAX_PAYLOAD_KG)
+#define MULTIPLE U(_INNER_RATE_MULTIPLE)
+
+/* one call of time: the phase as NAME_step advances it */
+static void advance_phase(ctl_t *x)
+{
+    x->phase = x->phase + 1u >= MULTIPLE ? 0u : x->phase + 1u;
+}
 #define ST_OK U(_STATUS_OK)
 
 #ifndef FZ_MAX_CALLS
@@ -264,7 +273,9 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         if (out.status & ST_BAD) {
             CHECK(out.status == ST_BAD, "P2 BAD_INPUT comes alone");
             CHECK(out.valve_voltage == VNEUTRAL, "P2 BAD_INPUT gives the neutral voltage");
-            CHECK(memcmp(&before, &c, sizeof c) == 0, "P2 BAD_INPUT leaves the state unchanged");
+            advance_phase(&before);
+            CHECK(memcmp(&before, &c, sizeof c) == 0, "P2 BAD_INPUT leaves the state unchanged but the phase");
+            advance_phase(&shadow);
         } else {
             /* the shadow sees only the calls the controller accepted */
             F(_step)(&shadow, &in, &out_shadow);
