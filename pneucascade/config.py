@@ -285,6 +285,9 @@ class Gpc:
     delta: float = field(metadata=positive(doc="tracking-error weight"))
     equivalent_mass_kg: float | None = field(default=None, metadata=positive(
         "kg", doc="M of G_position = G_cl/(M s^2), at the cylinder; default: computed from the arm and load"))
+    robust_payload_kg: float = field(default=0.0, metadata=between(
+        0.0, 1000.0, "kg", doc="tip mass the GPC is designed for on top of the told payload; a design for "
+        "the heaviest untold load stays damped with lighter ones"))
     payload_points: int = field(default=3, metadata=between(
         1, 8, doc="GPC designs evenly spaced over [0, load.max_payload_kg]; the C interpolates between them"))
     reference_alpha: float = field(default=0.0, metadata=between(

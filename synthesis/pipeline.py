@@ -32,14 +32,19 @@ class Synthesis:
 
 
 def synthesize(cfg: Config) -> Synthesis:
-    """Design the inner loop, build the cascade position model from it, then design the GPC."""
+    """Design the inner loop, build the cascade position model from it, then design the GPC.
+
+    The GPC for a told payload m [kg] is designed on the position model with
+    ``m + controller.gpc.robust_payload_kg`` at the tip: a design for a heavier load than told
+    stays damped when the load is lighter (docs/design-notes.md, section 9)."""
     from . import cascade, gpc, hinf
 
     inner = hinf.design_inner(cfg.controller.hinf, cfg.controller.inner_sample_time_s)
-    model = cascade.position_model(cfg, inner)
+    margin = cfg.controller.gpc.robust_payload_kg
+    model = cascade.position_model(cfg, inner, margin)
     outer = gpc.design_gpc(model, cfg.controller.gpc)
     grid = payload_grid(cfg)
-    models = [model] + [cascade.position_model(cfg, inner, m) for m in grid[1:]]
+    models = [model] + [cascade.position_model(cfg, inner, m + margin) for m in grid[1:]]
     designs = (outer,) + tuple(gpc.design_gpc(mm, cfg.controller.gpc) for mm in models[1:])
     return Synthesis(hinf=inner, cascade=model, gpc=outer, payload_grid_kg=grid, gpc_payload=designs,
                      payload_masses_kg=tuple(float(mm.M) for mm in models))

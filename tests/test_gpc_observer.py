@@ -234,3 +234,13 @@ def test_reference_trajectory_weights():
         prev = a * prev + (1 - a) * wj
         r.append(prev)
     assert float(K @ (np.array(r) - y)) == pytest.approx(float(kw @ (w - y)), rel=1e-12)
+
+
+def test_robust_payload_margin_designs_for_a_heavier_load():
+    cfg = load_config(CONFIGS / "paper_rodless.toml", ["controller.gpc.robust_payload_kg=2.5"])
+    syn = synthesize(cfg)
+    a = cfg.arm
+    for kg, M in zip(syn.payload_grid_kg, syn.payload_masses_kg):
+        # the GPC for a told payload kg is designed with kg + 2.5 at the tip (model/mechanics.py)
+        expect = cfg.cylinder.moving_mass_kg + (a.inertia_kg_m2 + (kg + 2.5) * a.tip_distance_m**2) / a.pulley_radius_m**2
+        assert M == pytest.approx(expect, rel=1e-12)
