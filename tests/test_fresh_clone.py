@@ -20,7 +20,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import REPO, require_tool
+from conftest import REPO, require_tool, skip_or_fail
 
 # inherited from an outer `make test` or an activated venv, they would leak into the clone's make
 _DROP = ("MAKEFLAGS", "MFLAGS", "MAKELEVEL", "MAKEOVERRIDES", "VIRTUAL_ENV", "PYTHONPATH")
@@ -30,7 +30,7 @@ _DROP = ("MAKEFLAGS", "MFLAGS", "MAKELEVEL", "MAKEOVERRIDES", "VIRTUAL_ENV", "PY
 def test_make_demo_on_a_fresh_clone(tmp_path: Path) -> None:
     git, make = require_tool("git"), require_tool("make")
     if not (REPO / ".git").exists():
-        pytest.skip("not a git checkout: nothing to clone")
+        skip_or_fail("not a git checkout: nothing to clone")
     head = subprocess.run([git, "rev-parse", "HEAD"], cwd=REPO, capture_output=True, text=True,
                           check=True).stdout.strip()
     clone = tmp_path / "clone"

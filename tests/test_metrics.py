@@ -33,6 +33,9 @@ COVERED = {
     "limit_cycle_deg": "test_limit_cycle_is_half_the_peak_to_peak",
     "edges": "test_overshoot_per_edge",
     "plateau_errors_deg": "test_steady_state_error_uses_the_last_window_of_each_plateau",
+    "disturbance_peak_deg": "test_disturbance_peak_and_recovery_of_a_first_order_decay",
+    "disturbance_recovery_s": "test_disturbance_peak_and_recovery_of_a_first_order_decay",
+    "disturbances": "test_disturbance_peak_and_recovery_of_a_first_order_decay",
 }
 
 
@@ -178,3 +181,17 @@ def test_edge_metrics_in_any_unit():
     assert e.rise_time_s == pytest.approx(0.08, abs=1e-9)
     assert e.settling_time_s == pytest.approx(0.098, abs=1e-9)
     assert e.overshoot_pct == 0.0
+
+
+def test_disturbance_peak_and_recovery_of_a_first_order_decay():
+    # analytic: a load at td pushes the output off a constant reference by E exp(-(t - td)/tau);
+    # peak E, and the error leaves the band B = 2 % of the step for the last time at tau ln(E/B)
+    t = np.arange(0.0, 4.0, 1e-3)
+    step, E, tau, td = math.radians(10.0), math.radians(0.8), 0.04, 2.0
+    ref = np.where(t >= 0.5, step, 0.0)
+    out = ref - np.where(t >= td, E * np.exp(-(t - td) / tau), 0.0)
+    m = compute_metrics(
+        t, ref, out, np.full(t.size, 5.0), V_MIN, V_MAX, [(0.5, 0.0, step)], [0.5], disturbance_times=[td])
+    assert m.disturbance_peak_deg == pytest.approx(math.degrees(E), rel=1e-9)
+    assert m.disturbance_recovery_s == pytest.approx(tau * math.log(E / (0.02 * step)), abs=1.5e-3)
+    assert len(m.disturbances) == 1 and m.disturbances[0].t_s == td

@@ -1,7 +1,7 @@
 /*
  * paper_double_acting_fl.c - the feedback-linearization law of config "paper_double_acting", emitted by the CasADi
  * 3.8.2 CodeGenerator (SX, no with_mem, so no heap) and wrapped by pneucascade 0.1.0
- * (config sha256 d4a308a3c738ae412eaf5ff52b3935481b555c156d074790a77dbe8dee0ef410). Do not edit.
+ * (config sha256 d30540fed08ac289d672b9f4bff2cf11b6f139daa7ddc79855a569179a3778e3). Do not edit.
  *
  * Every floating literal CasADi wrote is cast to casadi_real (= paper_double_acting_real_t) by
  * pneucascade (codegen/casadi_law.py): a compile-time conversion, so a float build computes in
