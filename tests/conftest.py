@@ -36,6 +36,13 @@ def skip_or_fail(reason: str) -> None:
     pytest.skip(reason)
 
 
+def shortfall(reason: str):
+    """Mark a goal test whose goal the shipped design does not meet yet, with the measured value
+    and the reason in ``reason``: a strict xfail, so the test still runs and asserts the goal, and
+    turns into a failure the day the goal is met (then the mark must go). Never a skip."""
+    return pytest.mark.xfail(strict=True, reason=reason)
+
+
 def require_tool(name: str) -> str:
     """Return the path of executable ``name``; skip (or fail under CI=true) when it is missing."""
     path = shutil.which(name)

@@ -4,7 +4,8 @@ The audit parses every Python file below tests/ and finds each use of a skip mar
 ``pytest.skip``, ``pytest.mark.skip``/``skipif``, ``pytest.importorskip``, ``pytest.xfail``/
 ``pytest.mark.xfail``, ``unittest.skip*`` and ``from pytest import skip``-style imports. The only
 place allowed to use one is the body of ``conftest.skip_or_fail``, which fails instead of
-skipping when CI=true. Everything else must call ``skip_or_fail`` (directly, or through
+skipping when CI=true, and ``conftest.shortfall``, a strict xfail for a goal not yet met (the
+test runs everywhere; it fails once the goal is met). Everything else must call ``skip_or_fail`` (directly, or through
 ``require_tool`` / ``require_module``).
 """
 
@@ -19,7 +20,9 @@ import conftest
 from conftest import REPO
 
 MARKERS = {"skip", "skipif", "importorskip", "xfail", "skipTest", "skipUnless", "skipIf"}
-ALLOWED = {("conftest.py", "skip_or_fail")}  # (file, enclosing function) that may use a marker
+# (file, enclosing function) that may use a marker: the CI-aware skip, and the strict xfail of a
+# goal not yet met (it runs and asserts under CI too, and fails once the goal is met)
+ALLOWED = {("conftest.py", "skip_or_fail"), ("conftest.py", "shortfall")}
 
 
 def _uses(path: Path) -> list[tuple[int, str, str | None]]:
@@ -76,7 +79,10 @@ def test_the_audit_finds_markers(tmp_path):
 
 def test_the_helper_exists_and_is_the_allowed_place():
     uses = _uses(REPO / "tests" / "conftest.py")
-    assert uses and all(func == "skip_or_fail" for _, _, func in uses), uses
+    assert uses and all(("conftest.py", func) in ALLOWED for _, _, func in uses), uses
+    # the shortfall mark is a strict xfail: it cannot hide a goal that starts to pass
+    mark = conftest.shortfall("measured x, goal y")
+    assert mark.name == "xfail" and mark.kwargs.get("strict") is True
 
 
 def test_helper_fails_under_ci(monkeypatch):

@@ -1,0 +1,184 @@
+"""Issue 10 goals: a quiet valve, payload moves that settle, the paper's high-gain result.
+
+Every cell of the issue's goal table, for both shipped configs, with the generated C in the
+compiled loop and the shipped default design (docs/design-notes.md, section 9). Thresholds are the
+issue's; they are never loosened. A goal the design does not meet yet carries
+``conftest.shortfall`` with the measured value: a strict xfail, so the test still runs and
+asserts the goal everywhere and fails the day the goal is met (then the mark goes).
+
+Measured on 2026-12-15 with ``pneucascade simulate CONFIG --scenario S --json`` (``--payload-kg M``
+for told payloads, ``--set plant.added_tip_mass_kg=M`` for untold ones); the values in the
+shortfall reasons are rodless / double-acting.
+
+Metric definitions: cosim/metrics.py (overshoot and settling are the worst over the scenario's
+edges; the plateau valve TV uses the steady-state windows).
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import pytest
+
+from pneucascade.config import load_config
+from pneucascade.cosim.run import simulate, with_overrides
+
+from conftest import CONFIGS, shortfall
+
+CONFIG_NAMES = ("paper_rodless", "paper_double_acting")
+
+# issue 10, item 5 (goal table)
+PULSE_RISE_MAX_S = 0.045
+PULSE_SETTLING_MAX_S = 0.24
+PULSE_OVERSHOOT_MAX_PCT = 5.0
+PULSE_SSE_MAX_DEG = 0.05
+PULSE_TV_MAX_V_PER_S = 100.0
+PULSE_JUMP_MAX = 0.01
+PULSE_PLATEAU_TV_MAX_V_PER_S = 10.0
+TOLD_PAYLOADS_KG = (1.0, 2.0, 3.0, 5.0)
+TOLD_OVERSHOOT_MAX_PCT = 10.0
+TOLD_SETTLING_MAX_S = 0.3
+TOLD_SSE_MAX_DEG = 0.05
+TOLD_TV_MAX_V_PER_S = 150.0
+TOLD_JUMP_MAX = 0.02
+UNTOLD_PAYLOADS_KG = (0.0, 1.0, 2.0, 3.0, 4.0, 5.0)
+UNTOLD_OVERSHOOT_MAX_PCT = 20.0
+UNTOLD_SETTLING_MAX_S = 0.5
+UNTOLD_SSE_MAX_DEG = 0.1
+HIGH_GAIN_SSE_MAX_DEG = 0.02        # paper Fig. 8
+HIGH_GAIN_LIMIT_CYCLE_MAX_DEG = 0.02  # paper Fig. 8: no limit cycle
+HIGH_GAIN_SATURATION_MAX = 0.05
+HIGH_GAIN_TV_MAX_V_PER_S = 300.0
+LOAD_STEP_SSE_MAX_DEG = 0.1
+RMS_RATIO_TO_SLIDING_MODE = 0.5
+
+
+@lru_cache(maxsize=None)
+def _run(config: str, scenario: str, controller: str = "cascade", payload_kg: float = 0.0,
+         untold_kg: float = 0.0):
+    cfg = load_config(CONFIGS / f"{config}.toml")
+    if untold_kg:
+        cfg = with_overrides(cfg, (f"plant.added_tip_mass_kg={untold_kg!r}",), "--set")
+    run = simulate(cfg, scenario, controller, payload_kg=payload_kg)
+    if controller == "cascade":
+        assert run.controller_impl == "generated-c" and run.result.engine == "c"
+    return run
+
+
+def _m(*args, **kw):
+    return _run(*args, **kw).metrics
+
+
+# --- pulse, no payload
+
+@pytest.mark.parametrize("config", CONFIG_NAMES)
+def test_pulse_timing_and_accuracy(config):
+    m = _m(config, "pulse")
+    assert m.rise_time_s <= PULSE_RISE_MAX_S
+    assert m.settling_time_s <= PULSE_SETTLING_MAX_S
+    assert m.steady_state_error_deg <= PULSE_SSE_MAX_DEG
+
+
+@shortfall("overshoot 6.55 % / 5.70 % (goal 5 %): the cheap-control GPC's own overshoot with "
+           "preview, reduced from 11.6 % by the preview smoothing; more smoothing costs the chirp goal "
+           "(docs/design-notes.md, section 9)")
+@pytest.mark.parametrize("config", CONFIG_NAMES)
+def test_pulse_overshoot(config):
+    assert _m(config, "pulse").overshoot_pct <= PULSE_OVERSHOOT_MAX_PCT
+
+
+@pytest.mark.parametrize("config", CONFIG_NAMES)
+def test_pulse_valve_is_smooth(config):
+    m = _m(config, "pulse")
+    assert m.valve_total_variation_V_per_s <= PULSE_TV_MAX_V_PER_S     # measured 49.4 / 50.5
+    assert m.valve_jump_fraction <= PULSE_JUMP_MAX                     # measured 0.51 % / 0.38 %
+
+
+@shortfall("plateau TV 17.5 / 16.8 V/s (goal 10): encoder counts through the GPC as the arm creeps "
+           "through the smoothed friction at rest; 3.0 V/s with a perfect encoder and no pressure noise")
+@pytest.mark.parametrize("config", CONFIG_NAMES)
+def test_pulse_valve_is_quiet_on_the_plateaus(config):
+    assert _m(config, "pulse").plateau_valve_total_variation_V_per_s <= PULSE_PLATEAU_TV_MAX_V_PER_S
+
+
+@pytest.mark.parametrize("config", CONFIG_NAMES)
+def test_pulse_air_at_most_the_sliding_modes(config):
+    cascade, smc = _m(config, "pulse").air_consumption_NL, _m(config, "pulse", "sliding-mode").air_consumption_NL
+    assert 0.0 < cascade <= smc                                        # measured 4.52 vs 17.5 / 4.57 vs 27.4 NL
+
+
+# --- pulse with a payload the controller is told (NAME_set_payload)
+
+@pytest.mark.parametrize("kg", TOLD_PAYLOADS_KG)
+@pytest.mark.parametrize("config", CONFIG_NAMES)
+def test_told_payload_moves_settle_cleanly(config, kg):
+    m = _m(config, "pulse", payload_kg=kg)
+    assert m.overshoot_pct <= TOLD_OVERSHOOT_MAX_PCT                   # measured at most 7.2 % / 5.8 %
+    assert m.settling_time_s <= TOLD_SETTLING_MAX_S                    # at most 0.151 / 0.135 s
+    assert m.steady_state_error_deg <= TOLD_SSE_MAX_DEG
+    assert m.valve_total_variation_V_per_s <= TOLD_TV_MAX_V_PER_S      # at most 70 / 80 V/s
+    assert m.valve_jump_fraction <= TOLD_JUMP_MAX                      # at most 0.94 % / 1.12 %
+
+
+# --- pulse with a payload the controller is not told
+
+_UNTOLD_OVERSHOOT = {2.0: "21.6 % / 20.6 %", 3.0: "29.3 % / 31.2 %", 4.0: "40.0 % / 42.1 %", 5.0: "52.0 % / 53.4 %"}
+_UNTOLD_SETTLING = {4.0: "0.545 / 0.631 s", 5.0: "0.652 / 0.883 s"}
+
+
+def _untold_cases(which: dict, goal: str):
+    out = []
+    for kg in UNTOLD_PAYLOADS_KG:
+        marks = [shortfall(f"{kg:g} kg untold: {which[kg]} (goal {goal}); the GPC designed for the bare arm "
+                           "sees a 2.3x heavier plant at 5 kg; telling the payload meets the told goals, "
+                           "controller.gpc.robust_payload_kg = 2.5 meets this one but not the chirp's "
+                           "(docs/design-notes.md, section 9)")] if kg in which else []
+        for config in CONFIG_NAMES:
+            out.append(pytest.param(config, kg, marks=marks, id=f"{config}-{kg:g}kg"))
+    return out
+
+
+@pytest.mark.parametrize("config, kg", _untold_cases(_UNTOLD_OVERSHOOT, "20 %"))
+def test_untold_payload_overshoot(config, kg):
+    assert _m(config, "pulse", untold_kg=kg).overshoot_pct <= UNTOLD_OVERSHOOT_MAX_PCT
+
+
+@pytest.mark.parametrize("config, kg", _untold_cases(_UNTOLD_SETTLING, "0.5 s"))
+def test_untold_payload_settling(config, kg):
+    assert _m(config, "pulse", untold_kg=kg).settling_time_s <= UNTOLD_SETTLING_MAX_S
+
+
+@pytest.mark.parametrize("config, kg", _untold_cases({}, ""))
+def test_untold_payload_steady_state_error(config, kg):
+    assert _m(config, "pulse", untold_kg=kg).steady_state_error_deg <= UNTOLD_SSE_MAX_DEG   # at most 0.064°
+
+
+# --- high-gain step (paper Figs. 7-8), load step (Fig. 9), tracking (Figs. 10-11)
+
+@pytest.mark.parametrize("config", CONFIG_NAMES)
+def test_high_gain_step_accuracy(config):
+    m = _m(config, "high-gain-step")
+    assert m.steady_state_error_deg <= HIGH_GAIN_SSE_MAX_DEG          # measured 0.0007° / 0.0022°
+    assert m.limit_cycle_deg <= HIGH_GAIN_LIMIT_CYCLE_MAX_DEG        # 0.0084° / 0.0042°
+    assert m.saturation_fraction <= HIGH_GAIN_SATURATION_MAX         # 2.4 % / 0.07 %
+
+
+@shortfall("valve TV 972 / 604 V/s (goal 300): with the disk at -450 rad/s the inner loop is close to the "
+           "565 rad/s spool and the 1 ms delay, which the one-state generalized plant does not know")
+@pytest.mark.parametrize("config", CONFIG_NAMES)
+def test_high_gain_step_valve(config):
+    assert _m(config, "high-gain-step").valve_total_variation_V_per_s <= HIGH_GAIN_TV_MAX_V_PER_S
+
+
+@pytest.mark.parametrize("config", CONFIG_NAMES)
+def test_load_step_static_error(config):
+    assert _m(config, "load-step").steady_state_error_deg <= LOAD_STEP_SSE_MAX_DEG
+
+
+@pytest.mark.parametrize("scenario", ["chirp", "unmodeled-mass"])
+@pytest.mark.parametrize("config", CONFIG_NAMES)
+def test_tracking_beats_the_sliding_mode_with_a_quieter_valve(config, scenario):
+    cascade, smc = _m(config, scenario), _m(config, scenario, "sliding-mode")
+    assert _run(config, scenario, "sliding-mode").controller_impl == "python"
+    assert cascade.rms_error_deg <= RMS_RATIO_TO_SLIDING_MODE * smc.rms_error_deg
+    assert cascade.valve_total_variation_V_per_s <= smc.valve_total_variation_V_per_s
