@@ -82,3 +82,26 @@ def test_air_consumption_of_a_closed_loop_run():
         air_normal_litres(run.result.supply_air_kg, cfg.air.reference_density_kg_per_m3), rel=1e-15)
     assert m.air_consumption_NL > 5 * leak_NL
     assert math.isfinite(m.valve_total_variation_V_per_s) and 0 <= m.valve_jump_fraction <= 1
+
+
+@pytest.mark.parametrize("u_V", [3.0, -3.0, 0.0])
+def test_supply_flow_is_both_supply_edges_by_iso_6358(u_V):
+    """Independent of model/valve.py's edge code: ISO 6358 written out here for the two supply
+    edges (supply -> chamber 1 through C+, supply -> chamber 2 through C-), the spool at u_V
+    (critically lapped: C = C_max |a| + C_leak on the opening side, C_leak on the other)."""
+    cfg = load_config(CONFIGS / "paper_rodless.toml")
+    v, air, ps = cfg.valve, cfg.air, cfg.supply.pressure_Pa
+    p1, p2 = 3.1e5, 4.4e5
+    a = u_V / ((v.max_voltage_V - v.neutral_voltage_V) if u_V >= 0 else (v.neutral_voltage_V - v.min_voltage_V))
+    c_plus = v.sonic_conductance_m3_per_s_Pa * max(a, 0.0) + v.leakage_conductance_m3_per_s_Pa
+    c_minus = v.sonic_conductance_m3_per_s_Pa * max(-a, 0.0) + v.leakage_conductance_m3_per_s_Pa
+    b = v.critical_pressure_ratio
+
+    def iso6358(C, p_up, p_down):       # ratio well inside the subsonic range here: no laminar end
+        r = p_down / p_up
+        factor = 1.0 if r <= b else math.sqrt(1.0 - ((r - b) / (1.0 - b)) ** 2)
+        return air.reference_density_kg_per_m3 * C * p_up * math.sqrt(air.reference_temperature_K / air.temperature_K) * factor
+
+    want = iso6358(c_plus, ps, p1) + iso6358(c_minus, ps, p2)
+    got = float(valve.supply_mass_flow(cfg, u_V, p1, p2))
+    assert got == pytest.approx(want, rel=1e-9)
