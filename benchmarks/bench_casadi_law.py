@@ -33,10 +33,14 @@ STEPS = 400
 def casadi_step(spec, plant) -> tuple[ca.Function, int]:
     """The whole NAME_step as one SX function; returns it and the state size.
 
-    State layout: hinf_x (n), s_prev, velocity, theta_prev, dtheta (len(c_dy) - 1), ddp (len(r)),
-    dp_ref, saturation, phase. The GPC runs when phase == 0 (every inner_rate_multiple-th call).
+    State layout: hinf_x (n), s_prev, velocity, theta_prev, dtheta (n_dtheta, filtered by 1/T),
+    ddp (n_ddp, filtered by 1/T), dp_ref, saturation, phase. The GPC runs when phase == 0 (every
+    inner_rate_multiple-th call); the phase counts every call, a BAD_INPUT one included. The GPC
+    gains are those of payload 0 (the first rows of the payload tables).
     """
-    n, nd, nr, h = spec.hinf_order, len(spec.gpc_c_dy) - 1, len(spec.gpc_r), spec.horizon
+    n, nd, nr, h = spec.hinf_order, spec.n_dtheta, spec.n_ddp, spec.horizon
+    t = list(spec.gpc_t)
+    c_dy, r_g = list(spec.gpc_c_dy), list(spec.gpc_r)
     m = spec.inner_rate_multiple
     nst = n + 3 + nd + nr + 3
     st = ca.SX.sym("state", nst)
@@ -53,11 +57,17 @@ def casadi_step(spec, plant) -> tuple[ca.Function, int]:
                       ca.logic_and(ca.logic_and(p1 >= pmin, p1 <= pmax), ca.logic_and(p2 >= pmin, p2 <= pmax)))
     s = spec.s_per_load * pos
     dtheta0 = pos - theta_prev
+    for i, ti in enumerate(t):                       # dtheta / T
+        dtheta0 = dtheta0 - ti * dth[i]
     preview = ca.dot(ca.DM(spec.gpc_ke), ref - pos)
     ok = ca.logic_and(ok, ca.logic_or(ca.logic_not(gpc),
                                       ca.logic_and(preview >= -spec.preview_limit, preview <= spec.preview_limit)))
-    past = spec.gpc_c_dy[0] * dtheta0 + (ca.dot(ca.DM(spec.gpc_c_dy[1:]), dth) if nd else 0)
-    ddp = preview - past - (ca.dot(ca.DM(spec.gpc_r), ddp_hist) if nr else 0)
+    past = c_dy[0] * dtheta0
+    for k, ck in enumerate(c_dy[1:]):
+        past = past + ck * dth[k]
+    ddp = preview - past
+    for i, ri in enumerate(r_g):
+        ddp = ddp - ri * ddp_hist[i]
     ddp = ca.if_else(ca.logic_or(ca.logic_and(sat_prev > 0, ddp > 0), ca.logic_and(sat_prev < 0, ddp < 0)), 0, ddp)
     dp = ca.if_else(gpc, ca.fmin(ca.fmax(dp_ref + ddp, spec.ref_min), spec.ref_max), dp_ref)
     ddp = dp - dp_ref
@@ -69,7 +79,7 @@ def casadi_step(spec, plant) -> tuple[ca.Function, int]:
     dx_u = ca.dot(cd, x_new - x)
     v = spec.vel_a * vel + spec.vel_b * (s - s_prev)
     u = plant.law(s, v, p1, p2, u_aux)
-    f2 = plant.gain(s, p1, p2)
+    f2 = plant.law_gain(s, v, p1, p2, u_aux)   # the gain the law divides by
     singular = ca.logic_not(f2 >= spec.f2_guard)  # one-sided, as the generated C
     sat = ca.if_else(u > spec.u_max_V, 1, ca.if_else(u < spec.u_min_V, -1, 0))
     hold = ca.logic_or(singular, ca.logic_or(ca.logic_and(sat > 0, dx_u * f2 > 0), ca.logic_and(sat < 0, dx_u * f2 < 0)))
@@ -80,6 +90,8 @@ def casadi_step(spec, plant) -> tuple[ca.Function, int]:
     ddp = ca.if_else(singular, 0, ddp)
     status = ca.if_else(singular, 4, ca.if_else(sat != 0, 1, 0))
     x_next = ca.if_else(hold, x, x_new)
+    for i, ti in enumerate(t):                       # the filtered move ddp / T
+        ddp = ddp - ti * ddp_hist[i]
     hist = ca.vertcat(pos, dtheta0, dth[0:nd - 1] if nd > 1 else ca.SX(0, 1), ddp,
                       ddp_hist[0:nr - 1] if nr > 1 else ca.SX(0, 1), dp)
     if nd == 0:
@@ -91,7 +103,8 @@ def casadi_step(spec, plant) -> tuple[ca.Function, int]:
     out = ca.vertcat(spec.neutral_V + u_sat, dp, u_aux, status)
     bad_out = ca.vertcat(spec.neutral_V, dp_ref, 0, 2)
     f = ca.Function("cas_step", [st, pos, p1, p2, ref],
-                    [ca.if_else(ok, out, bad_out), ca.if_else(ok, new_state, st)],
+                    [ca.if_else(ok, out, bad_out),
+                     ca.if_else(ok, new_state, ca.vertcat(st[:nst - 1], phase_next))],
                     ["state", "position", "p1", "p2", "ref"], ["out", "state_next"])
     return f, nst
 
