@@ -5,14 +5,15 @@ Sign convention (paper eqs. 15-16): the controller is ``u = K(s) y``. In the inn
 ``u_aux = K(s) (y - y_ref)``; K(s) is negative (paper eq. 43). The closed loop is
 ``G_cl = y / y_ref = -K / (s - K)``, with ``G_cl(0) = 1`` whenever it is stable.
 
-:func:`synthesize` solves the Chilali-Gahinet LMIs for any generalized plant (D22 = 0),
-recovers the controller through a well-conditioned factorisation ``M N^T = I - R S`` (eq. 21)
-and verifies it independently (synthesis/verify.py). :func:`design_inner` builds the inner-loop
-plant from the config, synthesises (or takes the published K(s)), discretises and verifies.
+:func:`design_inner` builds the inner-loop plant from the config and synthesises it with the
+public :func:`synthesis.regional.hinfsyn` (Chilali-Gahinet LMIs, conditioned recovery,
+independent verification: synthesis/conditioning.py, synthesis/verify.py), or takes the
+published K(s); then it discretises and verifies the loop.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Literal
@@ -24,31 +25,9 @@ from ..config import Hinf
 from ..errors import InfeasibleError
 from . import discretize as disc
 from . import regions as reg
-from .lmi import LmiSolution, Solver, solve_lmis
-from .verify import Controller, GeneralizedPlant, Verification, VerificationError, riccati_gamma, verify
-
-# Conditioning re-solve (docs/design-notes.md): accept gamma up to this factor above gamma*, and
-# bound R, S by this factor times their size at the optimum.
-GAMMA_SLACK = 1.01
-RS_BOUND_FACTOR = 10.0
-# The LMI region is shrunk by this fraction of the frequency scale so that poles computed from
-# the recovered controller land strictly inside the user's region.
-REGION_SHRINK = 1e-4
-LMI_EPS = 1e-7  # strictness margin of eqs. (23)-(25), in time-scaled units
-
-
-@dataclass(frozen=True)
-class Synthesized:
-    """A verified controller for a generalized plant, with the LMI facts behind it."""
-
-    controller: Controller
-    gamma: float          # LMI bound the controller was recovered at
-    gamma_optimal: float  # gamma* of the minimisation
-    conditioning_t: float  # t of [[R, tI], [tI, S]] >= 0 at the recovery point (0 when not re-solved)
-    min_sv_I_minus_RS: float  # smallest singular value of I - RS at the recovery point
-    solve_seconds: float  # wall time of all LMI builds and solves [s]
-    verification: Verification
-
+from .conditioning import GAMMA_SLACK, REGION_SHRINK, Synthesized, recover, synthesize  # noqa: F401 (re-exported)
+from .regional import hinfsyn
+from .verify import Controller, GeneralizedPlant, VerificationError, riccati_gamma, verify
 
 def inner_plant(spec: Hinf) -> GeneralizedPlant:
     """Generalized plant of the inner loop: paper eq. (39) with the config's weights.
@@ -67,84 +46,6 @@ def inner_plant(spec: Hinf) -> GeneralizedPlant:
         D12=np.array([[0.0], [spec.weight_control]]),
         D21=np.array([[0.0, spec.weight_noise]]),
     )
-
-
-def recover(p: GeneralizedPlant, sol: LmiSolution) -> Controller:
-    """Controller from an LMI solution: SVD factorisation ``M N^T = I - R S``, then eq. (21)
-    solved for ``BK``, ``CK``, ``AK`` in this order."""
-    n = p.A.shape[0]
-    U, sv, Vt = np.linalg.svd(np.eye(n) - sol.R @ sol.S)
-    M = U * np.sqrt(sv)
-    N = Vt.T * np.sqrt(sv)
-    DK = sol.DK
-    BK = np.linalg.solve(N, sol.Bh - sol.S @ p.B2 @ DK)
-    CK = np.linalg.solve(M, (sol.Ch - DK @ p.C2 @ sol.R).T).T
-    inner = sol.Ah - N @ BK @ p.C2 @ sol.R - sol.S @ p.B2 @ CK @ M.T - sol.S @ (p.A + p.B2 @ DK @ p.C2) @ sol.R
-    AK = np.linalg.solve(M, np.linalg.solve(N, inner).T).T
-    return Controller(AK=AK, BK=BK, CK=CK, DK=DK)
-
-
-def _scaled(p: GeneralizedPlant, w: float) -> GeneralizedPlant:
-    """The plant in time units of 1/w [s] and balanced state coordinates.
-
-    Time: ``(A, B) / w``, same ``C, D``; the H-infinity norm is unchanged and poles scale by 1/w.
-    State: ``x = T x_new`` with diagonal ``T_ii = sqrt(|row i of [B1 B2]| / |column i of [C1; C2]|)``,
-    which makes R and S of comparable size. K(s) does not depend on the plant's state coordinates,
-    so only the time scaling is undone after the recovery.
-    """
-    B = np.hstack([p.B1, p.B2]) / w
-    C = np.vstack([p.C1, p.C2])
-    rows, cols = np.linalg.norm(B, axis=1), np.linalg.norm(C, axis=0)
-    ok = (rows > 0) & (cols > 0)
-    t = np.where(ok, np.sqrt(np.where(ok, rows, 1.0) / np.where(ok, cols, 1.0)), 1.0)
-    return GeneralizedPlant(A=(p.A / w) * (t[None, :] / t[:, None]), B1=p.B1 / w / t[:, None],
-                            B2=p.B2 / w / t[:, None], C1=p.C1 * t[None, :], C2=p.C2 * t[None, :],
-                            D11=p.D11, D12=p.D12, D21=p.D21)
-
-
-def _lmis(p: GeneralizedPlant, alpha: np.ndarray, beta: np.ndarray, solver: Solver, **kw: float) -> LmiSolution | None:
-    return solve_lmis(p.A, p.B1, p.B2, p.C1, p.C2, p.D11, p.D12, p.D21, alpha, beta, solver, eps=LMI_EPS, **kw)
-
-
-def synthesize(p: GeneralizedPlant, region: reg.LmiRegion, solver: Solver, *,
-               gamma_max: float | None = None, condition: bool = True, scale: bool = True) -> Synthesized:
-    """H-infinity synthesis with closed-loop poles in ``region``, verified; raises InfeasibleError.
-
-    ``condition=False`` recovers at the raw optimum and ``scale=False`` solves in the plant's own
-    time and state units (both kept to show, in tests, why the defaults are needed).
-    """
-    reg.check_reachable(region)
-    w = reg.frequency_scale(region) if scale else 1.0
-    ps = _scaled(p, w) if scale else p
-    alpha = region.alpha / w + REGION_SHRINK * np.eye(region.alpha.shape[0])
-    beta = region.beta
-    opt = _lmis(ps, alpha, beta, solver)
-    if opt is None:
-        raise InfeasibleError(f"LMIs (23)-(25) are infeasible for the {region.describe()} "
-                              f"(solver {solver}); widen controller.hinf.region")
-    seconds = opt.seconds
-    if gamma_max is not None and opt.gamma > gamma_max:
-        raise InfeasibleError(f"the optimal H-infinity level {opt.gamma:.6g} exceeds controller.hinf.gamma_max = "
-                              f"{gamma_max:.6g}; relax gamma_max or widen the pole region")
-    sol = opt
-    if condition:
-        bound = opt.gamma * GAMMA_SLACK if gamma_max is None else min(opt.gamma * GAMMA_SLACK, gamma_max)
-        r_max = RS_BOUND_FACTOR * max(float(np.linalg.eigvalsh(opt.R)[-1]), 1e-12)
-        s_max = RS_BOUND_FACTOR * max(float(np.linalg.eigvalsh(opt.S)[-1]), 1e-12)
-        better = _lmis(ps, alpha, beta, solver, gamma_bound=bound, r_max=r_max, s_max=s_max)
-        if better is None:
-            raise InfeasibleError(f"the conditioning re-solve at gamma <= {bound:.6g} failed (solver {solver}); "
-                                  "use solver 'clarabel' or widen the pole region")
-        seconds += better.seconds
-        sol = better
-    ks = recover(ps, sol)
-    k = Controller(AK=w * ks.AK, BK=w * ks.BK, CK=ks.CK, DK=ks.DK)
-    n = p.A.shape[0]
-    min_sv = float(np.linalg.svd(np.eye(n) - sol.R @ sol.S, compute_uv=False)[-1])
-    check = verify(p, k, region, gamma_claimed=sol.gamma, w_scale=w, riccati=riccati_gamma(p))
-    return Synthesized(controller=k, gamma=sol.gamma, gamma_optimal=opt.gamma,
-                       conditioning_t=sol.t if condition else 0.0, min_sv_I_minus_RS=min_sv,
-                       solve_seconds=seconds, verification=check)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -245,6 +146,18 @@ class HinfDesign:
         return "\n".join(lines)
 
 
+def plant_ss(p: GeneralizedPlant) -> control.StateSpace:
+    """``p`` as one StateSpace, inputs (w, u) and outputs (e, y), D22 = 0."""
+    ny, nu = p.C2.shape[0], p.B2.shape[1]
+    return control.ss(p.A, np.hstack([p.B1, p.B2]), np.vstack([p.C1, p.C2]),
+                      np.block([[p.D11, p.D12], [p.D21, np.zeros((ny, nu))]]))
+
+
+def region_dicts(spec: Hinf) -> list[dict]:
+    """``controller.hinf.region`` as the list of tables :func:`hinfsyn` takes."""
+    return [{k: v for k, v in dataclasses.asdict(r).items() if v is not None} for r in spec.region]
+
+
 def _tf(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """SISO transfer function (num, den) in descending powers, den monic, num padded to len(den)."""
     den = np.real(np.poly(A)) if A.size else np.ones(1)
@@ -298,11 +211,12 @@ def design_inner(spec: Hinf, inner_sample_time_s: float) -> HinfDesign:
         solver, seconds = "none (published)", 0.0
         num, den = num / den[0], den / den[0]
     else:
-        syn = synthesize(plant, region, spec.solver, gamma_max=spec.gamma_max)
-        k, check = syn.controller, syn.verification
-        gamma, gamma_opt = syn.gamma, syn.gamma_optimal
-        t_cond, min_sv = syn.conditioning_t, syn.min_sv_I_minus_RS
-        solver, seconds = spec.solver, syn.solve_seconds
+        K, _, gamma, info = hinfsyn(plant_ss(plant), 1, 1, region=region_dicts(spec), solver=spec.solver,
+                                    gamma_max=spec.gamma_max, riccati_bound=True)
+        k = Controller(AK=np.asarray(K.A), BK=np.asarray(K.B), CK=np.asarray(K.C), DK=np.asarray(K.D))
+        check, gamma_opt = info["verification"], info["gamma_optimal"]
+        t_cond, min_sv = info["conditioning"]["t"], info["conditioning"]["min_sv_I_minus_RS"]
+        solver, seconds = spec.solver, info["solve_seconds"]
         num, den = _tf(k.AK, k.BK, k.CK, k.DK)
 
     # Inner loop around the integrator: 1 - K/s = 0  <=>  s den - num = 0.

@@ -61,6 +61,8 @@ def solve_lmis(A: np.ndarray, B1: np.ndarray, B2: np.ndarray, C1: np.ndarray, C2
                r_max: float | None = None, s_max: float | None = None) -> LmiSolution | None:
     """Solve eqs. (23)-(25) for region ``(alpha, beta)``; ``None`` when the solver finds no solution.
 
+    ``alpha`` and ``beta`` of shape (0, 0) mean no region (stability only, from eq. 25).
+
     Without ``gamma_bound`` minimise gamma. With it, maximise ``t`` (the conditioning problem);
     then ``r_max`` and ``s_max`` bound ``R`` and ``S``.
     """
@@ -78,16 +80,18 @@ def solve_lmis(A: np.ndarray, B1: np.ndarray, B2: np.ndarray, C1: np.ndarray, C2
 
     RI = cp.bmat([[R, eye], [eye, S]])                                         # (23)
     Phi = cp.bmat([[A @ R + B2 @ Ch, A + B2 @ DK @ C2], [Ah, S @ A + Bh @ C2]])  # (26)
-    region = cp.kron(alpha, RI) + cp.kron(beta, Phi) + cp.kron(beta.T, Phi.T)  # (24), blocks k, l
+    region = (cp.kron(alpha, RI) + cp.kron(beta, Phi) + cp.kron(beta.T, Phi.T)  # (24), blocks k, l
+              if m else None)
     Bt = cp.vstack([B1 + B2 @ DK @ D21, S @ B1 + Bh @ D21])
     Ct = cp.hstack([C1 @ R + D12 @ Ch, C1 + D12 @ DK @ C2])
     Dcl = D11 + D12 @ DK @ D21
     hinf = cp.bmat([[Phi + Phi.T, Bt, Ct.T],
                     [Bt.T, -gamma * np.eye(nw), Dcl.T],
                     [Ct, Dcl, -gamma * np.eye(ne)]])                           # (25)
-    cons = [_sym(RI) >> eps * np.eye(2 * n),
-            _sym(region) << -eps * np.eye(2 * n * m),
-            _sym(hinf) << -eps * np.eye(2 * n + nw + ne)]
+    cons = [_sym(RI) >> eps * np.eye(2 * n)]
+    if region is not None:  # no region: (25) with R, S > 0 already makes the closed loop stable
+        cons.append(_sym(region) << -eps * np.eye(2 * n * m))
+    cons.append(_sym(hinf) << -eps * np.eye(2 * n + nw + ne))
     t = cp.Variable()
     if gamma_bound is None:
         objective = cp.Minimize(gamma)

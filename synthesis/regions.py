@@ -14,7 +14,7 @@ used before any LMI is solved.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Union
 
 import numpy as np
@@ -101,7 +101,7 @@ class HalfPlane(_Base):
         return -math.inf, -self.alpha_
 
     def describe(self) -> str:
-        return f"half-plane Re z < {-self.alpha_:g} rad/s"
+        return f"half-plane Re z < {-self.alpha_ + 0.0:g} rad/s"
 
     def to_json(self) -> dict:
         return {"kind": self.kind, "alpha": self.alpha_, "alpha_matrix": self.alpha.tolist(),
@@ -218,18 +218,22 @@ def primitives(region: LmiRegion) -> tuple[Primitive, ...]:
     return region.parts if isinstance(region, Intersection) else (region,)
 
 
-def frequency_scale(region: LmiRegion) -> float:
-    """A characteristic frequency of the region [rad/s], used to scale time before solving.
-
-    The largest finite |real-axis end| of the region's parts, or 1 rad/s for a pure sector.
-    """
+def region_frequency(region: LmiRegion) -> float | None:
+    """A characteristic frequency of the region [rad/s]: the largest finite, non-zero
+    |real-axis end| (or half-width) of its parts; None for a region without one (a pure sector)."""
     ends = []
     for p in primitives(region):
         if isinstance(p, HStrip):
             ends.append(p.half_width)
         else:
             ends += [abs(e) for e in p.real_interval() if math.isfinite(e) and e != 0.0]
-    return max(ends) if ends else 1.0
+    return max(ends) if ends else None
+
+
+def frequency_scale(region: LmiRegion) -> float:
+    """:func:`region_frequency`, or 1 rad/s for a region without one [rad/s]."""
+    f = region_frequency(region)
+    return 1.0 if f is None else f
 
 
 def check_reachable(region: LmiRegion) -> None:
@@ -245,6 +249,46 @@ def check_reachable(region: LmiRegion) -> None:
     if lo >= 0.0:
         raise InfeasibleError(f"pole region lies in the closed right half-plane ({region.describe()}): "
                               "no stable closed loop; move controller.hinf.region left of Re z = 0")
+
+
+def from_dicts(items: object, source: str = "region") -> LmiRegion:
+    """The region from a list of dicts in the config's format, e.g.
+    ``[{"kind": "disk", "center": -300.0, "radius": 15.0}]`` (several: their intersection).
+
+    Raises ConfigError (one line) for a malformed list, an unknown kind or a wrong key.
+    """
+    if not isinstance(items, (list, tuple)) or not items:
+        raise ConfigError(source, "region", "must be a non-empty list of region tables, e.g. "
+                          '[{"kind": "disk", "center": -300.0, "radius": 15.0}]')
+    specs = []
+    names = {f.name for f in fields(RegionSpec)}
+    for i, item in enumerate(items):
+        key = f"region[{i}]"
+        if not isinstance(item, dict):
+            raise ConfigError(source, key, f"must be a table with a 'kind' (got {item!r})")
+        if item.get("kind") not in RegionSpec._NEEDS:
+            raise ConfigError(source, f"{key}.kind", f"must be one of {', '.join(RegionSpec._NEEDS)} "
+                              f"(got {item.get('kind')!r})")
+        unknown = sorted(set(item) - names)
+        if unknown:
+            raise ConfigError(source, f"{key}.{unknown[0]}", f"unknown key for a {item['kind']} region "
+                              f"(it takes {', '.join(RegionSpec._NEEDS[item['kind']])})")
+        values = {k: v for k, v in item.items() if k != "kind"}
+        for k, v in values.items():
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ConfigError(source, f"{key}.{k}", f"must be a finite number (got {v!r})")
+        spec_i = RegionSpec(kind=item["kind"], **{k: float(v) for k, v in values.items()})
+        bad = spec_i.validate()
+        if bad is None and spec_i.kind == "disk" and not spec_i.radius > 0:
+            bad = ("radius", f"must be > 0 rad/s (got {spec_i.radius:g})")
+        if bad is None and spec_i.kind == "hstrip" and not spec_i.half_width > 0:
+            bad = ("half_width", f"must be > 0 rad/s (got {spec_i.half_width:g})")
+        if bad is None and spec_i.kind == "sector" and not 0.0 < spec_i.min_damping < 1.0:
+            bad = ("min_damping", f"must be in (0, 1) (got {spec_i.min_damping:g})")
+        if bad is not None:
+            raise ConfigError(source, f"{key}.{bad[0]}", bad[1])
+        specs.append(spec_i)
+    return from_spec(tuple(specs), source)
 
 
 def from_spec(specs: tuple[RegionSpec, ...], source: str = "config") -> LmiRegion:

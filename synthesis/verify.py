@@ -34,10 +34,12 @@ class VerificationError(InfeasibleError):
 
 @dataclass(frozen=True)
 class GeneralizedPlant:
-    """Generalized plant of paper eq. (15) with D22 = 0.
+    """Generalized plant of paper eq. (15): ``y = C2 x + D21 w + D22 u``.
 
     State x (n), exogenous input w (nw), control u (nu), performance output e (ne),
-    measurement y (ny). Matrices in SI units of the signals they connect.
+    measurement y (ny). Matrices in SI units of the signals they connect. ``D22`` None means
+    zero (the LMIs assume it; :func:`synthesis.regional.hinfsyn` removes a non-zero one by loop
+    shifting).
     """
 
     A: np.ndarray
@@ -48,10 +50,11 @@ class GeneralizedPlant:
     D11: np.ndarray
     D12: np.ndarray
     D21: np.ndarray
+    D22: np.ndarray | None = None
 
     def to_json(self) -> dict:
-        return {k: np.asarray(getattr(self, k)).tolist()
-                for k in ("A", "B1", "B2", "C1", "C2", "D11", "D12", "D21")}
+        keys = ("A", "B1", "B2", "C1", "C2", "D11", "D12", "D21") + (("D22",) if self.D22 is not None else ())
+        return {k: np.asarray(getattr(self, k)).tolist() for k in keys}
 
 
 @dataclass(frozen=True)
@@ -78,11 +81,38 @@ class Verification:
 
 
 def closed_loop(p: GeneralizedPlant, k: Controller) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """``(A_cl, B_cl, C_cl, D_cl)`` of ``T_we`` for ``u = K(s) y`` and D22 = 0."""
+    """``(A_cl, B_cl, C_cl, D_cl)`` of ``T_we`` for ``u = K(s) y``.
+
+    With a non-zero ``D22`` the loop is solved for u: ``u = (I - DK D22)^-1 (CK xK + DK (C2 x + D21 w))``;
+    VerificationError when ``I - DK D22`` is singular (an ill-posed loop).
+    """
+    if p.D22 is not None and np.any(p.D22 != 0.0):
+        return _closed_loop_d22(p, k)
     A_cl = np.block([[p.A + p.B2 @ k.DK @ p.C2, p.B2 @ k.CK], [k.BK @ p.C2, k.AK]])
     B_cl = np.vstack([p.B1 + p.B2 @ k.DK @ p.D21, k.BK @ p.D21])
     C_cl = np.hstack([p.C1 + p.D12 @ k.DK @ p.C2, p.D12 @ k.CK])
     D_cl = p.D11 + p.D12 @ k.DK @ p.D21
+    return A_cl, B_cl, C_cl, D_cl
+
+
+def _closed_loop_d22(p: GeneralizedPlant, k: Controller) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    nu = p.B2.shape[1]
+    E = np.eye(nu) - k.DK @ p.D22
+    if np.linalg.cond(E) > 1e12:
+        raise VerificationError("the loop is ill-posed: I - DK D22 is singular")
+    Ei = np.linalg.inv(E)
+    # u = Cu [x; xK] + Du w, then y = C2 x + D21 w + D22 u
+    Cu = Ei @ np.hstack([k.DK @ p.C2, k.CK])
+    Du = Ei @ k.DK @ p.D21
+    Cy = np.hstack([p.C2, np.zeros((p.C2.shape[0], k.AK.shape[0]))]) + p.D22 @ Cu
+    Dy = p.D21 + p.D22 @ Du
+    n = p.A.shape[0]
+    A_cl = np.block([[p.A, np.zeros((n, k.AK.shape[0]))], [np.zeros((k.AK.shape[0], n)), k.AK]])
+    A_cl = A_cl + np.vstack([p.B2 @ Cu, np.zeros((k.AK.shape[0], A_cl.shape[1]))])
+    A_cl = A_cl + np.vstack([np.zeros((n, A_cl.shape[1])), k.BK @ Cy])
+    B_cl = np.vstack([p.B1 + p.B2 @ Du, k.BK @ Dy])
+    C_cl = np.hstack([p.C1, np.zeros((p.C1.shape[0], k.AK.shape[0]))]) + p.D12 @ Cu
+    D_cl = p.D11 + p.D12 @ Du
     return A_cl, B_cl, C_cl, D_cl
 
 
@@ -120,8 +150,9 @@ def riccati_gamma(p: GeneralizedPlant) -> float | None:
     """The H-infinity optimum without pole region (control.hinfsyn, SB10AD), or None when the
     Riccati method's assumptions fail for this plant."""
     nu, ny = p.B2.shape[1], p.C2.shape[0]
+    D22 = np.zeros((ny, nu)) if p.D22 is None else p.D22
     P = control.ss(p.A, np.hstack([p.B1, p.B2]), np.vstack([p.C1, p.C2]),
-                   np.block([[p.D11, p.D12], [p.D21, np.zeros((ny, nu))]]))
+                   np.block([[p.D11, p.D12], [p.D21, D22]]))
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
