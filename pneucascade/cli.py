@@ -51,6 +51,13 @@ def build_parser() -> argparse.ArgumentParser:
     _add_config(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
+    p = sub.add_parser("hinfsyn", help="H-infinity synthesis with LMI pole regions for a plant in a TOML file")
+    p.add_argument("plant", metavar="PLANT.toml", help="A, B, C, D of the generalized plant (see docs/hinfsyn.md)")
+    p.add_argument("--nmeas", type=int, metavar="N", help="number of measurements (last outputs)")
+    p.add_argument("--ncon", type=int, metavar="M", help="number of controls (last inputs)")
+    p.add_argument("--region", metavar="JSON", help='pole region list, e.g. \'[{"kind": "disk", "center": -300, "radius": 15}]\'')
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+
     p = sub.add_parser("generate", help="generate the static C controller into generated/NAME")
     _add_config(p, optional=True)
     p.add_argument("--out", metavar="DIR", help="output folder (default: generated/NAME)")

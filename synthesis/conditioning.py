@@ -232,5 +232,5 @@ def synthesize(p: GeneralizedPlant, region: reg.LmiRegion | None, solver: Solver
                            conditioning_t=sol.t if name == "re-solve" else 0.0, min_sv_I_minus_RS=min_sv,
                            cond_RI=cond, solve_seconds=seconds, verification=check, recovery=name,
                            time_scale=w, balanced=balanced, rejected=tuple(rejected))
-    raise VerificationError(f"no recovered controller passes the verification ({rejected[0]}); "
-                            f"widen the pole region or use solver 'clarabel'")
+    raise VerificationError(f"the LMIs are numerically infeasible for the {where}: no recovered controller "
+                            f"passes the verification ({rejected[0]}); widen the pole region")
