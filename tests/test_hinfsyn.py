@@ -166,9 +166,10 @@ def test_paper_inner_plant_matches_slycot():
     independent_check(P, 1, 1, K, CL, gamma, info, stable)
 
 
-# Seeds of random_plant whose slycot reference qualifies (found by running slycot_reference on
-# i = 0..; SB10AD hangs for minutes on some of the others, so they are listed, not searched).
-RANDOM_SEEDS: list[int] = []
+# Seeds of random_plant whose slycot reference qualifies: slycot_reference was run on i = 0..40,
+# each in a subprocess with a 20 s limit; 24 qualified (the others: unstable or mis-normed slycot
+# closed loops, or SB10AD running for minutes), 21 are used. Each test re-checks its seed.
+RANDOM_SEEDS = [0, 1, 3, 5, 7, 12, 13, 14, 15, 16, 21, 22, 23, 24, 25, 29, 30, 31, 32, 35, 38]
 
 
 def test_random_seeds_cover_the_issue():
