@@ -80,16 +80,18 @@ def measure() -> list[dict]:
             gam = float(control.hinfsyn(P, ny, nu)[2])
         _, _, g_none, info_none = hinfsyn(P, ny, nu)
         hinfsyn(P, ny, nu, region)  # warm-up
-        times = []
+        times, cpu = [], []
         for _ in range(RUNS):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             _, _, g_reg, info = hinfsyn(P, ny, nu, region)
             times.append(time.perf_counter() - t0)
+            cpu.append(time.process_time() - c0)
         out.append({"plant": name, "n": P.nstates, "region": region, "gamma_star": gam,
                     "gamma_opt_none": info_none["gamma_optimal"], "gamma_none": g_none,
                     "gamma_opt_region": info["gamma_optimal"], "gamma_region": g_reg,
                     "hinf_norm_region": info["hinf_norm"], "seconds": statistics.median(times),
-                    "seconds_max": max(times)})
+                    "seconds_max": max(times), "cpu_seconds": statistics.median(cpu),
+                    "load": os.getloadavg()[0]})
     return out
 
 
@@ -100,7 +102,8 @@ def run() -> list[dict]:
                   f"({m['gamma_opt_none'] / m['gamma_star'] - 1:+.2%}), delivered {m['gamma_none']:.5g} "
                   f"({m['gamma_none'] / m['gamma_star'] - 1:+.2%}); region {m['region']}: optimum "
                   f"{m['gamma_opt_region']:.5g}, delivered {m['gamma_region']:.5g}, AB13DD {m['hinf_norm_region']:.5g}; "
-                  f"median of {RUNS} calls, max {m['seconds_max']:.3f} s")
+                  f"median of {RUNS} calls, max {m['seconds_max']:.3f} s, CPU (all threads) {m['cpu_seconds']:.3f} s, "
+                  f"load average {m['load']:.1f} on {os.cpu_count()} cores")
         row = {"name": f"hinfsyn {m['plant']} with region", "value": round(m["seconds"], 4), "unit": "s",
                "detail": detail}
         if m["n"] == 8:
@@ -110,8 +113,10 @@ def run() -> list[dict]:
 
 
 if __name__ == "__main__":
-    print("| plant | gamma* (slycot) | ours, None: optimum / delivered | region | ours, region: optimum / delivered | time [s] |")
-    print("|---|---|---|---|---|---|")
+    print("| plant | gamma* (slycot) | ours, None: optimum / delivered | region | ours, region: optimum / delivered "
+          "| wall [s] | CPU [s] | load |")
+    print("|---|---|---|---|---|---|---|---|")
     for m in measure():
         print(f"| {m['plant']} | {m['gamma_star']:.5g} | {m['gamma_opt_none']:.5g} / {m['gamma_none']:.5g} | "
-              f"{m['region']} | {m['gamma_opt_region']:.5g} / {m['gamma_region']:.5g} | {m['seconds']:.3f} |")
+              f"{m['region']} | {m['gamma_opt_region']:.5g} / {m['gamma_region']:.5g} | {m['seconds']:.3f} | "
+              f"{m['cpu_seconds']:.3f} | {m['load']:.1f} |")
