@@ -211,8 +211,12 @@ def design_inner(spec: Hinf, inner_sample_time_s: float) -> HinfDesign:
         solver, seconds = "none (published)", 0.0
         num, den = num / den[0], den / den[0]
     else:
-        K, _, gamma, info = hinfsyn(plant_ss(plant), 1, 1, region=region_dicts(spec), solver=spec.solver,
-                                    gamma_max=spec.gamma_max, riccati_bound=True)
+        try:
+            K, _, gamma, info = hinfsyn(plant_ss(plant), 1, 1, region=region_dicts(spec), solver=spec.solver,
+                                        gamma_max=spec.gamma_max, riccati_bound=True)
+        except InfeasibleError as err:  # name the config keys to relax
+            text = str(err).replace("widen the pole region", "widen controller.hinf.region")
+            raise type(err)(text.replace("exceeds gamma_max", "exceeds controller.hinf.gamma_max")) from None
         k = Controller(AK=np.asarray(K.A), BK=np.asarray(K.B), CK=np.asarray(K.C), DK=np.asarray(K.D))
         check, gamma_opt = info["verification"], info["gamma_optimal"]
         t_cond, min_sv = info["conditioning"]["t"], info["conditioning"]["min_sv_I_minus_RS"]
