@@ -333,9 +333,18 @@ def test_configs_design_through_hinfsyn(monkeypatch):
         return real(*args, **kw)
 
     monkeypatch.setattr(hinf, "hinfsyn", spy)
-    cfg = load_config(CONFIGS / "paper_rodless.toml", [])
+    # the paper's disk with its weights: `pneucascade synth configs/paper_rodless.toml --json`
+    # before issue 19 (commit 023016b, when the shipped config had this disk)
+    paper = ('controller.hinf.region=[{kind="disk",center=-300.0,radius=15.0}]',
+             "controller.hinf.weight_control=4.714045e-3", "controller.hinf.weight_disturbance=212.132034")
+    cfg = load_config(CONFIGS / "paper_rodless.toml", list(paper))
     d = hinf.design_inner(cfg.controller.hinf, cfg.controller.inner_sample_time_s)
     assert calls == [[{"kind": "disk", "center": -300.0, "radius": 15.0}]]
-    # `pneucascade synth configs/paper_rodless.toml --json` before issue 19 (commit 023016b)
     assert math.isclose(d.gamma, 1.428357443953524, rel_tol=1e-3)
     assert math.isclose(d.gamma_optimal, 1.414215290806392, rel_tol=1e-3)
+    # the shipped -150 disk with weights at omega_w = 150/sqrt(2) is the same problem in time
+    # scaled by 2 (docs/design-notes.md, section 2), so its gamma is the same number
+    shipped = load_config(CONFIGS / "paper_rodless.toml", [])
+    d2 = hinf.design_inner(shipped.controller.hinf, shipped.controller.inner_sample_time_s)
+    assert calls[-1] == [{"kind": "disk", "center": -150.0, "radius": 15.0}]
+    assert math.isclose(d2.gamma, 1.428357443953524, rel_tol=1e-3)
