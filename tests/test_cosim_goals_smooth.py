@@ -163,8 +163,9 @@ def test_high_gain_step_accuracy(config):
     assert m.saturation_fraction <= HIGH_GAIN_SATURATION_MAX         # 2.4 % / 0.07 %
 
 
-@shortfall("valve TV 972 / 604 V/s (goal 300): with the disk at -450 rad/s the inner loop is close to the "
-           "565 rad/s spool and the 1 ms delay, which the one-state generalized plant does not know")
+@shortfall("valve TV 972 / 604 V/s (goal 300): with the 90 Hz spool and the 1 ms delay the -450 rad/s inner "
+           "loop has a -5 deg phase margin (tests/test_inner_loop_margins.py) and limit-cycles rail to rail; "
+           "the one-state generalized plant does not know either")
 @pytest.mark.parametrize("config", CONFIG_NAMES)
 def test_high_gain_step_valve(config):
     assert _m(config, "high-gain-step").valve_total_variation_V_per_s <= HIGH_GAIN_TV_MAX_V_PER_S
