@@ -49,41 +49,35 @@ def _air(cfg: Config) -> dict:
             "temperature_K": a.temperature_K}
 
 
-def build_design_ode(cfg: Config, fit: valve.ValveFit) -> ca.Function:
-    """``design_ode(x, u) -> xdot``: eq. (4) valve, eq. (7) chambers, eq. (5) mechanics (SX)."""
+def _design_function(cfg: Config, name: str, flows) -> ca.Function:
+    """``name(x, u) -> xdot`` with x = [s, sdot, p1, p2]: eq. (7) chambers fed by
+    ``flows(u, p1, p2) -> (q1, q2)`` [kg/s], eq. (5) mechanics (SX)."""
     x = ca.SX.sym("x", 4)
     u = ca.SX.sym("u")
     s, sdot, p1, p2 = x[0], x[1], x[2], x[3]
     a1, a2 = chamber.piston_areas(cfg)
     v10, v20 = chamber.mid_stroke_volumes(cfg)
     v1, v2 = chamber.chamber_volumes(s, a1, a2, v10, v20)
-    q1 = valve.fitted_flow(fit, u, p1)
-    q2 = valve.fitted_flow(fit, -u, p2)  # eq. (7): u2 = -u
+    q1, q2 = flows(u, p1, p2)
     dp1 = chamber.pressure_rate(p1, v1, a1 * sdot, q1, **_air(cfg))
     dp2 = chamber.pressure_rate(p2, v2, -a2 * sdot, q2, **_air(cfg))
     sddot = mechanics.design_acceleration(cfg, p1, p2, mechanics.design_equivalent_mass_kg(cfg))
-    return ca.Function("design_ode", [x, u], [ca.vertcat(sdot, sddot, dp1, dp2)], ["x", "u"], ["xdot"])
+    return ca.Function(name, [x, u], [ca.vertcat(sdot, sddot, dp1, dp2)], ["x", "u"], ["xdot"])
+
+
+def build_design_ode(cfg: Config, fit: valve.ValveFit) -> ca.Function:
+    """``design_ode(x, u) -> xdot``: eq. (4) valve, eq. (7) chambers, eq. (5) mechanics (SX)."""
+    # eq. (7): u2 = -u
+    return _design_function(cfg, "design_ode", lambda u, p1, p2: (valve.fitted_flow(fit, u, p1),
+                                                                   valve.fitted_flow(fit, -u, p2)))
 
 
 def build_branch_design_odes(cfg: Config) -> tuple[ca.Function, ca.Function]:
     """``(ode_plus, ode_minus)``: the design ODE with the static physics valve
     (:func:`valve.branch_mass_flows`) on each side of neutral, both affine in ``u`` [V]; eq. (5)
     mechanics. ``ode_plus`` holds for ``u >= 0``, ``ode_minus`` for ``u <= 0``; they agree at 0."""
-    out = []
-    for branch in ("+", "-"):
-        x = ca.SX.sym("x", 4)
-        u = ca.SX.sym("u")
-        s, sdot, p1, p2 = x[0], x[1], x[2], x[3]
-        a1, a2 = chamber.piston_areas(cfg)
-        v10, v20 = chamber.mid_stroke_volumes(cfg)
-        v1, v2 = chamber.chamber_volumes(s, a1, a2, v10, v20)
-        q1, q2 = valve.branch_mass_flows(cfg, u, p1, p2, branch)
-        dp1 = chamber.pressure_rate(p1, v1, a1 * sdot, q1, **_air(cfg))
-        dp2 = chamber.pressure_rate(p2, v2, -a2 * sdot, q2, **_air(cfg))
-        sddot = mechanics.design_acceleration(cfg, p1, p2, mechanics.design_equivalent_mass_kg(cfg))
-        name = "design_ode_plus" if branch == "+" else "design_ode_minus"
-        out.append(ca.Function(name, [x, u], [ca.vertcat(sdot, sddot, dp1, dp2)], ["x", "u"], ["xdot"]))
-    return out[0], out[1]
+    return tuple(_design_function(cfg, name, lambda u, p1, p2, b=branch: valve.branch_mass_flows(cfg, u, p1, p2, b))
+                 for name, branch in (("design_ode_plus", "+"), ("design_ode_minus", "-")))
 
 
 MIN_VOLUME_FRACTION = 0.05  # of the dead volume: floor on V in the testbed (deep end-stop overshoot)

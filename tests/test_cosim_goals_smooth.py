@@ -49,8 +49,6 @@ HIGH_GAIN_SSE_MAX_DEG = 0.02        # paper Fig. 8
 HIGH_GAIN_LIMIT_CYCLE_MAX_DEG = 0.02  # paper Fig. 8: no limit cycle
 HIGH_GAIN_SATURATION_MAX = 0.05
 HIGH_GAIN_TV_MAX_V_PER_S = 300.0
-LOAD_STEP_SSE_MAX_DEG = 0.1
-RMS_RATIO_TO_SLIDING_MODE = 0.5
 
 
 @lru_cache(maxsize=None)
@@ -171,15 +169,12 @@ def test_high_gain_step_valve(config):
     assert _m(config, "high-gain-step").valve_total_variation_V_per_s <= HIGH_GAIN_TV_MAX_V_PER_S
 
 
-@pytest.mark.parametrize("config", CONFIG_NAMES)
-def test_load_step_static_error(config):
-    assert _m(config, "load-step").steady_state_error_deg <= LOAD_STEP_SSE_MAX_DEG
-
+# load-step's static error and the chirp and unmodeled-mass RMS against the sliding mode are the
+# goals "as today": tests/test_cosim_goals.py asserts them; here the valve half of those cells
 
 @pytest.mark.parametrize("scenario", ["chirp", "unmodeled-mass"])
 @pytest.mark.parametrize("config", CONFIG_NAMES)
-def test_tracking_beats_the_sliding_mode_with_a_quieter_valve(config, scenario):
+def test_tracking_valve_quieter_than_the_sliding_modes(config, scenario):
     cascade, smc = _m(config, scenario), _m(config, scenario, "sliding-mode")
     assert _run(config, scenario, "sliding-mode").controller_impl == "python"
-    assert cascade.rms_error_deg <= RMS_RATIO_TO_SLIDING_MODE * smc.rms_error_deg
-    assert cascade.valve_total_variation_V_per_s <= smc.valve_total_variation_V_per_s
+    assert cascade.valve_total_variation_V_per_s <= smc.valve_total_variation_V_per_s   # 78 vs 433 V/s (chirp)
