@@ -25,7 +25,7 @@ import numpy as np
 from pneucascade.codegen.render import Precision
 from pneucascade.config import Config, Plant, config_hash, repo_root
 
-from .plant import cache_dir
+from .plant import cache_dir, plant_model
 from .scenarios import Scenario
 
 REPO = repo_root()
@@ -41,8 +41,6 @@ def design_view(cfg: Config) -> Config:
 def _design(cfg_hash: str, cfg: Config):
     from pneucascade.codegen.spec import controller_spec
     from pneucascade.synthesis.pipeline import synthesize
-
-    from .run import plant_model
 
     plant = plant_model(cfg)
     syn = synthesize(cfg)

@@ -16,7 +16,9 @@ chosen by the halving test in tests/test_cosim_plant.py (see docs/cosim.md).
 from __future__ import annotations
 
 import ctypes
+import functools
 import hashlib
+import math
 import os
 import shutil
 import subprocess
@@ -27,6 +29,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from pneucascade.config import Config, config_hash
 from pneucascade.errors import ToolMissingError
 
 CSRC = Path(__file__).resolve().parent / "csrc"
@@ -152,3 +155,27 @@ class CompiledPlant:
     def advance_ptr(self):
         """The raw C function and its fixed arguments (h, n_sub), for the hot loop."""
         return self._advance, self._h, self._n
+
+
+@functools.lru_cache(maxsize=16)
+def _plant_model(cfg_hash: str, cfg: Config):
+    from pneucascade.model.plant import build_plant
+
+    return build_plant(cfg)
+
+
+def plant_model(cfg: Config):
+    """``model.build_plant(cfg)``, cached per resolved config."""
+    return _plant_model(config_hash(cfg), cfg)
+
+
+@functools.lru_cache(maxsize=16)
+def _compiled(cfg_hash: str, cfg: Config) -> CompiledPlant:
+    c = cfg.controller
+    per_step = max(1, math.ceil(cfg.simulation.plant_substeps / c.inner_rate_multiple))
+    return CompiledPlant(plant_model(cfg).sim_ode, c.inner_sample_time_s, per_step)
+
+
+def compiled_plant(cfg: Config) -> CompiledPlant:
+    """The compiled testbed of ``cfg`` (cached per resolved config)."""
+    return _compiled(config_hash(cfg), cfg)

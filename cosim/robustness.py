@@ -164,7 +164,8 @@ def prepare(cfg: Config, scenario_name: str = SCENARIO) -> Context:
     from pneucascade.config import Plant
 
     from .cascade import cascade_controller
-    from .run import compiled_plant, plant_model, preview_seconds, with_overrides
+    from .plant import compiled_plant, plant_model
+    from .run import preview_seconds, with_overrides
     from .scenarios import get_scenario
     from .sensors import sensor_model
 

@@ -9,7 +9,6 @@ the loop (compiled, :mod:`cosim.cloop`, for the generated C; Python otherwise) -
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass
 from typing import Literal
@@ -20,7 +19,7 @@ from pneucascade.errors import ConfigError
 
 from .loop import Engine, Impl, SimResult, angle_to_load, run_loop
 from .metrics import Metrics, air_normal_litres, compute_metrics
-from .plant import CompiledPlant
+from .plant import CompiledPlant, compiled_plant, plant_model  # noqa: F401 (re-exported)
 from .scenarios import Scenario, get_scenario
 from .sensors import sensor_model
 
@@ -55,30 +54,6 @@ def with_overrides(cfg: Config, overrides: tuple[str, ...], source: str = "scena
         return cfg
     table = apply_overrides(config_to_dict(cfg), list(overrides), source)
     return schema.build(Config, table, source)
-
-
-@functools.lru_cache(maxsize=16)
-def _plant_model(cfg_hash: str, cfg: Config):
-    from pneucascade.model.plant import build_plant
-
-    return build_plant(cfg)
-
-
-def plant_model(cfg: Config):
-    """``model.build_plant(cfg)``, cached per resolved config."""
-    return _plant_model(config_hash(cfg), cfg)
-
-
-@functools.lru_cache(maxsize=16)
-def _compiled(cfg_hash: str, cfg: Config) -> CompiledPlant:
-    c = cfg.controller
-    per_step = max(1, math.ceil(cfg.simulation.plant_substeps / c.inner_rate_multiple))
-    return CompiledPlant(plant_model(cfg).sim_ode, c.inner_sample_time_s, per_step)
-
-
-def compiled_plant(cfg: Config) -> CompiledPlant:
-    """The compiled testbed of ``cfg`` (cached per resolved config)."""
-    return _compiled(config_hash(cfg), cfg)
 
 
 def check_payload(cfg: Config, payload_kg: float) -> float:

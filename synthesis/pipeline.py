@@ -7,20 +7,25 @@ the order. ``synthesize(cfg)`` is what ``pneucascade synth`` and ``pneucascade g
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING
 
-from ..config import Config
+from pneucascade.config import Config
+
+if TYPE_CHECKING:   # the stage modules import cvxpy and CasADi; the types need no import at run time
+    from .cascade import CascadeModel
+    from .gpc import GpcDesign
+    from .hinf import HinfDesign
 
 
 @dataclass(frozen=True)
 class Synthesis:
     """Everything synthesis hands to codegen and cosim."""
 
-    hinf: Any      # synthesis.hinf.HinfDesign
-    cascade: Any   # synthesis.cascade.CascadeModel
-    gpc: Any       # synthesis.gpc.GpcDesign (payload 0)
+    hinf: HinfDesign
+    cascade: CascadeModel
+    gpc: GpcDesign                                # payload 0
     payload_grid_kg: tuple[float, ...] = (0.0,)   # kg at the tip, on top of load.tip_mass_kg
-    gpc_payload: tuple[Any, ...] = ()             # synthesis.gpc.GpcDesign per payload_grid_kg entry
+    gpc_payload: tuple[GpcDesign, ...] = ()       # one per payload_grid_kg entry
     payload_masses_kg: tuple[float, ...] = ()     # M at the cylinder per payload_grid_kg entry
 
     def to_json(self) -> dict:
