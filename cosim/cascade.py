@@ -121,6 +121,10 @@ class CascadeInLoop:
         self.backend.reset(position)
         self.status_or = 0
 
+    def reset_only(self, position: float) -> None:
+        """NAME_reset alone, as firmware calls it after a watchdog reset (payload kept)."""
+        self.backend.reset(position)
+
     def set_payload(self, kg: float) -> None:
         """Tell the controller the payload [kg] at the tip (NAME_set_payload); it must accept it."""
         status = self.backend.set_payload(kg)

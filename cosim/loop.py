@@ -34,6 +34,7 @@ import numpy as np
 
 from pneucascade.config import Config
 
+from .faults import NAN, OFFSET, STUCK, FaultSchedule
 from .plant import CompiledPlant
 from .scenarios import Scenario
 from .sensors import SensorModel
@@ -102,6 +103,7 @@ class SimResult:
     supply_air_kg: float = math.nan
     payload_kg: float = 0.0
     payload_told: bool = False
+    fault_labels: tuple[str, ...] = ()   # per sample: the active --fault specs, ";"-joined ("" if none)
 
     @property
     def realtime_factor(self) -> float:
@@ -137,12 +139,14 @@ def balanced_rest_state(cfg: Config, sim_ode: ca.Function, x_rest: np.ndarray, p
 def run_loop(cfg: Config, plant: CompiledPlant, sim_ode: ca.Function, x0: np.ndarray, p_nominal: np.ndarray,
              scenario: Scenario, controller: LoopController, sensors: SensorModel, seed: int,
              linearized_output: Literal["pressure_difference", "force"], engine: Engine = "auto",
-             payload_kg: float = 0.0) -> SimResult:
+             payload_kg: float = 0.0, faults: FaultSchedule | None = None) -> SimResult:
     """Run ``scenario`` in closed loop with ``controller``; see the module docstring for timing.
 
     ``engine``: "c" (the compiled loop; only for a controller whose ``c_target()`` is not None),
     "python", or "auto" (C when available). ``payload_kg`` [kg]: at the tip in the testbed and
-    told to the controller (module docstring)."""
+    told to the controller (module docstring). ``faults`` (:mod:`cosim.faults`) act on the sensor
+    readings, the DAC, the supply and the controller's reset; a run with faults takes the Python
+    loop (the same generated C, one foreign call per sample)."""
     ts = cfg.controller.inner_sample_time_s
     n = int(round(scenario.duration_s / ts))
     t = np.arange(n) * ts
@@ -153,6 +157,10 @@ def run_loop(cfg: Config, plant: CompiledPlant, sim_ode: ca.Function, x0: np.nda
     tip = np.array([scenario.tip_mass(tk) for tk in t])
     params = np.repeat(p_nominal[None, :].astype(float), n, axis=0)
     params[:, 0] += tip + payload_kg
+    faulty = faults is not None and faults.active
+    if faulty:
+        drop = np.isfinite(faults.supply_Pa)
+        params[drop, 1] = faults.supply_Pa[drop]
     params = np.ascontiguousarray(params)
     noise = sensors.pressure_noise(n, seed)
     x = np.ascontiguousarray(balanced_rest_state(cfg, sim_ode, x0, params[0]), dtype=float)
@@ -174,6 +182,10 @@ def run_loop(cfg: Config, plant: CompiledPlant, sim_ode: ca.Function, x0: np.nda
     target = getattr(controller, "c_target", lambda: None)()
     if engine == "c" and target is None:
         raise ValueError(f"the {controller.name} controller [{controller.impl}] has no compiled loop")
+    if faulty:
+        if engine == "c":
+            raise ValueError("a run with faults takes the Python loop (engine 'auto' or 'python')")
+        target = None
     if target is not None and engine != "python":
         from .cloop import run_compiled
 
@@ -189,10 +201,16 @@ def run_loop(cfg: Config, plant: CompiledPlant, sim_ode: ca.Function, x0: np.nda
         start = time.perf_counter()
         has_status = hasattr(controller, "status_or")
         status_or = 0
+        reset_only = getattr(controller, "reset_only", controller.reset)
+        last: list[float | None] = [None, None, None]   # last good position, p1, p2 (stuck faults)
         for k in range(n):
             s, p1, p2 = x[0], x[2], x[3]
             pos = encoder(s / scale * coord)
             p1m, p2m = p1 + noise[k, 0], p2 + noise[k, 1]
+            if faulty:
+                pos, p1m, p2m = _faulted(faults, k, (pos, p1m, p2m), last)
+                if faults.reset[k]:
+                    reset_only(pos)
             if has_status:
                 controller.status_or = 0
             volts, y_ref = step(k, pos, p1m, p2m)
@@ -203,7 +221,8 @@ def run_loop(cfg: Config, plant: CompiledPlant, sim_ode: ca.Function, x0: np.nda
                 if has_status:
                     controller.status_or = status_or
                 raise FloatingPointError(f"the plant state became non-finite at t = {t[k]:.4f} s")
-            v_applied = dac(volts)
+            if not (faulty and faults.dac_hold[k]):
+                v_applied = dac(volts)
         wall = time.perf_counter() - start
         if has_status:
             controller.status_or = status_or
@@ -214,4 +233,25 @@ def run_loop(cfg: Config, plant: CompiledPlant, sim_ode: ca.Function, x0: np.nda
                      y_unit="Pa" if linearized_output == "pressure_difference" else "N", wall_seconds=wall,
                      engine=engine, p1_measured=log[:, 7], p2_measured=log[:, 8],
                      status=log[:, 9].astype(np.uint32), supply_air_kg=float(x[-1]), payload_kg=float(payload_kg),
-                     payload_told=set_payload is not None)
+                     payload_told=set_payload is not None,
+                     fault_labels=faults.labels if faulty else ())
+
+
+def _faulted(faults: FaultSchedule, k: int, readings: tuple[float, float, float], last: list[float | None]
+             ) -> tuple[float, float, float]:
+    """The readings of sample ``k`` as the faults leave them; ``last`` holds the last good ones
+    (None before the first: a reading stuck from the start keeps its first value)."""
+    out = list(readings)
+    modes = (faults.position[k], faults.p1[k], faults.p2[k])
+    for i, mode in enumerate(modes):
+        if mode == NAN:
+            out[i] = math.nan
+        elif mode == STUCK:
+            if last[i] is None:
+                last[i] = readings[i]
+            out[i] = last[i]
+        elif mode == OFFSET:
+            out[i] = readings[i] + float(faults.position_offset[k])
+        else:
+            last[i] = readings[i]
+    return out[0], out[1], out[2]

@@ -39,11 +39,13 @@ class Run:
     metrics: Metrics
     design_overrides: tuple[str, ...]
     payload_kg: float = 0.0
+    faults: tuple[str, ...] = ()      # the --fault specs injected (cosim/faults.py)
 
     def to_json(self) -> dict:
         return {"config": self.config_name, "scenario": self.scenario.name, "controller": self.controller,
                 "controller_impl": self.controller_impl, "design_overrides": list(self.design_overrides),
                 "payload_kg": self.payload_kg, "payload_told": self.result.payload_told,
+                "faults": list(self.faults),
                 "metrics": self.metrics.to_json(), "wall_seconds": self.result.wall_seconds,
                 "realtime_factor": self.result.realtime_factor, "loop": self.result.engine}
 
@@ -118,7 +120,7 @@ def preview_seconds(cfg: Config) -> float:
 
 def simulate(cfg: Config, scenario_name: str, controller: ControllerName = "cascade",
              impl: Impl | None = None, precision: Literal["float", "double"] | None = None,
-             engine: Engine = "auto", payload_kg: float = 0.0) -> Run:
+             engine: Engine = "auto", payload_kg: float = 0.0, faults: tuple[str, ...] = ()) -> Run:
     """Run one scenario in closed loop.
 
     ``cfg`` is the testbed as configured (its ``[plant]`` deviations affect only the simulated
@@ -132,9 +134,17 @@ def simulate(cfg: Config, scenario_name: str, controller: ControllerName = "casc
     the scenario's and ``[plant]``'s added mass) and told to the controller: the cascade through
     its ``set_payload`` when it has one, the sliding mode through its model mass (see
     :func:`make_controller`). ``--set plant.added_tip_mass_kg=M`` is the mass it is not told.
+
+    ``faults``: ``--fault`` specs (:mod:`cosim.faults`), injected into the testbed and the sensors;
+    a bad spec raises :class:`cosim.faults.FaultSpecError` before any work.
     """
+    from .faults import parse_fault, schedule
+
     payload_kg = check_payload(cfg, payload_kg)
     scenario = get_scenario(scenario_name)
+    ts = with_overrides(cfg, scenario.design_overrides).controller.inner_sample_time_s
+    parsed = tuple(parse_fault(f, scenario.duration_s, ts, cfg.supply.atmospheric_Pa,
+                               cfg.supply.pressure_Pa + cfg.plant.supply_pressure_offset_Pa) for f in faults)
     impl = impl or ("generated-c" if controller == "cascade" else "python")
     design_cfg = with_overrides(cfg, scenario.design_overrides)
     sim_cfg = design_cfg   # the loop runs at the design's sample times; [plant] is the user's
@@ -145,7 +155,7 @@ def simulate(cfg: Config, scenario_name: str, controller: ControllerName = "casc
     x0 = model.sim_rest_state(sim_cfg, 0.0, model.sim_nominal_parameters)
     result = run_loop(sim_cfg, plant, model.sim_ode, x0, model.sim_nominal_parameters, scenario, ctrl,
                       sensor_model(sim_cfg), sim_cfg.simulation.seed, model.linearized_output, engine,
-                      payload_kg=payload_kg)
+                      payload_kg=payload_kg, faults=schedule(parsed, n, ts) if parsed else None)
     metrics = compute_metrics(result.t, result.reference, result.theta, result.volts,
                               cfg.valve.min_voltage_V, cfg.valve.max_voltage_V, scenario.edges(),
                               scenario.plateau_starts(), preview_s=preview_seconds(design_cfg),
@@ -153,4 +163,5 @@ def simulate(cfg: Config, scenario_name: str, controller: ControllerName = "casc
                               air_consumption_NL=air_normal_litres(result.supply_air_kg,
                                                                    cfg.air.reference_density_kg_per_m3))
     return Run(config_name=cfg.name, scenario=scenario, controller=controller, controller_impl=impl,
-               result=result, metrics=metrics, design_overrides=scenario.design_overrides, payload_kg=payload_kg)
+               result=result, metrics=metrics, design_overrides=scenario.design_overrides, payload_kg=payload_kg,
+               faults=tuple(f.spec for f in parsed))

@@ -6,7 +6,7 @@ documented in docs/cosim.md). UTF-8, ``\\n`` line ends:
 1. comment lines, each ``# key: value``: ``format``, ``config``, ``scenario``, ``controller``,
    ``impl``, ``payload_kg``, ``load_unit`` (``rad`` for a rotary arm, ``m`` for a linear axis),
    ``sample_time_s``, ``loop`` and ``units`` (one ``column=unit`` per column);
-2. the header ``t_s,reference,position,p1_Pa,p2_Pa,valve_V,status,true_position,true_p1_Pa,true_p2_Pa``;
+2. the header ``t_s,reference,position,p1_Pa,p2_Pa,valve_V,status,true_position,true_p1_Pa,true_p2_Pa,fault``;
 3. one row per sample ``k`` (``t_s = k Ts``):
 
    * ``reference`` [load unit]: the reference at ``t_k``;
@@ -16,7 +16,9 @@ documented in docs/cosim.md). UTF-8, ``\\n`` line ends:
      over ``[t_{k+1}, t_{k+2})``: the one-sample computation delay of :mod:`cosim.loop`);
    * ``status``: the controller's status word of sample ``k`` (decimal; 0 for the baselines);
    * ``true_position`` [load unit], ``true_p1_Pa``, ``true_p2_Pa`` [Pa abs]: the plant's state at
-     ``t_k``.
+     ``t_k``;
+   * ``fault``: the ``--fault`` specs active at sample ``k``, ``;``-joined, empty when none
+     (cosim/faults.py). Readers select columns by name; columns are only ever added at the end.
 
 Numbers are written in Python's shortest round-trip form (``repr``), so reading a trace back
 gives the logged doubles exactly.
@@ -33,12 +35,13 @@ import numpy as np
 
 FORMAT = "pneucascade-trace 1"
 COLUMNS = ("t_s", "reference", "position", "p1_Pa", "p2_Pa", "valve_V", "status", "true_position",
-           "true_p1_Pa", "true_p2_Pa")
+           "true_p1_Pa", "true_p2_Pa", "fault")
 
 
 def _units(load_unit: str) -> dict[str, str]:
     return {"t_s": "s", "reference": load_unit, "position": load_unit, "p1_Pa": "Pa", "p2_Pa": "Pa",
-            "valve_V": "V", "status": "1", "true_position": load_unit, "true_p1_Pa": "Pa", "true_p2_Pa": "Pa"}
+            "valve_V": "V", "status": "1", "true_position": load_unit, "true_p1_Pa": "Pa", "true_p2_Pa": "Pa",
+            "fault": "spec"}
 
 
 def trace_text(run, load_per_rad: float, load_unit: str) -> str:
@@ -58,6 +61,7 @@ def trace_text(run, load_per_rad: float, load_unit: str) -> str:
     cols = (r.t, r.reference * load_per_rad, r.theta_measured * load_per_rad, r.p1_measured, r.p2_measured,
             r.volts, status, r.theta * load_per_rad, r.p1, r.p2)
     lists = [c.tolist() for c in cols]
+    lists.append(list(r.fault_labels) if r.fault_labels else [""] * n)
     lists[6] = [str(int(v)) for v in lists[6]]
     for j in (0, 1, 2, 3, 4, 5, 7, 8, 9):
         lists[j] = [repr(float(v)) for v in lists[j]]
@@ -90,10 +94,12 @@ def write_trace(run, path: str | Path, load_per_rad: float, load_unit: str) -> P
 
 @dataclass(frozen=True)
 class Trace:
-    """A trace read back: its ``# key: value`` header and one float64 array per column."""
+    """A trace read back: its ``# key: value`` header, one float64 array per numeric column, and the
+    ``fault`` column's text per row."""
 
     meta: dict[str, str]
     columns: dict[str, np.ndarray]
+    faults: tuple[str, ...] = ()
 
 
 def read_trace(path: str | Path) -> Trace:
@@ -106,7 +112,11 @@ def read_trace(path: str | Path) -> Trace:
             meta[key.strip()] = value.strip()
             line = f.readline()
         header = line.strip().split(",")
-        data = np.loadtxt(f, delimiter=",", dtype=float, ndmin=2)
+        rows = [ln.rstrip("\n").split(",") for ln in f if ln.strip()]
     if tuple(header) != COLUMNS:
         raise ValueError(f"{path}: header is not {','.join(COLUMNS)}")
-    return Trace(meta=meta, columns={name: data[:, i] for i, name in enumerate(header)})
+    numeric = [i for i, name in enumerate(header) if name != "fault"]
+    data = np.array([[float(r[i]) for i in numeric] for r in rows], dtype=float).reshape(len(rows), len(numeric))
+    cols = {header[i]: data[:, j] for j, i in enumerate(numeric)}
+    fault = header.index("fault")
+    return Trace(meta=meta, columns=cols, faults=tuple(r[fault] if fault < len(r) else "" for r in rows))

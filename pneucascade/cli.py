@@ -89,6 +89,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--payload-kg", default="0", metavar="M",
                    help="payload [kg] at the tip, told to the controller (0 to load.max_payload_kg; "
                         "--set plant.added_tip_mass_kg=M is the untold case)")
+    p.add_argument("--fault", dest="faults", action="append", default=[], metavar="SPEC",
+                   help="inject a fault, KIND@START_S[+DURATION_S][:VALUE], e.g. p1-dropout@1.2+0.05; "
+                        "repeatable; kinds and values in docs/cosim.md")
 
     p = sub.add_parser("report", help="run every scenario for every controller and write an HTML report")
     _add_config(p, many=True)

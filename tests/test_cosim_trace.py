@@ -28,7 +28,7 @@ def test_trace_reads_back_and_gives_the_json_metrics(tmp_path, controller):
     assert proc.returncode == 0, proc.stderr
     js = json.loads(proc.stdout)
     tr = read_trace(path)
-    assert tuple(tr.columns) == COLUMNS
+    assert tuple(tr.columns) + ("fault",) == COLUMNS and tr.faults == ("",) * len(tr.faults) and tr.faults
     assert tr.meta["format"] == "pneucascade-trace 1"
     assert (tr.meta["config"], tr.meta["scenario"], tr.meta["controller"]) == ("paper_rodless", "pulse", controller)
     assert tr.meta["load_unit"] == "rad" and float(tr.meta["payload_kg"]) == 0.0

@@ -32,7 +32,7 @@ def run(args: Any) -> int:
 
     payload = check_payload(cfg, args.payload_kg)
     impl = args.impl if args.controller == "cascade" else "python"
-    result = simulate(cfg, args.scenario, args.controller, impl, payload_kg=payload)
+    result = simulate(cfg, args.scenario, args.controller, impl, payload_kg=payload, faults=tuple(args.faults))
     written = None
     if args.plot:
         from ..cosim.plots import plot_runs
