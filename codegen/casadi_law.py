@@ -124,6 +124,29 @@ def static_law(source: str, fn_name: str, static_name: str) -> str:
     return text
 
 
+_MACRO_BLOCK = re.compile(r"^#ifndef (casadi_real|casadi_int)\n#define \1 [^\n]*\n#endif\n\n?", re.M)
+
+
+def public_header(header: str, name: str) -> str:
+    """CasADi's header with its ``casadi_real`` / ``casadi_int`` macros resolved: the types
+    written out (``NAME_real_t``, ``int``) and the ``#ifndef casadi_real / #define`` blocks
+    dropped, so that ``NAME_fl.h`` defines neither macro for its includers (another
+    CasADi-generated header in the same firmware keeps its own). ``NAME_fl.c`` and ``NAME.c``
+    define them for themselves.
+
+    Raises
+    ------
+    ValueError
+        When a ``casadi_real`` or ``casadi_int`` remains (an unexpected header shape).
+    """
+    text = _MACRO_BLOCK.sub("", header)
+    text = re.sub(r"\bcasadi_real\b", f"{name}_real_t", text)
+    text = re.sub(r"\bcasadi_int\b", "int", text)
+    if re.search(r"\bcasadi_(real|int)\b", text) or "#define casadi" in text:
+        raise ValueError("unexpected CasADi header: casadi_real/casadi_int left")
+    return text
+
+
 def casadi_sources(name: str, plant: Any) -> CasadiSources:
     """Generate ``NAME_fl.c`` content with CasADi and return it as text.
 
@@ -144,7 +167,7 @@ def casadi_sources(name: str, plant: Any) -> CasadiSources:
         cg.add(both)
         cg.generate(str(Path(tmp)) + "/")
         source = cast_literals((Path(tmp) / f"{name}_fl.c").read_text())
-        header = (Path(tmp) / f"{name}_fl.h").read_text()
+        header = public_header((Path(tmp) / f"{name}_fl.h").read_text(), name)
         # the same function alone, helpers static, for the copy that NAME.c inlines
         cg = ca.CodeGenerator(f"{name}_law.c", {**opts, "with_header": False, "static_aux": True})
         cg.add(both)

@@ -47,7 +47,7 @@ def struct_types(manifest: dict[str, Any], precision: Precision) -> tuple[type, 
     state += [("gpc_ke", real * horizon), ("gpc_c", real * n_c)]
     if len(safe["r"]) > 0:
         state.append(("gpc_r", real * len(safe["r"])))
-    state += [("payload_kg", real), ("saturation", ctypes.c_int32), ("phase", ctypes.c_uint32)]
+    state += [("gpc_ke_sum", real), ("payload_kg", real), ("saturation", ctypes.c_int32), ("phase", ctypes.c_uint32)]
 
     class State(ctypes.Structure):
         _fields_ = state

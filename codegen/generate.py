@@ -25,7 +25,8 @@ from ..jsonsafe import json_safe
 from . import build
 from .casadi_law import casadi_sources
 from .render import render
-from .spec import STATUS_BAD_INPUT, STATUS_SATURATED, STATUS_SINGULAR, ControllerSpec, controller_spec
+from .spec import (FLUSH_TINY, STATUS_BAD_INPUT, STATUS_REF_LIMITED, STATUS_SATURATED, STATUS_SINGULAR,
+                   ControllerSpec, controller_spec)
 
 
 def file_names(name: str) -> list[str]:
@@ -39,7 +40,7 @@ def template_context(spec: ControllerSpec, hinf_method: str) -> dict[str, Any]:
     ctx = {k: getattr(spec, k) for k in spec.__dataclass_fields__}
     ctx.update(version=spec.tool_version, hinf_order=spec.hinf_order, n_dtheta=spec.n_dtheta,
                n_c=len(spec.gpc_c_dy), n_r=len(spec.gpc_r), n_t=len(spec.gpc_t), n_ddp=spec.n_ddp,
-               n_payload=len(spec.payload_grid_kg),
+               n_payload=len(spec.payload_grid_kg), ts_us=spec.ts_us, flush_tiny=FLUSH_TINY,
                hinf_method=hinf_method)
     return ctx
 
@@ -105,7 +106,8 @@ def manifest(cfg: Config, spec: ControllerSpec, plant: Any, synthesis: Any, file
         "symbols": symbols,
         "UNAME_HORIZON": spec.horizon, "horizon": spec.horizon, "Ts": spec.step_period_s,
         "outer_Ts": spec.outer_period_s, "inner_rate_multiple": spec.inner_rate_multiple,
-        "status_flags": {"SATURATED": STATUS_SATURATED, "BAD_INPUT": STATUS_BAD_INPUT, "SINGULAR": STATUS_SINGULAR},
+        "status_flags": {"SATURATED": STATUS_SATURATED, "BAD_INPUT": STATUS_BAD_INPUT, "SINGULAR": STATUS_SINGULAR,
+                         "REF_LIMITED": STATUS_REF_LIMITED},
         "sizes": {"cortex_m4_float": sizes,
                   "struct_bytes": {**structs, "note": f"{spec.precision} build, 4-byte int32 alignment: "
                                    "the same on x86-64 and the Cortex-M4"}},

@@ -14,7 +14,13 @@ from typing import Any
 
 import numpy as np
 
-from .spec import STATUS_BAD_INPUT, STATUS_SATURATED, STATUS_SINGULAR, ControllerSpec
+from .spec import (FLUSH_TINY, STATUS_BAD_INPUT, STATUS_REF_LIMITED, STATUS_SATURATED, STATUS_SINGULAR,
+                   ControllerSpec)
+
+
+def flush(x: float) -> float:
+    """NAME_flush: 0 when |x| < FLUSH_TINY (a NaN stays NaN), else x."""
+    return 0.0 if -FLUSH_TINY < x < FLUSH_TINY else x
 
 
 @dataclass(frozen=True)
@@ -69,14 +75,16 @@ class ReferenceController:
             self.gpc_ke, self.gpc_c, self.gpc_r = ([lo + a * (hi - lo) for lo, hi in zip(t[j], t[j + 1])] for t in tabs)
         else:
             self.gpc_ke, self.gpc_c, self.gpc_r = (list(t[0]) for t in tabs)
+        self.gpc_ke_sum = 0.0
+        for k in self.gpc_ke:   # in index order, as the C
+            self.gpc_ke_sum += k
         self.payload_kg = float(kg)
         return 0
 
     def reset(self, position: float) -> None:
         """At rest at ``position`` [load unit]; a NaN or implausible position counts as 0."""
         sp = self.spec
-        if not (-sp.position_limit <= position <= sp.position_limit):
-            position = 0.0
+        position = float(position) if -sp.position_limit <= position <= sp.position_limit else 0.0
         if self.set_payload(getattr(self, "payload_kg", 0.0)) != 0:   # as the C: keep a valid payload
             self.set_payload(0.0)
         self.hinf_x = np.zeros(sp.hinf_order)
@@ -105,9 +113,10 @@ class ReferenceController:
                 and sp.pressure_min_Pa <= p2 <= sp.pressure_max_Pa):
             return self._bad()
         s = sp.s_per_load * theta
-        gpc_call = self.phase == 0
+        gpc_run = self.phase == 0
+        status = 0
         dp, ddp, dtheta0 = self.dp_ref, 0.0, 0.0
-        if gpc_call:
+        if gpc_run:
             refs = np.broadcast_to(np.asarray(ref, dtype=float), (sp.horizon,))
             dtheta0 = theta - self.theta_prev
             acc = [0.0, 0.0, 0.0, 0.0]  # four partial sums, as the C (it vectorises them)
@@ -116,9 +125,19 @@ class ReferenceController:
                 acc[i % 4] += self.gpc_ke[i] * (refs[i] - theta)
             for i in range(n4, sp.horizon):
                 acc[0] += self.gpc_ke[i] * (refs[i] - theta)
-            preview = (acc[0] + acc[1]) + (acc[2] + acc[3])
-            if not (-sp.preview_limit <= preview <= sp.preview_limit):
-                return self._bad()
+            preview = float((acc[0] + acc[1]) + (acc[2] + acc[3]))
+            # the ke-weighted mean of the refs clamped to +-ref_limit; a non-finite sum (NaN/Inf
+            # ref) skips this GPC sample while the inner loop runs on, as the C
+            pv_max = self.gpc_ke_sum * (sp.ref_limit - theta)
+            pv_min = self.gpc_ke_sum * (-sp.ref_limit - theta)
+            if not math.isfinite(preview):
+                status |= STATUS_REF_LIMITED
+                gpc_run = False
+            elif preview > pv_max:
+                status, preview = status | STATUS_REF_LIMITED, pv_max
+            elif preview < pv_min:
+                status, preview = status | STATUS_REF_LIMITED, pv_min
+        if gpc_run:
             for tk, dth in zip(sp.gpc_t, self.dtheta):  # filtered increment dtheta / T
                 dtheta0 -= tk * dth
             past = self.gpc_c[0] * dtheta0
@@ -143,15 +162,16 @@ class ReferenceController:
             dp_in = dp + sp.ff_force * vr
         e = y - dp_in
         u_aux = sp.hinf_dd * e + float(self._cd @ self.hinf_x)
-        x_new = self._bd * e + self._ad @ self.hinf_x
+        x_new = np.array([flush(float(x)) for x in self._bd * e + self._ad @ self.hinf_x])
         dx_u = float(self._cd @ (x_new - self.hinf_x))
-        v = sp.vel_a * self.velocity + sp.vel_b * (s - self.s_prev)
+        v = flush(sp.vel_a * self.velocity + sp.vel_b * (s - self.s_prev))
         u_dm, f2_dm = self._law_and_gain(s, v, p1, p2, u_aux)
         u, f2 = float(u_dm), float(f2_dm)
-        status, saturation, hold_x = 0, 0, False
+        saturation, hold_x = 0, False
         if not (f2 >= sp.f2_guard) or math.isnan(u):  # one-sided: f2 > 0 in the model
             # singular: neutral output, H-inf state held, GPC move dropped, u_aux reported 0
-            u_sat, status, hold_x, u_aux = 0.0, STATUS_SINGULAR, True, 0.0
+            u_sat, hold_x, u_aux = 0.0, True, 0.0
+            status |= STATUS_SINGULAR
             dp, ddp = self.dp_ref, 0.0
             dp_in = dp
         elif u > sp.u_max_V:
@@ -165,13 +185,13 @@ class ReferenceController:
         if not hold_x:
             self.hinf_x = x_new
         self.velocity, self.s_prev, self.saturation = v, s, saturation
-        if gpc_call:
+        if gpc_run:
             if self.dtheta:
-                self.dtheta = [dtheta0] + self.dtheta[:-1]
+                self.dtheta = [flush(dtheta0)] + self.dtheta[:-1]
             if self.ddp:
                 for tk, d in zip(sp.gpc_t, self.ddp):  # filtered move ddp / T
                     ddp -= tk * d
-                self.ddp = [ddp] + self.ddp[:-1]
+                self.ddp = [flush(ddp)] + self.ddp[:-1]
             self.theta_prev, self.dp_ref = theta, dp
         if sp.inner_rate_multiple > 1:
             self.phase = 0 if self.phase + 1 >= sp.inner_rate_multiple else self.phase + 1

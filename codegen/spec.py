@@ -24,6 +24,13 @@ from ..errors import ConfigError
 STATUS_SATURATED = 1
 STATUS_BAD_INPUT = 2
 STATUS_SINGULAR = 4
+STATUS_REF_LIMITED = 8
+
+# |x| below this is stored as 0 in the state (velocity, H-infinity state, the GPC's filtered
+# increments, the position): no subnormal is ever stored (FPU flags stay clear, x86 stays fast).
+# In the state's own units (m/s, y units, load units); far below any meaningful value, and a
+# normal number in float (FLT_MIN = 1.2e-38).
+FLUSH_TINY = 1.0e-30
 
 
 @dataclass(frozen=True)
@@ -81,7 +88,12 @@ class ControllerSpec:
         ``T(z^-1) = 1 + t[0] z^-1 + ...`` without its leading 1 (ascending, dimensionless); the
         GPC's increments ``dtheta`` and ``ddp_ref`` are filtered by 1/T. Empty: T = 1.
     preview_limit:
-        ``sum |ke| * 2 position_limit`` [y unit]: a larger preview sum means an implausible ref.
+        ``sum |ke| * 2 position_limit`` [y unit]: a bound of the preview sum (the refs are
+        clamped to ``ref_limit`` < ``position_limit`` first, so the sum never reaches it).
+    ref_limit:
+        UNAME_REF_LIMIT [load unit]: ``(1 - codegen.reference_margin) * stroke/2``; the
+        ke-weighted mean of the refs is clamped to ``[-ref_limit, ref_limit]`` (for a constant
+        preview, every ``ref[i]``), STATUS_REF_LIMITED.
     ff_force, ff_gain:
         Friction feedforward ``ff = ff_force * clip(ff_gain * (ref[1] - ref[0]), -1, 1)`` [y unit],
         added to the inner reference: ``ff_force`` is the Coulomb estimate in y units, ``ff_gain``
@@ -135,6 +147,12 @@ class ControllerSpec:
     preview_limit: float
     ff_force: float
     ff_gain: float
+    ref_limit: float
+
+    @property
+    def ts_us(self) -> int:
+        """UNAME_TS_US: the call period in whole microseconds."""
+        return int(round(self.step_period_s * 1e6))
 
     @property
     def hinf_order(self) -> int:
@@ -159,7 +177,8 @@ class ControllerSpec:
             "limits": {"position": self.position_limit, "pressure_min_Pa": self.pressure_min_Pa,
                        "pressure_max_Pa": self.pressure_max_Pa, "u_min_V": self.u_min_V,
                        "u_max_V": self.u_max_V, "neutral_V": self.neutral_V, "ref_min": self.ref_min,
-                       "ref_max": self.ref_max, "f2_guard": self.f2_guard, "preview_limit": self.preview_limit},
+                       "ref_max": self.ref_max, "f2_guard": self.f2_guard, "preview_limit": self.preview_limit,
+                       "ref_limit": self.ref_limit, "flush_tiny": FLUSH_TINY},
             "velocity_filter": {"a": self.vel_a, "b": self.vel_b,
                                 "recurrence": "v(k) = a v(k-1) + b (s(k) - s(k-1)), s in m, v in m/s"},
             "hinf_discrete": {"Ad": [list(r) for r in self.hinf_ad], "Bd": list(self.hinf_bd),
@@ -281,11 +300,16 @@ def controller_spec(cfg: Config, plant: Any, synthesis: Any) -> ControllerSpec:
         gpc_r_tab=r_rows, linearization=ctl.linearization, law_digest=law_digest(plant),
         preview_limit=float(max(np.sum(np.abs(row)) for row in ke_rows) * 2 * pos_lim),
         ff_force=float(ff_force), ff_gain=float(ff_gain),
+        ref_limit=float((1.0 - cg.reference_margin) * plant.stroke_m / 2 / s_per_load),
     )
     for field_name in ("hinf_bd", "hinf_cd", "gpc_ke", "gpc_c_dy", "gpc_r", "gpc_t"):
         _check_finite(field_name, getattr(spec, field_name))
     for field_name in ("gpc_ke_tab", "gpc_c_tab", "gpc_r_tab"):
         _check_finite(field_name, tuple(v for r in getattr(spec, field_name) for v in r))
+    if not all(sum(row) > 0.0 for row in spec.gpc_ke_tab):
+        # the reference limit clamps the ke-weighted mean of the refs: the weights must sum to > 0
+        raise ConfigError(source, "controller.gpc", "gives preview gains ke whose sum is not positive; "
+                          "the reference limit (UNAME_REF_LIMIT) needs sum(ke) > 0")
     # every embedded number must be a finite value of the C real type
     limit = 3.4028234e38 if cg.precision == "float" else 1.7976931348623157e308
     for f in dataclasses.fields(spec):

@@ -357,6 +357,9 @@ class Codegen:
     precision: Literal["float", "double"] = field(metadata=spec(doc="NAME_real_t (overridable by the UNAME_USE_DOUBLE macro)"))
     position_margin: float = field(default=0.1, metadata=between(0.0, 1.0, doc=(
         "a position beyond (1 + margin) * stroke/2 from mid-stroke is physically impossible")))
+    reference_margin: float = field(default=0.05, metadata=between(0.0, 0.5, doc=(
+        "fraction of stroke/2 kept clear of each end stop: the GPC clamps every reference to "
+        "+-(1 - margin) * stroke/2 from mid-stroke (UNAME_REF_LIMIT, UNAME_STATUS_REF_LIMITED)")))
     pressure_min_Pa: float = field(default=1.0e4, metadata=positive("Pa", doc="absolute; a lower reading is a sensor fault"))
     pressure_max_Pa: float = field(default=1.5e6, metadata=positive("Pa", doc="absolute; a higher reading is a sensor fault"))
 

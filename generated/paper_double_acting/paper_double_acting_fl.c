@@ -1,7 +1,7 @@
 /*
  * paper_double_acting_fl.c - the feedback-linearization law of config "paper_double_acting", emitted by the CasADi
  * 3.8.2 CodeGenerator (SX, no with_mem, so no heap) and wrapped by pneucascade 0.1.0
- * (config sha256 d30540fed08ac289d672b9f4bff2cf11b6f139daa7ddc79855a569179a3778e3). Do not edit.
+ * (config sha256 98c6d06e89b3951bd0094ca0a6bb20c3739b66e671e1d7fb7ed4e69060d14ba2). Do not edit.
  *
  * Every floating literal CasADi wrote is cast to casadi_real (= paper_double_acting_real_t) by
  * pneucascade (codegen/casadi_law.py): a compile-time conversion, so a float build computes in

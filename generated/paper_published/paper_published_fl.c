@@ -1,7 +1,7 @@
 /*
  * paper_published_fl.c - the feedback-linearization law of config "paper_published", emitted by the CasADi
  * 3.8.2 CodeGenerator (SX, no with_mem, so no heap) and wrapped by pneucascade 0.1.0
- * (config sha256 300936cc36e10b7e603046c58e28476e3a8276e018fcd5ba82c2e5728b65ec97). Do not edit.
+ * (config sha256 7b5e506e4f019fe477c1ebe573e9dc46241b6a001783dcc0e2177043bdbb1452). Do not edit.
  *
  * Every floating literal CasADi wrote is cast to casadi_real (= paper_published_real_t) by
  * pneucascade (codegen/casadi_law.py): a compile-time conversion, so a float build computes in

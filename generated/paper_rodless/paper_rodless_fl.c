@@ -1,7 +1,7 @@
 /*
  * paper_rodless_fl.c - the feedback-linearization law of config "paper_rodless", emitted by the CasADi
  * 3.8.2 CodeGenerator (SX, no with_mem, so no heap) and wrapped by pneucascade 0.1.0
- * (config sha256 1d6c124c0c65e5f00009528a7079d1a98d173a5690640565ee39426eecca5239). Do not edit.
+ * (config sha256 b4ceb77c314457c3ace8992d7b730cb269a01e1548553f6357b4c1993bd3efa3). Do not edit.
  *
  * Every floating literal CasADi wrote is cast to casadi_real (= paper_rodless_real_t) by
  * pneucascade (codegen/casadi_law.py): a compile-time conversion, so a float build computes in
