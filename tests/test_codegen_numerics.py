@@ -20,7 +20,7 @@ from pneucascade.codegen import build, harness
 from pneucascade.codegen.ctypes_binding import Controller
 from pneucascade.codegen.reference import ReferenceController
 from pneucascade.codegen.replay import record_closed_loop
-from pneucascade.codegen.spec import STATUS_BAD_INPUT, STATUS_SATURATED, STATUS_SINGULAR
+from pneucascade.codegen.spec import STATUS_BAD_INPUT, STATUS_REF_LIMITED, STATUS_SATURATED, STATUS_SINGULAR
 
 from conftest import CONFIGS, require_tool
 
@@ -261,8 +261,8 @@ def test_bad_input_keeps_state_and_output_neutral(rodless_double):
     h = b.spec.horizon
     bads = [(math.nan, 3e5, 3e5, 0.0), (0.0, math.nan, 3e5, 0.0), (0.0, 3e5, math.inf, 0.0),
             (1.5 * lim, 3e5, 3e5, 0.0), (-1.5 * lim, 3e5, 3e5, 0.0), (0.0, 0.0, 3e5, 0.0), (0.0, 3e5, 1e8, 0.0),
-            (0.0, 3e5, 3e5, math.nan), (0.0, 3e5, 3e5, -math.inf), (0.0, 3e5, 3e5, 1e6 * lim),
-            (0.0, 3e5, 3e5, [0.0] * (h - 1) + [math.nan])]
+            # sensor faults with a reference fault on top: still BAD_INPUT alone
+            (math.nan, 3e5, 3e5, math.nan), (0.0, 3e5, 3e5 * 1e3, [0.0] * (h - 1) + [math.inf])]
     m = b.spec.inner_rate_multiple
     for bad in bads:
         before = bytes(c.state)
@@ -274,6 +274,76 @@ def test_bad_input_keeps_state_and_output_neutral(rodless_double):
         assert bytes(c.state) == before, f"state changed by {bad}"
     for row in rows[150:]:  # recovers exactly as if the bad samples never came
         assert c.step(*row) == twin.step(*row)
+
+
+def _copy_state(dst, src) -> None:
+    ctypes.memmove(ctypes.byref(dst.state), ctypes.byref(src.state), ctypes.sizeof(src.state))
+
+
+def test_bad_reference_skips_the_gpc_sample_not_the_inner_loop(rodless_double):
+    """Issue 18 item 4: a NaN/Inf reference on a GPC call is a reference fault, not a sensor
+    fault. Expected (docs/firmware.md, status flags): REF_LIMITED, and the call does exactly what
+    a non-GPC call of the same sensor sample does (dp_ref held, the inner loop runs): the twin
+    below gets the same sample with its phase set to a non-GPC call and a finite reference."""
+    b = rodless_double
+    c, twin = b.controller(), b.controller()
+    rows = _random_run(b.spec, 200, seed=4)
+    for row in rows[:150]:
+        c.step(*row)
+    assert c.state.phase == 0
+    h = b.spec.horizon
+    bad_refs = [math.nan, -math.inf, math.inf, [0.0] * (h - 1) + [math.nan], [math.inf] + [0.0] * (h - 1),
+                [math.inf] + [-math.inf] * (h - 1)]
+    sensors = (0.01, 3.2e5, 2.9e5)
+    for ref in bad_refs:
+        _copy_state(twin, c)
+        twin.state.phase = 1                          # a call that does not run the GPC
+        # the friction feedforward reads ref[1] - ref[0] on every call (docs/firmware.md: a NaN
+        # increment counts as zero velocity, an infinite one as full speed): the twin's finite
+        # reference gets the same direction
+        r = np.broadcast_to(np.asarray(ref, dtype=float), (h,))
+        with np.errstate(invalid="ignore"):
+            d = r[1] - r[0]
+        twin_ref = np.zeros(h)
+        twin_ref[1] = 0.0 if math.isnan(d) else math.copysign(1.0, d) if d != 0 else 0.0
+        tv, tdp, tua, tst = twin.step(*sensors, twin_ref)
+        before = bytes(c.state)
+        v, dp, ua, st = c.step(*sensors, ref)
+        assert st == tst | STATUS_REF_LIMITED and not st & STATUS_BAD_INPUT, (ref, st)
+        assert math.isfinite(v) and (v, dp, ua) == (tv, tdp, tua), ref
+        assert c.state.phase == 1 % b.spec.inner_rate_multiple
+        twin.state.phase = c.state.phase
+        assert bytes(c.state) == bytes(twin.state), ref     # GPC state held, inner state advanced
+        ctypes.memmove(ctypes.byref(c.state), before, len(before))
+
+
+def test_reference_beyond_the_stroke_is_clamped(rodless_double):
+    """Issue 18 item 4: a constant reference beyond the usable stroke acts as the reference at
+    the limit, +-(1 - codegen.reference_margin) * stroke/2 (from the config, in rad through the
+    pulley radius), and raises REF_LIMITED; one just inside does not."""
+    from pneucascade.config import load_config
+
+    b = rodless_double
+    cfg = load_config(CONFIGS / "paper_rodless.toml")
+    limit = (1 - cfg.codegen.reference_margin) * cfg.cylinder.stroke_m / 2 / cfg.arm.pulley_radius_m
+    c, twin = b.controller(), b.controller()
+    rows = _random_run(b.spec, 150, seed=6)
+    for row in rows:
+        c.step(*row)
+    assert c.state.phase == 0
+    for sign in (1.0, -1.0):
+        for beyond in (limit * 1.001, limit * 2.4, 1e6, 1e300):
+            _copy_state(twin, c)
+            v, dp, ua, st = c.step(0.01, 3.2e5, 2.9e5, sign * beyond)
+            tv, tdp, tua, tst = twin.step(0.01, 3.2e5, 2.9e5, sign * limit)
+            assert st == tst | STATUS_REF_LIMITED and not tst & STATUS_REF_LIMITED, (sign, beyond, st, tst)
+            assert abs(v - tv) <= 1e-9 * 10 and abs(dp - tdp) <= 1e-9 * abs(tdp) + 1e-6, (sign, beyond)
+            _copy_state(c, twin)
+            c.state.phase = 0
+        _copy_state(twin, c)
+        _, _, _, st = c.step(0.01, 3.2e5, 2.9e5, sign * limit * 0.999)
+        assert not st & STATUS_REF_LIMITED
+        _copy_state(c, twin)
 
 
 def test_state_carries_over_in_two_halves(rodless_double):

@@ -3,9 +3,14 @@ configs, float and double builds) - the same ground as the libFuzzer harness, fr
 
 Properties of every call (docs: generated NAME.h, status flags):
   * valve_voltage is finite and within [valve.min_voltage_V, valve.max_voltage_V] of the config;
-  * a NaN, Inf or out-of-limit position/p1/p2, or a non-finite ref, gives status == BAD_INPUT,
+  * a NaN, Inf or out-of-limit position/p1/p2 (a sensor fault) gives status == BAD_INPUT,
     the neutral voltage and leaves the state bytes unchanged but the phase, which advances by one
     call (time moves on: the GPC keeps the caller's schedule);
+  * a non-finite ref on a GPC call with valid sensors (a reference fault, issue 18) is never
+    BAD_INPUT: REF_LIMITED, the GPC state (theta_prev, dtheta, ddp, dp_ref) unchanged, the inner
+    loop runs (a valid voltage); a ref equal to a position within the usable stroke
+    (1 - codegen.reference_margin) * stroke/2, from the config, is never REF_LIMITED, and a
+    non-GPC call never is;
   * SINGULAR gives the neutral voltage, SATURATED exactly a rail;
   * the state stays finite;
   * NAME_set_payload(kg), interleaved with the steps: BAD_INPUT with the state bytes unchanged
@@ -65,6 +70,11 @@ class Pair:
         self.neutral = cfg.valve.neutral_voltage_V
         flags = manifest["status_flags"]
         self.SAT, self.BAD, self.SING = flags["SATURATED"], flags["BAD_INPUT"], flags["SINGULAR"]
+        self.REF = flags["REF_LIMITED"]
+        half = (1 - cfg.codegen.reference_margin) * cfg.cylinder.stroke_m / 2
+        # rad through the pulley radius for a rotary arm, m for a linear axis; a little inside
+        # (float rounding of the limit and of the sum of the gains)
+        self.ref_limit = 0.999 * (half / cfg.arm.pulley_radius_m if cfg.arm.type == "rotary" else half)
         self.multiple = int(manifest["embedded"]["inner_rate_multiple"])
 
     def advance(self, ctl) -> None:
@@ -98,6 +108,12 @@ def pairs(tmp_path_factory) -> dict[tuple[str, str], Pair]:
 
 def state_bytes(ctl) -> bytes:
     return ctypes.string_at(ctypes.addressof(ctl.state), ctypes.sizeof(ctl.state))
+
+
+def gpc_state(ctl) -> tuple:
+    """The GPC's own state (a skipped GPC sample leaves it as it was), as bytes."""
+    return tuple(bytes(memoryview(getattr(ctl.state, f)).cast("B")) if hasattr(getattr(ctl.state, f), "_length_")
+                 else getattr(ctl.state, f) for f in ("theta_prev", "dtheta", "ddp", "dp_ref"))
 
 
 def state_finite(ctl) -> bool:
@@ -155,9 +171,11 @@ def run_sequence(pr: Pair, seq, tail_pos: float) -> None:
         ref_real = np.array([pr.as_real(v) for v in ref_vec])
         gpc_call = ctl.state.phase == 0
         bad_expected = (not (-pr.pos_lim <= rpos <= pr.pos_lim) or not (pr.p_min <= rp1 <= pr.p_max)
-                        or not (pr.p_min <= rp2 <= pr.p_max) or (gpc_call and not np.all(np.isfinite(ref_real))))
+                        or not (pr.p_min <= rp2 <= pr.p_max))
+        ref_fault = not bad_expected and gpc_call and not np.all(np.isfinite(ref_real))
         phase_before = ctl.state.phase
         before = state_bytes(ctl)
+        gpc_before = gpc_state(ctl)
         v, dp_ref, u_aux, status = ctl.step(pos, p1, p2, ref_vec)
         where = f"call {k}: in={pos!r},{p1!r},{p2!r} -> V={v!r} status={status}"
         assert math.isfinite(v) and pr.vmin <= v <= pr.vmax, where
@@ -174,6 +192,13 @@ def run_sequence(pr: Pair, seq, tail_pos: float) -> None:
             got = shadow.step(pos, p1, p2, ref_vec)
             assert got == (v, dp_ref, u_aux, status), where + ": the shadow disagrees"
             assert state_bytes(ctl) == state_bytes(shadow), where
+        if ref_fault:
+            assert status & pr.REF and not status & pr.BAD, where + ": a bad ref is a reference fault"
+            assert gpc_state(ctl) == gpc_before, where + ": a bad ref moved the GPC state"
+        if not gpc_call:
+            assert not status & pr.REF, where
+        elif ref is None and not bad_expected and abs(rpos) <= pr.ref_limit:
+            assert not status & pr.REF, where + ": a reference at the position is within the stroke"
         if status & pr.SING:
             assert v == pr.neutral, where
         if status & pr.SAT:
@@ -199,7 +224,10 @@ def test_each_bad_value_is_flagged_alone(pairs, name: str) -> None:
             args[which] = bad
             with np.errstate(over="ignore"):
                 v, _, _, status = ctl.step(*args)
-            assert status == pr.BAD and v == pr.neutral, (which, bad, status, v)
+            if which == 3:   # the reference: REF_LIMITED (clamped or, non-finite, the GPC sample skipped)
+                assert status & pr.REF and not status & pr.BAD and pr.vmin <= v <= pr.vmax, (bad, status, v)
+            else:
+                assert status == pr.BAD and v == pr.neutral, (which, bad, status, v)
             v, _, _, status = ctl.step(0.0, 4.0e5, 3.5e5, 0.0)
             assert not status & pr.BAD and math.isfinite(v)
 

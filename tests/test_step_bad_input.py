@@ -7,10 +7,15 @@ must not. Limits (docs/firmware.md, status flags), taken from the controller spe
 
 * position: ``|position| <= position_limit`` [rad];
 * p1, p2: ``[pressure_min_Pa, pressure_max_Pa]`` [Pa abs];
-* ref[i]: ``|sum_i ke[i] (ref[i] - position)| <= preview_limit``, checked on GPC calls (the only
-  calls that read ref). With every other entry at the position, one entry moved by
-  ``d`` gives the sum ``ke[i] d``: beyond the limit for ``|d| = 2 preview_limit / |ke[i]|``
-  (analytic), inside it for ``|d| = 0.5 preview_limit / |ke[i]|``.
+* ref[i] (issue 18: a reference fault is not a sensor fault): on GPC calls (the only calls that
+  read ref), a NaN or Inf entry gives REF_LIMITED, never BAD_INPUT: the GPC sample is skipped
+  (its state, theta_prev, dtheta, ddp and dp_ref, unchanged), the inner loop runs. A finite
+  reference is limited when its ke-weighted mean ``position + sum_i ke[i] (ref[i] - position) /
+  sum(ke)`` lies beyond ``+-(1 - codegen.reference_margin) * stroke/2`` (from the config, in rad
+  through the pulley radius): with every other entry at the position, one entry moved by ``d``
+  moves the mean by ``ke[i] d / sum(ke)``, so (analytic) the mean lands at ``m`` for
+  ``d = (m - position) sum(ke) / ke[i]``; ``m = +-limit (1 + BEYOND)`` is limited (REF_LIMITED,
+  not BAD_INPUT), ``m = +-limit (1 - BEYOND)`` is not.
 
 Checked for the generated C (double and float builds, through ctypes) and for the float64
 reference. ``FIELDS`` must name every field of NAME_in_t: a new input (the payload, from the
@@ -27,9 +32,14 @@ import pytest
 from pneucascade.codegen import build, harness
 from pneucascade.codegen.ctypes_binding import Controller
 from pneucascade.codegen.reference import ReferenceController
-from pneucascade.codegen.spec import STATUS_BAD_INPUT
+from pneucascade.codegen.spec import STATUS_BAD_INPUT, STATUS_REF_LIMITED
+from pneucascade.config import load_config
 
 from conftest import CONFIGS, require_tool
+
+_CFG = load_config(CONFIGS / "paper_rodless.toml")
+# the usable reference range [rad], from the config alone
+REF_LIMIT = (1 - _CFG.codegen.reference_margin) * _CFG.cylinder.stroke_m / 2 / _CFG.arm.pulley_radius_m
 
 FIELDS = ("position", "p1", "p2", "ref")   # hook: add "payload" (and its cases below) when NAME_in_t gets it
 BEYOND = 1e-3   # relative step beyond (or inside) a limit: well clear of float32 rounding (6e-8)
@@ -61,8 +71,11 @@ def _row(spec, **change):
 
 
 def _cases(spec):
-    """(id, change, bad) for every field, sign and special value."""
-    lim, pmin, pmax, plim = spec.position_limit, spec.pressure_min_Pa, spec.pressure_max_Pa, spec.preview_limit
+    """(id, change, expected) for every field, sign and special value; expected is True
+    (BAD_INPUT), False (accepted, no flag) or "ref" (REF_LIMITED, accepted)."""
+    lim, pmin, pmax = spec.position_limit, spec.pressure_min_Pa, spec.pressure_max_Pa
+    ke_sum = float(np.sum(spec.gpc_ke))   # payload 0, as after init
+    pos = _row(spec)[0]
     out = []
     specials = [("nan", math.nan), ("+inf", math.inf), ("-inf", -math.inf)]
     out += [("position+beyond", {"position": lim * (1 + BEYOND)}, True),
@@ -76,12 +89,18 @@ def _cases(spec):
                 (f"{f}+inside", {f: pmax * (1 - BEYOND)}, False), (f"{f}-inside", {f: pmin * (1 + BEYOND)}, False)]
         out += [(f"{f}{n}", {f: v}, True) for n, v in specials]
     for i, ke in enumerate(spec.gpc_ke):
-        out += [(f"ref{i}{n}", {f"ref{i}": v}, True) for n, v in specials]
+        out += [(f"ref{i}{n}", {f"ref{i}": v}, "ref") for n, v in specials]
         if ke != 0.0:
-            big, small = 2 * plim / abs(ke), 0.5 * plim / abs(ke)
-            out += [(f"ref{i}+beyond", {f"ref{i}": big}, True), (f"ref{i}-beyond", {f"ref{i}": -big}, True),
-                    (f"ref{i}+inside", {f"ref{i}": small}, False), (f"ref{i}-inside", {f"ref{i}": -small}, False)]
+            def move(m):   # the change of entry i (relative to the position) that puts the mean at m
+                return (m - pos) * ke_sum / ke
+            out += [(f"ref{i}+beyond", {f"ref{i}": move(REF_LIMIT * (1 + BEYOND))}, "ref"),
+                    (f"ref{i}-beyond", {f"ref{i}": move(-REF_LIMIT * (1 + BEYOND))}, "ref"),
+                    (f"ref{i}+inside", {f"ref{i}": move(REF_LIMIT * (1 - BEYOND))}, False),
+                    (f"ref{i}-inside", {f"ref{i}": move(-REF_LIMIT * (1 - BEYOND))}, False)]
     return out
+
+
+GPC_STATE = ("theta_prev", "dtheta", "ddp", "dp_ref")   # what a skipped GPC sample leaves as it was
 
 
 def test_every_input_field_is_covered(built):
@@ -113,15 +132,25 @@ def test_generated_c_rejects_each_field_on_both_sides(built):
     wrong = []
     for cid, change, bad in _cases(spec):
         before = bytes(c.state)
-        v, dp, ua, st = c.step(*_row(spec, **change))
-        if bad:
+        held = {f: bytes(getattr(c.state, f)) if hasattr(getattr(c.state, f), "_length_") else getattr(c.state, f)
+                for f in GPC_STATE}
+        row = _row(spec, **change)
+        v, dp, ua, st = c.step(*row)
+        if bad == "ref":
+            skipped = not all(np.isfinite(row[3]))
+            now = {f: bytes(getattr(c.state, f)) if hasattr(getattr(c.state, f), "_length_") else getattr(c.state, f)
+                   for f in GPC_STATE}
+            ok = (st & STATUS_REF_LIMITED and not st & STATUS_BAD_INPUT and math.isfinite(v)
+                  and spec.neutral_V + spec.u_min_V <= v <= spec.neutral_V + spec.u_max_V
+                  and (now == held) == skipped and c.state.phase == 1 % spec.inner_rate_multiple)
+        elif bad:
             # the state is unchanged but the phase, which counts the call (time moves on)
             advanced = c.state.phase == 1 % spec.inner_rate_multiple
             c.state.phase = 0
             ok = (st == STATUS_BAD_INPUT and v == spec.neutral_V and ua == 0.0 and bytes(c.state) == before
                   and dp == c.state.dp_ref and advanced)
         else:
-            ok = not st & STATUS_BAD_INPUT
+            ok = not st & (STATUS_BAD_INPUT | STATUS_REF_LIMITED)
         ctypes_restore(c, before)   # every case starts from the same state, on a GPC call
         if not ok:
             wrong.append(f"{cid}: status {st}, volts {v}")
@@ -150,15 +179,21 @@ def test_reference_rejects_each_field_on_both_sides(prepared_double):
     for cid, change, bad in _cases(spec):
         snapshot = {k: (v.copy() if isinstance(v, np.ndarray) else list(v) if isinstance(v, list) else v)
                     for k, v in vars(r).items() if not k.startswith("_") and k != "spec"}
-        out = r.step(*_row(spec, **change))
-        if bad:
+        row = _row(spec, **change)
+        out = r.step(*row)
+        if bad == "ref":
+            skipped = not all(np.isfinite(row[3]))
+            same_gpc = all(np.array_equal(getattr(r, k), snapshot[k]) for k in GPC_STATE)
+            ok = (out.status & STATUS_REF_LIMITED and not out.status & STATUS_BAD_INPUT
+                  and math.isfinite(out.valve_voltage) and same_gpc == skipped)
+        elif bad:
             advanced = r.phase == 1 % spec.inner_rate_multiple    # the phase counts the call
             r.phase = 0
             same = all(np.array_equal(getattr(r, k), v) for k, v in snapshot.items())
             ok = (out.status == STATUS_BAD_INPUT and out.valve_voltage == spec.neutral_V and out.u_aux == 0.0
                   and same and advanced)
         else:
-            ok = not out.status & STATUS_BAD_INPUT
+            ok = not out.status & (STATUS_BAD_INPUT | STATUS_REF_LIMITED)
         for k, v in snapshot.items():
             setattr(r, k, v)
         if not ok:

@@ -19,9 +19,13 @@
  *
  * Every call must satisfy (abort() with a message otherwise, which libFuzzer reports):
  *   P1 valve_voltage is finite and within [VALVE_MIN_V, VALVE_MAX_V];
- *   P2 a non-finite or out-of-limit position, p1 or p2, or a non-finite ref on a GPC call,
- *      gives status == BAD_INPUT, the neutral voltage, and leaves the state bytes unchanged but
- *      the phase, which advances by one call (the GPC keeps the caller's schedule);
+ *   P2 a non-finite or out-of-limit position, p1 or p2 (a sensor fault) gives status ==
+ *      BAD_INPUT, the neutral voltage, and leaves the state bytes unchanged but the phase, which
+ *      advances by one call (the GPC keeps the caller's schedule);
+ *   P7 a non-finite ref on a GPC call with valid sensors (a reference fault, issue 18) is not
+ *      BAD_INPUT: it gives REF_LIMITED and leaves the GPC state (theta_prev, dtheta, ddp,
+ *      dp_ref) unchanged, while the inner loop runs (P1, P4 still hold); a ref equal to a
+ *      position within +-REF_LIMIT is never REF_LIMITED;
  *   P3 SINGULAR gives the neutral voltage; SATURATED gives exactly VALVE_MIN_V or VALVE_MAX_V;
  *   P4 the state stays finite (no NaN/Inf is ever stored);
  *   P5 a plausible sample (inputs within limits, ref = position) never reports BAD_INPUT;
@@ -64,6 +68,8 @@ typedef F(_out_t) out_t;
 #define P_MAX U(_P_MAX)
 #define MAX_PAYLOAD U(_MAX_PAYLOAD_KG)
 #define MULTIPLE U(_INNER_RATE_MULTIPLE)
+#define ST_REF U(_STATUS_REF_LIMITED)
+#define REF_LIMIT U(_REF_LIMIT)
 
 /* one call of time: the phase as NAME_step advances it */
 static void advance_phase(ctl_t *x)
@@ -191,7 +197,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     const real_t p_mid = (P_MIN + P_MAX) / (real_t)2.0;
     long call_index = 0;
     real_t last_pos = (real_t)0.0;  /* the last position the controller accepted */
-    int i;
+    unsigned i;
 
     F(_init)(&c);
     F(_init)(&shadow);
@@ -235,32 +241,32 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         switch ((op >> 6) & 3u) {
         case 0u: {
             const real_t r = plausible(&b, -POS_LIM, POS_LIM);
-            for (i = 0; i < HORIZON; ++i) in.ref[i] = r;
+            for (i = 0u; i < HORIZON; ++i) in.ref[i] = r;
             break;
         }
         case 1u: {
             const real_t r = special(take_u8(&b));
-            for (i = 0; i < HORIZON; ++i) in.ref[i] = r;
+            for (i = 0u; i < HORIZON; ++i) in.ref[i] = r;
             break;
         }
         case 2u: {
-            const int k = (int)(take_u8(&b) % (unsigned)HORIZON);
-            for (i = 0; i < HORIZON; ++i) in.ref[i] = in.position;
+            const unsigned k = (unsigned)take_u8(&b) % HORIZON;
+            for (i = 0u; i < HORIZON; ++i) in.ref[i] = in.position;
             in.ref[k] = take_raw(&b);
             break;
         }
         default:
-            for (i = 0; i < HORIZON; ++i) in.ref[i] = in.position;
+            for (i = 0u; i < HORIZON; ++i) in.ref[i] = in.position;
             break;
         }
         ref_is_position = 1;
-        for (i = 0; i < HORIZON; ++i) {
+        for (i = 0u; i < HORIZON; ++i) {
             ref_finite &= finite_real(in.ref[i]);
             ref_is_position &= memcmp(&in.ref[i], &in.position, sizeof(real_t)) == 0;
         }
         gpc_call = c.phase == 0u;
         bad_expected = !in_limits(in.position, -POS_LIM, POS_LIM) || !in_limits(in.p1, P_MIN, P_MAX) ||
-                       !in_limits(in.p2, P_MIN, P_MAX) || (gpc_call && !ref_finite);
+                       !in_limits(in.p2, P_MIN, P_MAX);
         before = c;
         F(_step)(&c, &in, &out);
 
@@ -283,6 +289,20 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             CHECK(memcmp(&c, &shadow, sizeof c) == 0, "garbage left no trace (state = shadow's)");
             last_pos = in.position;
         }
+        if (!bad_expected && gpc_call && !ref_finite) {
+            CHECK(out.status & ST_REF, "P7 a non-finite ref on a GPC call is REF_LIMITED");
+            CHECK(memcmp(&before.theta_prev, &c.theta_prev, sizeof c.theta_prev) == 0 &&
+                      memcmp(&before.dp_ref, &c.dp_ref, sizeof c.dp_ref) == 0,
+                  "P7 a non-finite ref leaves the GPC state unchanged");
+            CHECK(memcmp(&before.dtheta, &c.dtheta, sizeof c.dtheta) == 0 && memcmp(&before.ddp, &c.ddp, sizeof c.ddp) == 0,
+                  "P7 a non-finite ref leaves the GPC increments unchanged");
+        }
+        if (!bad_expected && gpc_call && ref_is_position && in.position >= -REF_LIMIT && in.position <= REF_LIMIT) {
+            CHECK(!(out.status & ST_REF), "P7 a ref at a position within the limit is not REF_LIMITED");
+        }
+        if (!gpc_call) {
+            CHECK(!(out.status & ST_REF), "P7 only GPC calls read ref");
+        }
         if (out.status & ST_SING) {
             CHECK(out.valve_voltage == VNEUTRAL, "P3 SINGULAR gives the neutral voltage");
         }
@@ -296,13 +316,13 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     }
 
     /* recovery: a run of valid samples at rest where the controller is */
-    for (i = 0; i < NOMINAL_TAIL; ++i) {
-        int k;
+    for (i = 0u; i < NOMINAL_TAIL; ++i) {
+        unsigned k;
         ++call_index;
         in.position = last_pos;
         in.p1 = p_mid;
         in.p2 = p_mid;
-        for (k = 0; k < HORIZON; ++k) in.ref[k] = in.position;
+        for (k = 0u; k < HORIZON; ++k) in.ref[k] = in.position;
         F(_step)(&c, &in, &out);
         F(_step)(&shadow, &in, &out_shadow);
         CHECK(!(out.status & ST_BAD), "recovery: valid samples after garbage are accepted");
