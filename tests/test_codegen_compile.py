@@ -106,10 +106,12 @@ def test_makefile_fragment_and_cmake(tmp_path):
     gen = REPO / "generated" / "paper_double_acting"
     make = require_tool("make")
     (tmp_path / "Makefile").write_text(
-        f"include {gen}/paper_double_acting.mk\nCFLAGS += -std=c99 -Wall -Wextra -Werror\n"
-        "OBJS := $(notdir $(SRCS:.c=.o))\nvpath %.c $(PAPER_DOUBLE_ACTING_DIR)\n"
+        f"include {gen}/paper_double_acting.mk\n"
+        "CFLAGS += -std=c99 -Wall -Wextra -Werror -I$(paper_double_acting_INC) $(paper_double_acting_CFLAGS)\n"
+        "OBJS := $(notdir $(paper_double_acting_SRCS:.c=.o))\nvpath %.c $(paper_double_acting_DIR)\n"
         "lib.a: $(OBJS)\n\tar rcs $@ $^\n")
     subprocess.run([make, "-s"], cwd=tmp_path, check=True, capture_output=True)
+    assert (tmp_path / "paper_double_acting.o").is_file() and (tmp_path / "paper_double_acting_fl.o").is_file()
     assert (tmp_path / "lib.a").stat().st_size > 0
     cmake = require_tool("cmake")
     proj = tmp_path / "cm"
