@@ -367,3 +367,25 @@ def test_quantised_encoder_run_stores_no_subnormal(tmp_path: Path) -> None:
             raw_subnormal += int(v != 0.0 and abs(float(v)) < tiny)
     assert raw_subnormal > 0, "the run never needed the flush"
     assert zeroed > 0
+
+
+# --- item 4: the config key
+
+
+@pytest.mark.parametrize("value", ["-0.01", "0.51", "nan"])
+def test_reference_margin_is_schema_validated(value: str) -> None:
+    from pneucascade.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="reference_margin"):
+        load_config(CONFIGS / "paper_rodless.toml", [f"codegen.reference_margin={value}"])
+
+
+def test_reference_margin_sets_the_limit() -> None:
+    """UNAME_REF_LIMIT = (1 - margin) * stroke/2 / pulley radius [rad], in the generated header."""
+    for name in NAMES:
+        cfg = load_config(CONFIGS / f"{name}.toml")
+        header = (GEN / name / f"{name}.h").read_text()
+        m = re.search(rf"#define {name.upper()}_REF_LIMIT \(\({name}_real_t\)([0-9.e+-]+)f\)", header)
+        assert m, name
+        want = (1 - cfg.codegen.reference_margin) * cfg.cylinder.stroke_m / 2 / cfg.arm.pulley_radius_m
+        assert float(m.group(1)) == pytest.approx(want, rel=1e-7)
