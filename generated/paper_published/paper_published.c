@@ -253,6 +253,7 @@ static const paper_published_real_t paper_published_gpc_r_tab[3][3] = {
  * that the compiler inlines it into paper_published_step: the argument and result pointers below are
  * then known and CasADi's calling convention costs nothing.
  * Silenced for it only: -Wunused-parameter (CasADi's fixed signature passes iw, w and mem). */
+/* CasADi's type macros, for this file only (no header defines them) */
 #define casadi_real paper_published_real_t
 #define casadi_int int
 #if defined(__GNUC__)
@@ -363,11 +364,11 @@ static int paper_published_law_and_gain_sx(const casadi_real** arg, casadi_real*
 static paper_published_real_t paper_published_call_law(paper_published_real_t s, paper_published_real_t sdot, paper_published_real_t p1,
                                          paper_published_real_t p2, paper_published_real_t u_aux, paper_published_real_t *f2)
 {
-    const casadi_real *arg[paper_published_law_and_gain_SZ_ARG + 1];
-    casadi_real *res[paper_published_law_and_gain_SZ_RES + 1];
-    casadi_int iw[paper_published_law_and_gain_SZ_IW + 1];
-    casadi_real w[paper_published_law_and_gain_SZ_W + 1];
-    casadi_real u = PAPER_PUBLISHED_K(0.0);
+    const paper_published_real_t *arg[paper_published_law_and_gain_SZ_ARG + 1];
+    paper_published_real_t *res[paper_published_law_and_gain_SZ_RES + 1];
+    int iw[paper_published_law_and_gain_SZ_IW + 1];
+    paper_published_real_t w[paper_published_law_and_gain_SZ_W + 1];
+    paper_published_real_t u = PAPER_PUBLISHED_K(0.0);
     arg[0] = &s;
     arg[1] = &sdot;
     arg[2] = &p1;
@@ -378,8 +379,6 @@ static paper_published_real_t paper_published_call_law(paper_published_real_t s,
     (void)paper_published_law_and_gain_sx(arg, res, iw, w, 0);
     return u;
 }
-#undef casadi_real
-#undef casadi_int
 
 /* x, or 0 when |x| < FLUSH_TINY (a NaN stays NaN: the caller never stores one). With gcc and
  * clang |x| is their builtin (one AND on x86, VABS on the M4: no libm call). */

@@ -261,6 +261,7 @@ static const paper_rodless_real_t paper_rodless_gpc_r_tab[3][3] = {
  * that the compiler inlines it into paper_rodless_step: the argument and result pointers below are
  * then known and CasADi's calling convention costs nothing.
  * Silenced for it only: -Wunused-parameter (CasADi's fixed signature passes iw, w and mem). */
+/* CasADi's type macros, for this file only (no header defines them) */
 #define casadi_real paper_rodless_real_t
 #define casadi_int int
 #if defined(__GNUC__)
@@ -371,11 +372,11 @@ static int paper_rodless_law_and_gain_sx(const casadi_real** arg, casadi_real** 
 static paper_rodless_real_t paper_rodless_call_law(paper_rodless_real_t s, paper_rodless_real_t sdot, paper_rodless_real_t p1,
                                          paper_rodless_real_t p2, paper_rodless_real_t u_aux, paper_rodless_real_t *f2)
 {
-    const casadi_real *arg[paper_rodless_law_and_gain_SZ_ARG + 1];
-    casadi_real *res[paper_rodless_law_and_gain_SZ_RES + 1];
-    casadi_int iw[paper_rodless_law_and_gain_SZ_IW + 1];
-    casadi_real w[paper_rodless_law_and_gain_SZ_W + 1];
-    casadi_real u = PAPER_RODLESS_K(0.0);
+    const paper_rodless_real_t *arg[paper_rodless_law_and_gain_SZ_ARG + 1];
+    paper_rodless_real_t *res[paper_rodless_law_and_gain_SZ_RES + 1];
+    int iw[paper_rodless_law_and_gain_SZ_IW + 1];
+    paper_rodless_real_t w[paper_rodless_law_and_gain_SZ_W + 1];
+    paper_rodless_real_t u = PAPER_RODLESS_K(0.0);
     arg[0] = &s;
     arg[1] = &sdot;
     arg[2] = &p1;
@@ -386,8 +387,6 @@ static paper_rodless_real_t paper_rodless_call_law(paper_rodless_real_t s, paper
     (void)paper_rodless_law_and_gain_sx(arg, res, iw, w, 0);
     return u;
 }
-#undef casadi_real
-#undef casadi_int
 
 /* x, or 0 when |x| < FLUSH_TINY (a NaN stays NaN: the caller never stores one). With gcc and
  * clang |x| is their builtin (one AND on x86, VABS on the M4: no libm call). */
