@@ -60,7 +60,7 @@ class ControllerSpec:
     ref_min, ref_max:
         Clamp of the inner reference dp_ref [y unit]: the output y reachable with the supply.
     f2_guard:
-        ``|f2|`` below it is SINGULAR [y unit / (s V)].
+        ``f2`` below it is SINGULAR, one-sided (a negative f2 too) [y unit / (s V)].
     vel_a, vel_b:
         Filtered differentiator ``v(k) = vel_a v(k-1) + vel_b (s(k) - s(k-1))`` [1, 1/s]
         (Tustin of ``wc s / (s + wc)``, wc = 2 pi velocity_cutoff_Hz).

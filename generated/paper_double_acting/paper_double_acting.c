@@ -53,7 +53,7 @@
 /* Valve command relative to neutral [V]. */
 #define PAPER_DOUBLE_ACTING_U_MIN PAPER_DOUBLE_ACTING_K(-5.0f)
 #define PAPER_DOUBLE_ACTING_U_MAX PAPER_DOUBLE_ACTING_K(5.0f)
-/* Singular-gain guard on |f2| [N/(s V)]. */
+/* Singular-gain guard, one-sided: f2 below it (a negative f2 included) is SINGULAR [N/(s V)]. */
 #define PAPER_DOUBLE_ACTING_F2_GUARD PAPER_DOUBLE_ACTING_K(194.21431f)
 /* Velocity: v(k) = VEL_A v(k-1) + VEL_B (s(k) - s(k-1)), Tustin of wc s/(s + wc) at TS. */
 #define PAPER_DOUBLE_ACTING_VEL_A PAPER_DOUBLE_ACTING_K(0.827739596f)

@@ -53,7 +53,7 @@
 /* Valve command relative to neutral [V]. */
 #define PAPER_PUBLISHED_U_MIN PAPER_PUBLISHED_K(-5.0f)
 #define PAPER_PUBLISHED_U_MAX PAPER_PUBLISHED_K(5.0f)
-/* Singular-gain guard on |f2| [Pa/(s V)]. */
+/* Singular-gain guard, one-sided: f2 below it (a negative f2 included) is SINGULAR [Pa/(s V)]. */
 #define PAPER_PUBLISHED_F2_GUARD PAPER_PUBLISHED_K(257903.375f)
 /* Velocity: v(k) = VEL_A v(k-1) + VEL_B (s(k) - s(k-1)), Tustin of wc s/(s + wc) at TS. */
 #define PAPER_PUBLISHED_VEL_A PAPER_PUBLISHED_K(0.359398544f)
