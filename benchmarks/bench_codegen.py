@@ -118,7 +118,8 @@ def bench_config(config: Path, tmp: Path) -> dict:
     v_sf, gpc_sf = parse_output(build.run_host(sf_exe))
     if len(v_gen) != STEPS or not np.array_equal(gpc_gen, gpc_sf):
         raise RuntimeError("the two implementations did not make the same calls")
-    m4 = build.object_sizes(build.build_m4_objects(p.gen_dir, tmp / "m4"))
+    m4_objects = build.build_m4_objects(p.gen_dir, tmp / "m4")
+    m4 = build.object_sizes(m4_objects)
     return {
         "config": spec.name, "horizon": spec.horizon, "precision": spec.precision, "calls": STEPS,
         "inner_rate_multiple": spec.inner_rate_multiple, "gpc_calls": int(gpc_gen.sum()),
@@ -128,11 +129,11 @@ def bench_config(config: Path, tmp: Path) -> dict:
         "valve_voltage_range_V": float(np.ptp(v_gen)),
         "cortex_m4_float": {**m4, "static_ram": m4["data"] + m4["bss"]},
         "struct_bytes": json.loads((p.gen_dir / "manifest.json").read_text())["sizes"]["struct_bytes"],
-        "payload": payload_costs(p.gen_dir, spec, tmp),
+        "payload": payload_costs(p.gen_dir, spec, tmp, m4_objects),
     }
 
 
-def payload_costs(gen_dir: Path, spec, tmp: Path) -> dict:
+def payload_costs(gen_dir: Path, spec, tmp: Path, m4_objects: list[Path]) -> dict:
     """The payload scheduling's cost: callgrind instructions of one NAME_set_payload (mean over
     calls at 0.3 .. 4.9 kg, all segments), and the bytes of its tables in the Cortex-M4 float
     objects (``arm-none-eabi-nm -S``: ``*_gpc_*_tab`` and ``*_payload_grid``)."""
@@ -149,8 +150,7 @@ def payload_costs(gen_dir: Path, spec, tmp: Path) -> dict:
                     str(gen_dir / f"{spec.name}.c"), str(gen_dir / f"{spec.name}_fl.c"), "-o", str(exe), "-lm"],
                    cwd=tmp, check=True)
     calls = callgrind_calls(exe, f"{spec.name}_set_payload", np.zeros(len(kgs), dtype=bool))
-    objs = build.build_m4_objects(gen_dir, tmp / "m4-payload")
-    res = subprocess.run([build.tool("arm-none-eabi-nm"), "-S", "-t", "d", *map(str, objs)], cwd=tmp,
+    res = subprocess.run([build.tool("arm-none-eabi-nm"), "-S", "-t", "d", *map(str, m4_objects)], cwd=tmp,
                          check=True, capture_output=True, text=True)
     table = 0
     for line in res.stdout.splitlines():

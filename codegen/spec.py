@@ -133,9 +133,6 @@ class ControllerSpec:
     hinf_bd: tuple[float, ...]
     hinf_cd: tuple[float, ...]
     hinf_dd: float
-    gpc_ke: tuple[float, ...]
-    gpc_c_dy: tuple[float, ...]
-    gpc_r: tuple[float, ...]
     gpc_t: tuple[float, ...]
     linearization: str
     law_digest: str
@@ -157,6 +154,21 @@ class ControllerSpec:
     @property
     def hinf_order(self) -> int:
         return len(self.hinf_bd)
+
+    @property
+    def gpc_ke(self) -> tuple[float, ...]:
+        """The preview gains of payload 0 (the first row of ``gpc_ke_tab``)."""
+        return self.gpc_ke_tab[0]
+
+    @property
+    def gpc_c_dy(self) -> tuple[float, ...]:
+        """The increment gains of payload 0 (the first row of ``gpc_c_tab``)."""
+        return self.gpc_c_tab[0]
+
+    @property
+    def gpc_r(self) -> tuple[float, ...]:
+        """The past-move gains of payload 0 (the first row of ``gpc_r_tab``)."""
+        return self.gpc_r_tab[0]
 
     @property
     def n_dtheta(self) -> int:
@@ -294,7 +306,7 @@ def controller_spec(cfg: Config, plant: Any, synthesis: Any) -> ControllerSpec:
         ref_min=float(ref_min), ref_max=float(ref_max), f2_guard=float(plant.f2_guard),
         vel_a=(2 - wc * Tsi) / (2 + wc * Tsi), vel_b=2 * wc / (2 + wc * Tsi),
         hinf_ad=tuple(_vec(r) for r in Ad), hinf_bd=_vec(Bd), hinf_cd=_vec(Cd), hinf_dd=Dd,
-        gpc_ke=ke_rows[0], gpc_c_dy=c_rows[0], gpc_r=r_rows[0], gpc_t=_vec(g.t_filter[1:]),
+        gpc_t=_vec(g.t_filter[1:]),
         payload_grid_kg=tuple(float(m) for m in (synthesis.payload_grid_kg if synthesis.gpc_payload else (0.0,))),
         max_payload_kg=float(cfg.load.max_payload_kg), gpc_ke_tab=tuple(ke_rows), gpc_c_tab=c_rows,
         gpc_r_tab=r_rows, linearization=ctl.linearization, law_digest=law_digest(plant),
