@@ -6,8 +6,9 @@ and what is allowed, no traceback, nothing on stdout, and no partial write: the 
 same file hashes. Config mistakes are run through ``model``, ``synth`` and ``generate --out``;
 synthesis mistakes (an infeasible LMI region) through ``synth`` and ``generate``.
 
-The expected messages are this project's own (pneucascade/config.py, synthesis/regions.py,
-synthesis/hinf.py); the plausibility ranges are those of pneucascade/config.py.
+The expected messages are this project's own (pneucascade/config/, synthesis/regions.py,
+synthesis/hinf.py); the plausibility ranges are those of pneucascade/config/testbed.py and
+pneucascade/config/controller.py.
 """
 
 from __future__ import annotations
@@ -64,7 +65,7 @@ CONFIG_CASES = [
     Case("nan", ("cylinder.bore_m", "finite number"), edit=(r"^bore_m = .*$", "bore_m = nan")),
     Case("inf", ("supply.pressure_Pa", "finite number"), sets=("supply.pressure_Pa=inf",)),
     Case("unknown-key", ("cylinder.bore_mm", "unknown key"), edit=(r"^bore_m = .*$", "bore_m = 0.032\nbore_mm = 32")),
-    # --- units out of range (the plausibility ranges of pneucascade/config.py)
+    # --- units out of range (the plausibility ranges of pneucascade/config/testbed.py)
     Case("unit-bore-in-mm", ("cylinder.bore_m", "[0.002, 0.5] m", "got 32"), sets=("cylinder.bore_m=32",)),
     Case("unit-stroke-in-mm", ("cylinder.stroke_m", "[0.001, 10] m"), sets=("cylinder.stroke_m=300",)),
     Case("unit-supply-in-bar", ("supply.pressure_Pa", "above atmospheric"), sets=("supply.pressure_Pa=7",)),
