@@ -19,9 +19,9 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from ..config import Config
-from ..errors import ConfigError, ToolMissingError
-from ..jsonsafe import json_safe
+from pneucascade.config import Config
+from pneucascade.errors import ConfigError, ToolMissingError
+from pneucascade.jsonsafe import json_safe
 from . import build
 from .casadi_law import casadi_sources
 from .render import render
@@ -270,11 +270,11 @@ def generate(cfg: Config, out_dir: Path, *, plant: Any = None, synthesis: Any = 
     """
     check_out_dir(out_dir)  # refuse a folder of someone else's files before any work
     if plant is None:
-        from ..model import build_plant
+        from pneucascade.model import build_plant
 
         plant = build_plant(cfg)
     if synthesis is None:
-        from ..synthesis.pipeline import synthesize
+        from pneucascade.synthesis.pipeline import synthesize
 
         synthesis = synthesize(cfg)
     spec = controller_spec(cfg, plant, synthesis)

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ..config import Config, load_config
+from pneucascade.config import Config, load_config
 from .generate import generate
 from .spec import ControllerSpec, controller_spec
 
@@ -25,8 +25,8 @@ class Prepared:
 
 def prepare(config: str | Path, out_dir: Path, overrides: tuple[str, ...] = ()) -> Prepared:
     """Generate ``config`` (with ``--set``-style ``overrides``) into ``out_dir/NAME``."""
-    from ..model import build_plant
-    from ..synthesis.pipeline import synthesize
+    from pneucascade.model import build_plant
+    from pneucascade.synthesis.pipeline import synthesize
 
     cfg = load_config(config, list(overrides))
     plant = build_plant(cfg)

@@ -16,9 +16,9 @@ from typing import Any, Literal
 
 import numpy as np
 
-from .. import __version__
-from ..config import Config, config_hash
-from ..errors import ConfigError
+from pneucascade import __version__
+from pneucascade.config import Config, config_hash
+from pneucascade.errors import ConfigError
 
 # Bit flags of NAME_out_t.status, shared by the templates and the reference.
 STATUS_SATURATED = 1

@@ -7,7 +7,7 @@ Every function accepts floats or CasADi expressions.
 
 from __future__ import annotations
 
-from ..config import Config
+from pneucascade.config import Config
 
 
 def piston_areas(cfg: Config) -> tuple[float, float]:

@@ -21,7 +21,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from ..config import Config
+from pneucascade.config import Config
 from . import chamber, mechanics, valve
 
 DESIGN_STATES = ("s_m", "sdot_m_per_s", "p1_Pa", "p2_Pa")

@@ -11,7 +11,7 @@ import math
 
 import casadi as ca
 
-from ..config import G_ACCEL, Config
+from pneucascade.config import G_ACCEL, Config
 
 
 def load_mass_kg(cfg: Config, tip_mass_kg):

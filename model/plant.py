@@ -14,7 +14,7 @@ from typing import Literal
 import casadi as ca
 import numpy as np
 
-from ..config import Config
+from pneucascade.config import Config
 from . import chamber, cylinder, linearization, mechanics, valve
 
 

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from ..config import Config
+from pneucascade.config import Config
 
 P_FLOOR_PA = 1.0  # Pa, lower bound on the upstream pressure, keeps p_down / p_up finite
 

@@ -27,9 +27,9 @@ from typing import Any, Literal
 import numpy as np
 from scipy.linalg import expm
 
-from ..config import Config
-from ..errors import InfeasibleError
-from ..model.mechanics import design_equivalent_mass_kg, load_mass_kg
+from pneucascade.config import Config
+from pneucascade.errors import InfeasibleError
+from pneucascade.model.mechanics import design_equivalent_mass_kg, load_mass_kg
 
 _DC_TOL = 1e-9
 

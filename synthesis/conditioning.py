@@ -25,7 +25,7 @@ from typing import Literal
 
 import numpy as np
 
-from ..errors import InfeasibleError
+from pneucascade.errors import InfeasibleError
 from . import regions as reg
 from .lmi import LmiSolution, Solver, solve_lmis
 from .verify import Controller, GeneralizedPlant, Verification, VerificationError, riccati_gamma, verify

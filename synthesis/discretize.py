@@ -19,7 +19,7 @@ from typing import Literal
 import numpy as np
 from scipy.linalg import expm
 
-from ..errors import InfeasibleError
+from pneucascade.errors import InfeasibleError
 
 Method = Literal["tustin", "zoh"]
 

@@ -21,8 +21,8 @@ from typing import Literal
 import control
 import numpy as np
 
-from ..config import Hinf
-from ..errors import InfeasibleError
+from pneucascade.config import Hinf
+from pneucascade.errors import InfeasibleError
 from . import discretize as disc
 from . import regions as reg
 from .conditioning import GAMMA_SLACK, REGION_SHRINK, Synthesized, recover, synthesize  # noqa: F401 (re-exported)

@@ -27,7 +27,7 @@ from typing import Any
 import control
 import numpy as np
 
-from ..errors import UserError
+from pneucascade.errors import UserError
 from . import regions as reg
 from .conditioning import Synthesized, synthesize
 from .lmi import Solver

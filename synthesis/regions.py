@@ -20,8 +20,8 @@ from typing import Union
 import numpy as np
 from scipy.linalg import block_diag
 
-from ..config import Region as RegionSpec
-from ..errors import ConfigError, InfeasibleError
+from pneucascade.config import Region as RegionSpec
+from pneucascade.errors import ConfigError, InfeasibleError
 
 
 def _hermitian_max_eig(alpha: np.ndarray, beta: np.ndarray, z: complex) -> float:

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import control
 import numpy as np
 
-from ..errors import InfeasibleError
+from pneucascade.errors import InfeasibleError
 from .regions import LmiRegion
 
 GAMMA_RTOL = 1e-4   # ||T_we||_inf may exceed the LMI gamma by this fraction (solver tolerance)

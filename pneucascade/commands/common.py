@@ -8,9 +8,9 @@ from typing import Any
 
 from pathlib import Path
 
-from ..config import Config, load_config
-from ..errors import ConfigError
-from ..jsonsafe import json_safe
+from pneucascade.config import Config, load_config
+from pneucascade.errors import ConfigError
+from pneucascade.jsonsafe import json_safe
 
 
 def config_from_args(args: Any) -> Config:

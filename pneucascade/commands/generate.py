@@ -24,8 +24,8 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from ..config import SHIPPED_CONFIGS, Config, configs_dir, load_config
-from ..errors import ConfigError, UserError
+from pneucascade.config import SHIPPED_CONFIGS, Config, configs_dir, load_config
+from pneucascade.errors import ConfigError, UserError
 
 GENERATED = configs_dir().parent / "generated"
 
@@ -80,7 +80,7 @@ def _generate(generate: Any, cfg: Any, out: Path) -> Any:
 
 
 def run(args: Any) -> int:
-    from ..codegen.generate import check_out_dir, generate
+    from pneucascade.codegen.generate import check_out_dir, generate
 
     jobs = _configs(args)
     if args.check:

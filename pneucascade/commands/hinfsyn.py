@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ConfigError
+from pneucascade.errors import ConfigError
 from .common import print_json
 
 
@@ -81,7 +81,7 @@ def _count(value: Any, flag: str, doc: dict, key: str, source: str) -> int:
 
 
 def run(args: Any) -> int:
-    from ..synthesis.regional import hinfsyn
+    from pneucascade.synthesis.regional import hinfsyn
 
     source = str(args.plant)
     doc, P = load_plant(args.plant)

@@ -48,7 +48,7 @@ def format_summary(d: dict) -> str:
 
 def run(args: Any) -> int:
     cfg = config_from_args(args)
-    from ..model import build_plant
+    from pneucascade.model import build_plant
 
     data = summary_data(cfg, build_plant(cfg))
     if args.json:

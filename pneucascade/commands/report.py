@@ -10,13 +10,13 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from ..config import SHIPPED_CONFIGS, configs_dir, load_config
-from ..errors import ConfigError
+from pneucascade.config import SHIPPED_CONFIGS, configs_dir, load_config
+from pneucascade.errors import ConfigError
 from .common import check_out_folder
 
 
 def _is_a_report(index: Path) -> bool:
-    from ..cosim.report import GENERATOR_META
+    from pneucascade.cosim.report import GENERATOR_META
 
     try:
         return index.is_file() and GENERATOR_META in index.read_text(encoding="utf-8", errors="replace")[:2000]
@@ -27,7 +27,7 @@ def _is_a_report(index: Path) -> bool:
 def run(args: Any) -> int:
     paths = args.configs or [str(configs_dir() / f"{n}.toml") for n in SHIPPED_CONFIGS[:2]]
     cfgs = [load_config(p, args.overrides) for p in paths]
-    from ..cosim.report import write_report
+    from pneucascade.cosim.report import write_report
 
     out = check_out_folder("--out", args.out)
     index = out / "index.html"

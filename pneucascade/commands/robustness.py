@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from ..errors import ConfigError
+from pneucascade.errors import ConfigError
 from .common import check_out_folder, config_from_args, print_json
 
 MAX_SAMPLES = 1_000_000
@@ -65,7 +65,7 @@ def _write_outputs(res: Any, out: Path) -> list[Path]:
     """Write the PNG and the JSON into ``out`` through temporary files: all or nothing."""
     import json
 
-    from ..cosim.robustness import histogram_png
+    from pneucascade.cosim.robustness import histogram_png
 
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -84,7 +84,7 @@ def _write_outputs(res: Any, out: Path) -> list[Path]:
 def run(args: Any) -> int:
     _check_args(args)
     cfg = config_from_args(args)
-    from ..cosim.robustness import run_robustness
+    from pneucascade.cosim.robustness import run_robustness
 
     res = run_robustness(cfg, args.samples, seed=args.seed, jobs=args.jobs or 0,
                          progress=ProgressBar(f"robustness {cfg.name}"))

@@ -6,12 +6,12 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from ..errors import ConfigError
+from pneucascade.errors import ConfigError
 from .common import config_from_args, print_json
 
 
 def run(args: Any) -> int:
-    from ..cosim.scenarios import get_scenario
+    from pneucascade.cosim.scenarios import get_scenario
 
     get_scenario(args.scenario)          # an unknown name fails before any work
     cfg = config_from_args(args)
@@ -22,33 +22,33 @@ def run(args: Any) -> int:
         if plot.is_dir() or not plot.parent.is_dir():
             raise ConfigError("--plot", args.plot, "must be a PNG file name in an existing folder")
     if args.trace:                        # and a trace
-        from ..cosim.trace import check_target
+        from pneucascade.cosim.trace import check_target
 
         try:
             check_target(args.trace)
         except ValueError:
             raise ConfigError("--trace", args.trace, "must be a CSV file name in an existing folder") from None
-    from ..cosim.run import check_payload, simulate
+    from pneucascade.cosim.run import check_payload, simulate
 
     payload = check_payload(cfg, args.payload_kg)
     impl = args.impl if args.controller == "cascade" else "python"
     result = simulate(cfg, args.scenario, args.controller, impl, payload_kg=payload, faults=tuple(args.faults))
     written = None
     if args.plot:
-        from ..cosim.plots import plot_runs
+        from pneucascade.cosim.plots import plot_runs
 
         written = plot_runs([result], args.plot, f"{cfg.name}: {args.scenario} ({result.scenario.figure})")
     traced = None
     if args.trace:
-        from ..cosim.loop import angle_to_load
-        from ..cosim.trace import write_trace
+        from pneucascade.cosim.loop import angle_to_load
+        from pneucascade.cosim.trace import write_trace
 
         traced = write_trace(result, args.trace, angle_to_load(cfg), "rad" if cfg.arm.type == "rotary" else "m")
     if args.json:
         print_json({**result.to_json(), **({"plot": str(written)} if written else {}),
                     **({"trace": str(traced)} if traced else {})})
     else:
-        from ..cosim.metrics import format_metric as fmt
+        from pneucascade.cosim.metrics import format_metric as fmt
 
         m = result.metrics
         unit = (lambda v, u: f" {u}" if v is not None and fmt(v, "g") != "never" else "")

@@ -9,7 +9,7 @@ from .common import config_from_args, print_json
 
 def run(args: Any) -> int:
     cfg = config_from_args(args)
-    from ..synthesis.pipeline import synthesize
+    from pneucascade.synthesis.pipeline import synthesize
 
     result = synthesize(cfg)
     if args.json:
