@@ -3,13 +3,9 @@
 Definitions (each edge is a set-point change of the reference; a plateau is the stretch after an
 edge, or after the end of a chirp, until the next change):
 
-* ``rise_time_s``: 10 % to 90 % of the step, first crossings, linearly interpolated between
-  samples; the worst (largest) over the edges.
-* ``settling_time_s``: from the edge until the output last leaves the band of +-2 % of the step
-  around the new set-point (interpolated); worst (longest) over all the scenario's edges;
-  ``inf`` if never settled.
-* ``overshoot_pct``: largest excursion beyond the new set-point, in % of the step; worst over
-  all the scenario's edges.
+* ``rise_time_s``, ``settling_time_s`` (band +-2 % of the step), ``overshoot_pct``: as defined
+  once in :mod:`pneucascade.step_response` (interpolated crossings; ``inf`` if never risen or
+  settled), over each edge's window; the worst (largest) over the scenario's edges.
 * ``steady_state_error_deg``: ``|mean(reference - output)|`` over the last ``WINDOW_S`` of each
   plateau; worst over the plateaus.
 * ``limit_cycle_deg``: half the peak-to-peak output over the same windows; worst.
@@ -59,9 +55,10 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from pneucascade.step_response import BAND, last_exit, step_response  # BAND: the settling band, 2 % of the step
+
 WINDOW_S = 0.5      # s, steady-state window at the end of each plateau
 JUMP_V = 1.0        # V, a valve command step larger than this counts as a jump
-BAND = 0.02         # settling band, fraction of the step
 RAD2DEG = 180.0 / math.pi
 
 
@@ -129,38 +126,14 @@ def format_metric(value: float | None, spec: str) -> str:
     return format(value, spec)
 
 
-def _crossing(t: np.ndarray, y: np.ndarray, level: float) -> float:
-    """First time ``y`` reaches ``level`` from below (y rising), interpolated; inf if never."""
-    idx = np.nonzero(y >= level)[0]
-    if idx.size == 0:
-        return math.inf
-    i = int(idx[0])
-    if i == 0:
-        return float(t[0])
-    y0, y1 = y[i - 1], y[i]
-    return float(t[i - 1] + (level - y0) / (y1 - y0) * (t[i] - t[i - 1]))
-
-
 def edge_metrics(t: np.ndarray, y: np.ndarray, t0: float, t_end: float, y_from: float, y_to: float
                  ) -> EdgeMetrics:
-    """Rise, settling and overshoot of ``y`` [any unit] for a step from ``y_from`` to ``y_to`` at ``t0``."""
-    step = y_to - y_from
+    """Rise, settling and overshoot of ``y`` [any unit] for a step from ``y_from`` to ``y_to`` at ``t0``,
+    over ``[t0, t_end)`` (definitions: :mod:`pneucascade.step_response`)."""
     sel = (t >= t0 - 1e-12) & (t < t_end - 1e-12)
-    ts, z = t[sel], (y[sel] - y_from) / step          # normalised: 0 -> 1
-    rise = _crossing(ts, z, 0.9) - _crossing(ts, z, 0.1)
-    out = np.nonzero(np.abs(z - 1.0) > BAND)[0]
-    if out.size == 0:
-        settle = 0.0
-    elif out[-1] == z.size - 1:
-        settle = math.inf
-    else:
-        i = int(out[-1])
-        e0, e1 = abs(z[i] - 1.0), abs(z[i + 1] - 1.0)
-        frac = (e0 - BAND) / (e0 - e1) if e0 != e1 else 0.0
-        settle = float(ts[i] + frac * (ts[i + 1] - ts[i]) - t0)
-    overshoot = max(0.0, float(np.max(z) - 1.0)) * 100.0 if z.size else math.nan
-    return EdgeMetrics(t_s=t0, step_deg=step * RAD2DEG, rise_time_s=float(rise), settling_time_s=settle,
-                       overshoot_pct=overshoot)
+    r = step_response(t[sel], y[sel], t0, y_from, y_to, BAND)
+    return EdgeMetrics(t_s=t0, step_deg=(y_to - y_from) * RAD2DEG, rise_time_s=r.rise_time_s,
+                       settling_time_s=r.settling_time_s, overshoot_pct=r.overshoot_pct)
 
 
 def disturbance_metrics(t: np.ndarray, reference: np.ndarray, output: np.ndarray, t0: float, t_end: float,
@@ -170,15 +143,8 @@ def disturbance_metrics(t: np.ndarray, reference: np.ndarray, output: np.ndarray
     sel = (t >= t0 - 1e-12) & (t < t_end - 1e-12)
     ts, e = t[sel], np.abs(reference[sel] - output[sel])
     peak = float(np.max(e)) * RAD2DEG if e.size else math.nan
-    out = np.nonzero(e > band_rad)[0]
-    if out.size == 0:
-        rec = 0.0
-    elif out[-1] == e.size - 1:
-        rec = math.inf
-    else:
-        i = int(out[-1])
-        frac = (e[i] - band_rad) / (e[i] - e[i + 1]) if e[i] != e[i + 1] else 0.0
-        rec = float(ts[i] + frac * (ts[i + 1] - ts[i]) - t0)
+    exit_t = last_exit(ts, e, band_rad)
+    rec = 0.0 if exit_t is None else exit_t - t0
     return DisturbanceMetrics(t_s=t0, peak_deviation_deg=peak, recovery_time_s=rec)
 
 

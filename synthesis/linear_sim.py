@@ -8,7 +8,8 @@ The plant is ``A(z^-1) y(t) = z^-d B(z^-1) u(t-1)`` (eq. 27, noise-free) with
 * "direct": ``du(t) = K (w - f)`` with the free response f of eq. (34) from the I/O history.
 
 :func:`pulse_response` runs the +/-15 deg pulse of the paper's Fig. 6 and measures each edge:
-rise time (10-90 %), 2 % settling time, overshoot and steady-state error.
+rise time (10-90 %), 2 % settling time and overshoot, as defined in
+:mod:`pneucascade.step_response`, and the steady-state error.
 """
 
 from __future__ import annotations
@@ -18,6 +19,8 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
+
+from pneucascade.step_response import step_response
 
 from .gpc import FixedLaw, GpcDesign
 
@@ -38,10 +41,9 @@ class Run:
 class EdgeMetrics:
     """Response to one reference step of size ``step`` (load unit) at ``t_step`` [s].
 
-    ``rise_time_s`` 10-90 % of the step, ``settling_time_s`` after ``t_step`` until the output
-    stays within 2 % of the step of the new value, ``overshoot_pct`` beyond the new value in % of
-    the step, ``steady_state_error`` = reference - output at the end of the segment (load unit).
-    NaN-free: a response that never rises or settles gives ``math.inf``.
+    ``rise_time_s``, ``settling_time_s``, ``overshoot_pct`` as in :mod:`pneucascade.step_response`
+    (a response that never rises or settles gives ``math.inf``); ``steady_state_error`` =
+    reference - output at the end of the segment (load unit).
     """
 
     t_step: float
@@ -130,22 +132,12 @@ def simulate(design: GpcDesign, reference: np.ndarray, *, controller: Controller
 def edge_metrics(t: np.ndarray, y: np.ndarray, i_start: int, i_step: int, i_end: int,
                  y_from: float, y_to: float) -> EdgeMetrics:
     """Metrics of the response ``y[i_start:i_end]`` to a step from ``y_from`` to ``y_to`` at
-    ``t[i_step]`` (``i_start < i_step`` when a previewing controller moves before the step)."""
-    step = y_to - y_from
-    seg_t, seg = t[i_start:i_end] - t[i_step], (y[i_start:i_end] - y_from) / step   # 0 -> 1
-    above10 = np.nonzero(seg >= 0.1)[0]
-    above90 = np.nonzero(seg >= 0.9)[0]
-    rise = float(seg_t[above90[0]] - seg_t[above10[0]]) if above90.size and above10.size else math.inf
-    outside = np.nonzero(np.abs(seg - 1.0) > 0.02)[0]
-    if outside.size == 0:
-        settle = 0.0
-    elif outside[-1] + 1 < len(seg):
-        settle = max(0.0, float(seg_t[outside[-1] + 1]))
-    else:
-        settle = math.inf
-    overshoot = float(max(0.0, np.max(seg) - 1.0) * 100.0)
-    return EdgeMetrics(t_step=float(t[i_step]), step=float(step), rise_time_s=rise, settling_time_s=settle,
-                       overshoot_pct=overshoot, steady_state_error=float(y_to - y[i_end - 1]))
+    ``t[i_step]`` (``i_start < i_step`` when a previewing controller moves before the step);
+    definitions: :mod:`pneucascade.step_response`."""
+    r = step_response(t[i_start:i_end], y[i_start:i_end], float(t[i_step]), y_from, y_to)
+    return EdgeMetrics(t_step=float(t[i_step]), step=float(y_to - y_from), rise_time_s=r.rise_time_s,
+                       settling_time_s=r.settling_time_s, overshoot_pct=r.overshoot_pct,
+                       steady_state_error=r.final_error)
 
 
 def pulse_response(design: GpcDesign, amplitude: float = math.radians(15.0), hold_s: float = 1.0, *,

@@ -118,7 +118,7 @@ def test_units_reading_with_the_paper_lambda():
         return 0.05 < e.rise_time_s < 0.2 and e.overshoot_pct < 20 and math.isfinite(e.settling_time_s)
 
     assert sensible(res["N->m"])
-    # measured (deterministic linear model): 105 ms rise, 8.878 % overshoot; margins one 5 ms
+    # measured (deterministic linear model): 104.5 ms rise, 8.878 % overshoot; margins one 5 ms
     # sample and 0.1 %
     assert res["N->m"].rise_time_s == pytest.approx(0.105, abs=0.0051)
     assert res["N->m"].overshoot_pct == pytest.approx(8.878, abs=0.1)

@@ -46,10 +46,11 @@ def test_paper_pulse_response():
     res = pulse_response(design)
     assert [round(math.degrees(e.step)) for e in res.edges] == [15, -30]
     for e in res.edges:
-        # measured on this deterministic linear model (both edges): rise 105 ms, settling 310 ms,
-        # overshoot 8.878 %, steady-state error 6.5e-7 rad (the paper's experiment reports 45 ms and
-        # 240 ms; see docs/paper-notes.md). Margins: one 5 ms sample for the times (the simulation
-        # reports them on its sample grid), 0.1 % of overshoot, 1e-5 rad for the error.
+        # measured on this deterministic linear model (both edges): rise 104.5 ms, settling 307.2 ms
+        # (interpolated between samples; 105 ms and 310 ms on the 5 ms grid), overshoot 8.878 %,
+        # steady-state error 6.5e-7 rad (the paper's experiment reports 45 ms and 240 ms; see
+        # docs/paper-notes.md). Margins: one 5 ms sample for the times, 0.1 % of overshoot, 1e-5 rad
+        # for the error.
         assert e.rise_time_s == pytest.approx(0.105, abs=0.0051)
         assert e.settling_time_s == pytest.approx(0.310, abs=0.0051)
         assert e.overshoot_pct == pytest.approx(8.878, abs=0.1)

@@ -1,6 +1,8 @@
 """The package's structure rules (issue 12): one place for each job, checked by reading the sources.
 
 * Item 5: no module of the shipped package is longer than about 400 lines.
+* Item 1: one step-response implementation, pneucascade/step_response.py; the synthesis's linear
+  simulation and the co-simulation's metrics call it and compute no crossing of their own.
 * Item 6: one import style. A module imports another folder's code absolutely
   (``from pneucascade.config import ...``), never by climbing out of its own folder
   (``from ..config import ...``); it imports a module of its own folder relatively
@@ -12,6 +14,7 @@ Each rule has a companion test that feeds it a deliberately bad file, so the che
 from __future__ import annotations
 
 import ast
+import re
 from pathlib import Path
 
 from conftest import REPO
@@ -91,3 +94,38 @@ def test_the_import_style_check_can_fail(tmp_path):
                    "from pneucascade.config import Gpc\n")
     problems = _import_style_problems(mod, "pneucascade.synthesis", {"a", "gpc"})
     assert [p.split(":")[1] for p in problems] == ["1", "2", "3", "4"], problems
+
+
+STEP_RESPONSE = REPO / "pneucascade" / "step_response.py"
+
+
+def _defined_functions(path: Path) -> set[str]:
+    return {n.name for n in ast.walk(ast.parse(path.read_text(encoding="utf-8")))
+            if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef))}
+
+
+def _step_metric_problems(paths: list[Path]) -> list[str]:
+    """Modules other than pneucascade/step_response.py that compute a 10/90 % crossing or a band
+    exit themselves, or define an ``edge_metrics`` that does not call ``step_response``."""
+    bad = []
+    for path in paths:
+        if path == STEP_RESPONSE:
+            continue
+        text = path.read_text(encoding="utf-8")
+        if re.search(r">=?\s*0\.9\b|\b0\.9\s*\)", text) or {"first_crossing", "last_exit", "_crossing"} & _defined_functions(path):
+            bad.append(f"{path.name}: computes a step-response crossing itself")
+        if "edge_metrics" in _defined_functions(path) and "step_response(" not in text:
+            bad.append(f"{path.name}: edge_metrics does not call pneucascade.step_response")
+    return bad
+
+
+def test_one_step_response_implementation():
+    assert not _step_metric_problems(sorted(_package_modules())), _step_metric_problems(sorted(_package_modules()))
+    users = [p for p in _package_modules() if "from pneucascade.step_response import" in p.read_text(encoding="utf-8")]
+    assert {p.relative_to(REPO).as_posix() for p in users} >= {"synthesis/linear_sim.py", "cosim/metrics.py"}
+
+
+def test_the_step_response_check_can_fail(tmp_path):
+    copy = tmp_path / "linear_sim.py"
+    copy.write_text("def edge_metrics(t, y):\n    above90 = np.nonzero(seg >= 0.9)[0]\n")
+    assert len(_step_metric_problems([copy])) == 2
