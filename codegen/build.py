@@ -1,18 +1,30 @@
-"""Compile generated controllers: host shared libraries (for ctypes), strict-warning objects,
-Cortex-M4F objects with their sizes, and bare-metal images for qemu (mps2-an386).
+"""The one compiler wrapper: every C compiler, binutils and emulator run of the package is here.
 
-Every compiler runs as ``subprocess.run([...], cwd=..., check=True)``; a missing tool raises
-:class:`~pneucascade.errors.ToolMissingError`.
+It builds generated controllers (host shared libraries for ctypes, strict-warning objects,
+Cortex-M4F objects with their sizes, bare-metal images for qemu mps2-an386) and the
+co-simulation's compiled testbed (:func:`cached_library`).
+
+* Discovery: :func:`tool` (a named executable), :func:`host_cc` (gcc, else cc); a missing tool
+  raises :class:`~pneucascade.errors.ToolMissingError`.
+* Flags: :data:`STRICT_FLAGS`, :data:`M4_FLAGS`, :data:`M4_SIZE_FLAGS`, :data:`LIBRARY_FLAGS`.
+* Errors: every run is ``subprocess.run([...], cwd=..., check=True)``; a failing one raises
+  :class:`ToolError`, a ``CalledProcessError`` (stderr kept) whose ``str()`` is one line.
+* Caching: :func:`cached_library` and :func:`cached_shared_library` build into the one cache
+  (:mod:`codegen.cache`), keyed by a hash of the sources, the compiler and the flags.
 """
 
 from __future__ import annotations
 
+import os
 import re
 import shutil
 import subprocess
+import tempfile
 from pathlib import Path
 
-from pneucascade.errors import ToolMissingError
+from pneucascade.errors import ToolMissingError, UserError
+
+from .cache import cache_dir, content_key
 from .render import SUPPORT, Precision
 
 STRICT_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Wshadow", "-Wdouble-promotion",
@@ -22,6 +34,25 @@ M4_FLAGS = ("-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16
 # the float build of NAME.c and NAME_fl.c, each function and object in its own section.
 M4_SIZE_FLAGS = (*M4_FLAGS, "-ffunction-sections", "-fdata-sections")
 ARM_GCC = "arm-none-eabi-gcc"
+# Host shared libraries of the co-simulation (the compiled testbed and loop, cosim/plant.py)
+LIBRARY_FLAGS = ("-O2", "-std=c99", "-fPIC", "-shared")
+
+
+class ToolError(UserError, subprocess.CalledProcessError):
+    """A compiler, binutils or emulator run failed. ``str(err)`` is one line, ``tool: detail``,
+    with the first line of its stderr that mentions an error (else its exit code); ``stderr``
+    keeps the whole text."""
+
+    def __init__(self, err: subprocess.CalledProcessError) -> None:
+        subprocess.CalledProcessError.__init__(self, err.returncode, err.cmd, err.output, err.stderr)
+        self.detail = next((ln.strip() for ln in (err.stderr or "").splitlines() if "error" in ln), "") or \
+            f"exit code {err.returncode}"
+
+    def __str__(self) -> str:
+        return f"{Path(str(self.cmd[0])).name}: {self.detail[:200]}"
+
+    def __reduce__(self):  # picklable across process pools
+        return ToolError, (subprocess.CalledProcessError(self.returncode, self.cmd, self.output, self.stderr),)
 
 
 def tool(name: str) -> str:
@@ -29,6 +60,14 @@ def tool(name: str) -> str:
     path = shutil.which(name)
     if path is None:
         raise ToolMissingError(f"{name} is not installed (Debian: see the Makefile's DEBS)")
+    return path
+
+
+def host_cc() -> str:
+    """The host C compiler: gcc, else cc; raises ToolMissingError when neither is installed."""
+    path = shutil.which("gcc") or shutil.which("cc")
+    if path is None:
+        raise ToolMissingError("no C compiler found (install gcc; Debian: see the Makefile's DEBS)")
     return path
 
 
@@ -51,15 +90,62 @@ def precision_define(gen_dir: Path, precision: Precision) -> str:
     return f"-D{controller_name(gen_dir).upper()}_USE_DOUBLE={1 if precision == 'double' else 0}"
 
 
-def _run(cmd: list[str], cwd: Path) -> subprocess.CompletedProcess:
-    return subprocess.run(cmd, cwd=cwd, check=True, capture_output=True, text=True)
+def _run(cmd: list[str], cwd: Path, timeout_s: float | None = None) -> subprocess.CompletedProcess:
+    """Run ``cmd`` in ``cwd``, output captured; a failure raises :class:`ToolError`."""
+    try:
+        return subprocess.run(cmd, cwd=cwd, check=True, capture_output=True, text=True, timeout=timeout_s)
+    except subprocess.CalledProcessError as err:
+        raise ToolError(err) from None
+
+
+def _atomic_build(out: Path, build) -> Path:
+    """Build ``out`` through ``build(tmp_path)`` in a temporary sibling, then rename it into place."""
+    if out.exists():
+        return out
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix=".build-", dir=out.parent) as tmp:
+        tmp_out = Path(tmp) / out.name
+        build(tmp_out)
+        os.replace(tmp_out, out)
+    return out
+
+
+def cached_library(sources: dict[str, str], defines: dict[str, str], stem: str) -> Path:
+    """Compile the C ``sources`` (file name -> text; the .c ones are compiled, the others are
+    headers beside them) with :data:`LIBRARY_FLAGS` and ``defines`` into ``lib<stem>.so`` in
+    the cache; return its path (built once per key)."""
+    cc = host_cc()
+    flags = [*LIBRARY_FLAGS, *(f"-D{k}={v}" for k, v in sorted(defines.items()))]
+    key = content_key(((f, s.encode()) for f, s in sources.items()), cc, *flags)
+    out = cache_dir() / f"lib-{key}" / f"lib{stem}.so"
+
+    def build(target: Path) -> None:
+        with tempfile.TemporaryDirectory(prefix="pneucascade-cc-") as tmp:
+            for fname, text in sources.items():
+                (Path(tmp) / fname).write_text(text)
+            c_files = [f for f in sorted(sources) if f.endswith(".c")]
+            _run([cc, *flags, "-o", str(target), *c_files, "-lm"], cwd=Path(tmp))
+
+    return _atomic_build(out, build)
+
+
+def cached_shared_library(gen_dir: Path, precision: Precision) -> Path:
+    """:func:`build_shared_library` of ``gen_dir`` into the cache, keyed by its .c/.h files'
+    names and bytes, the precision and the compiler."""
+    gen_dir = Path(gen_dir)
+    sources(gen_dir)  # raises on an incomplete folder
+    parts = [(p.name, p.read_bytes()) for p in sorted(gen_dir.glob("*")) if p.suffix in (".c", ".h")]
+    key = content_key(parts, precision, tool("gcc"), *STRICT_FLAGS)
+    name = controller_name(gen_dir)
+    out = cache_dir() / f"lib-{key}" / f"lib{name}_{precision}.so"
+    return _atomic_build(out, lambda target: build_shared_library(gen_dir, precision, target.parent))
 
 
 def compile_objects(gen_dir: Path, out_dir: Path, *, cc: str = "gcc", precision: Precision = "float",
                     flags: tuple[str, ...] = ("-O2",), strict: bool = True) -> list[Path]:
     """Compile each source of ``gen_dir`` to ``out_dir/<stem>.o``; strict flags add -Werror.
 
-    Raises ``subprocess.CalledProcessError`` (with the compiler's stderr) on any warning.
+    Raises :class:`ToolError` (a ``CalledProcessError`` with the compiler's stderr) on any warning.
     """
     out_dir = Path(out_dir).resolve()
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -143,12 +229,11 @@ def run_qemu(elf: Path, timeout_s: float = 60.0) -> str:
     """Run ``elf`` on qemu-system-arm -M mps2-an386 with semihosting; return its output
     (stdout and stderr: filter the lines you expect).
 
-    Raises ``subprocess.CalledProcessError`` when the program exits with a failure.
+    Raises :class:`ToolError` (a ``CalledProcessError``) when the program exits with a failure.
     """
     cmd = [tool("qemu-system-arm"), "-M", "mps2-an386", "-cpu", "cortex-m4", "-nographic", "-monitor", "none",
            "-serial", "none", "-semihosting-config", "enable=on,target=native", "-kernel", str(elf)]
-    res = subprocess.run(cmd, cwd=Path(elf).parent, check=True, capture_output=True, text=True,
-                         timeout=timeout_s)
+    res = _run(cmd, cwd=Path(elf).parent, timeout_s=timeout_s)
     return res.stdout + res.stderr  # qemu 7.2 writes semihosting output on stderr
 
 
@@ -167,5 +252,4 @@ def build_host_replay(gen_dir: Path, main_c: Path, out_dir: Path, cc: str = "gcc
 
 def run_host(exe: Path, timeout_s: float = 60.0) -> str:
     """Run a host executable; return its stdout (raises CalledProcessError on failure)."""
-    return subprocess.run([str(exe)], cwd=Path(exe).parent, check=True, capture_output=True, text=True,
-                          timeout=timeout_s).stdout
+    return _run([str(exe)], cwd=Path(exe).parent, timeout_s=timeout_s).stdout

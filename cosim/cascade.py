@@ -2,9 +2,9 @@
 
 ``generated-c``: the committed generated/NAME is used when its embedded numbers equal those of a
 fresh design of the (scenario-overridden) config; otherwise (``high-gain-step``, or a
-``--set controller.*``) the sources are rendered afresh into the cache folder. Either way they
-are compiled by ``codegen.build.build_shared_library`` in the config's precision (or the one
-asked for) and driven through ``codegen.ctypes_binding.Controller``: one foreign call per
+``--set controller.*``) the sources are rendered afresh into the one cache (:mod:`codegen.cache`).
+Either way they are compiled by ``codegen.build.cached_shared_library`` in the config's precision
+(or the one asked for) and driven through ``codegen.ctypes_binding.Controller``: one foreign call per
 sample from the Python loop, or from the compiled loop of :mod:`cosim.cloop` (the default for
 ``generated-c``: ``NAME_step`` called from C on the same instance). ``python``:
 ``codegen.reference.ReferenceController`` (float64) with the same numbers.
@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import hashlib
 import json
 from pathlib import Path
 
@@ -25,7 +24,7 @@ import numpy as np
 from pneucascade.codegen.render import Precision
 from pneucascade.config import Config, Plant, config_hash, repo_root
 
-from .plant import cache_dir, plant_model
+from .plant import plant_model
 from .scenarios import Scenario
 
 REPO = repo_root()
@@ -67,31 +66,19 @@ def generated_dir(cfg: Config) -> tuple[Path, dict, bool]:
         man = json.loads(man_path.read_text())
         if man.get("precision") == spec.precision and _same_numbers(man.get("embedded", {}), spec.to_json()):
             return committed, man, True
-    from pneucascade.codegen.generate import render_sources, write_tree
+    from pneucascade.codegen.cache import rendered_tree
+    from pneucascade.codegen.generate import render_sources
 
     files = render_sources(spec, plant, str(getattr(syn.hinf, "method", "tustin")))
-    digest = hashlib.sha256("".join(f"{k}\0{files[k]}" for k in sorted(files)).encode()).hexdigest()[:20]
-    out = cache_dir() / f"gen-{digest}" / spec.name
-    if not (out / f"{spec.name}.c").exists():
-        write_tree(out, files)   # atomic: a concurrent run sees the folder complete or not at all
+    out = rendered_tree(files, spec.name)
     return out, {"name": spec.name, "horizon": spec.horizon, "embedded": spec.to_json()}, False
 
 
 def shared_library(gen_dir: Path, precision: Precision) -> Path:
-    """The compiled controller of ``gen_dir``, cached under a hash of its sources."""
-    from pneucascade.codegen.build import build_shared_library, sources
+    """The compiled controller of ``gen_dir``, in the one cache (keyed by its sources)."""
+    from pneucascade.codegen.build import cached_shared_library
 
-    h = hashlib.sha256(precision.encode())
-    for src in sorted(Path(gen_dir).glob("*")):
-        if src.suffix in (".c", ".h"):
-            h.update(src.name.encode() + b"\0" + src.read_bytes())
-    out_dir = cache_dir() / f"ctrl-{h.hexdigest()[:20]}"
-    name = gen_dir.name
-    lib = out_dir / f"lib{name}_{precision}.so"
-    if not lib.exists():
-        sources(gen_dir)  # raises on an incomplete folder
-        build_shared_library(gen_dir, precision, out_dir)
-    return lib
+    return cached_shared_library(gen_dir, precision)
 
 
 class CascadeInLoop:

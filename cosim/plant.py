@@ -5,7 +5,8 @@ command held over the controller sample (zero-order hold, as the DAC does). One 
 generated from the CasADi SX expression of ``sim_ode`` with CasADi's CodeGenerator;
 ``csrc/plant_advance.c`` loops over the ``n_sub`` substeps, so each controller sample costs one
 ctypes call; the same library holds ``csrc/loop.c``, the whole closed loop of the cascade in one
-call (:mod:`cosim.cloop`). The shared library is cached under a hash of its C sources and flags.
+call (:mod:`cosim.cloop`). The shared library is built by the one compiler wrapper,
+:func:`codegen.build.cached_library`, into the one cache, under a hash of its C sources and flags.
 
 Why RK4 at a fixed step: the stiffest modes of the testbed are the smoothed friction at rest
 (``Fs / v_eps / M``, about 2.5e3 1/s), the chamber pressure near a laminar valve edge at the end
@@ -17,11 +18,8 @@ from __future__ import annotations
 
 import ctypes
 import functools
-import hashlib
 import math
 import os
-import shutil
-import subprocess
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -29,19 +27,10 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from pneucascade.codegen.build import cached_library
 from pneucascade.config import Config, config_hash
-from pneucascade.errors import ToolMissingError
 
 CSRC = Path(__file__).resolve().parent / "csrc"
-CFLAGS = ("-O2", "-std=c99", "-fPIC", "-shared")
-
-
-def cache_dir() -> Path:
-    """Folder for compiled co-simulation libraries (``$PNEUCASCADE_CACHE`` or the temp folder)."""
-    base = os.environ.get("PNEUCASCADE_CACHE")
-    path = Path(base) if base else Path(tempfile.gettempdir()) / f"pneucascade-cache-{os.getuid()}"
-    path.mkdir(parents=True, exist_ok=True)
-    return path
 
 
 def rk4_step_function(sim_ode: ca.Function, name: str = "pc_rk4") -> ca.Function:
@@ -57,30 +46,6 @@ def rk4_step_function(sim_ode: ca.Function, name: str = "pc_rk4") -> ca.Function
     k4 = sim_ode(x + h * k3, u, p)
     return ca.Function(name, [x, u, p, h], [x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)],
                        ["x", "u", "p", "h"], ["x_next"])
-
-
-def compile_shared(sources: dict[str, str], defines: dict[str, str], stem: str) -> Path:
-    """Compile C ``sources`` (file name -> text) into a cached shared library; return its path."""
-    cc = shutil.which("gcc") or shutil.which("cc")
-    if cc is None:
-        raise ToolMissingError("no C compiler found (install gcc): the co-simulation compiles the plant")
-    flags = list(CFLAGS) + [f"-D{k}={v}" for k, v in sorted(defines.items())]
-    digest = hashlib.sha256()
-    for fname in sorted(sources):
-        digest.update(fname.encode() + b"\0" + sources[fname].encode() + b"\0")
-    digest.update(" ".join(flags).encode())
-    out = cache_dir() / f"{stem}-{digest.hexdigest()[:20]}.so"
-    if out.exists():
-        return out
-    with tempfile.TemporaryDirectory(prefix="pneucascade-cc-") as tmp:
-        for fname, text in sources.items():
-            (Path(tmp) / fname).write_text(text)
-        c_files = [f for f in sorted(sources) if f.endswith(".c")]
-        tmp_out = Path(tmp) / "lib.so"
-        subprocess.run([cc, *flags, "-o", str(tmp_out), *c_files, "-lm"], cwd=tmp, check=True,
-                       capture_output=True, text=True)
-        os.replace(tmp_out, out) if out.parent == tmp_out.parent else shutil.move(str(tmp_out), str(out))
-    return out
 
 
 @dataclass(frozen=True)
@@ -122,7 +87,7 @@ class CompiledPlant:
         sources["plant_advance.c"] = (CSRC / "plant_advance.c").read_text()
         sources["loop.c"] = (CSRC / "loop.c").read_text()   # the compiled closed loop, cosim/cloop.py
         nx = sim_ode.size1_in(0)
-        lib_path = compile_shared(sources, {"PC_NX": str(nx)}, "plant")
+        lib_path = cached_library(sources, {"PC_NX": str(nx)}, "plant")
         self._lib = ctypes.CDLL(str(lib_path))
         self._lib.pc_advance.argtypes = (ctypes.c_void_p, ctypes.c_double, ctypes.c_void_p,
                                          ctypes.c_double, ctypes.c_int)

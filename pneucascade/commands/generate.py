@@ -18,7 +18,6 @@ folder: exit 1, naming every file that differs, is missing or is extra.
 
 from __future__ import annotations
 
-import subprocess
 import sys
 import tempfile
 from pathlib import Path
@@ -70,13 +69,13 @@ def _differences(fresh: Path, committed: Path) -> list[str]:
 
 def _generate(generate: Any, cfg: Any, out: Path) -> Any:
     """``generate(cfg, out)``, with a failing compiler turned into one line (nothing is written)."""
+    from pneucascade.codegen.build import ToolError
+
     try:
         return generate(cfg, out)
-    except subprocess.CalledProcessError as err:
-        detail = next((ln.strip() for ln in (err.stderr or "").splitlines() if "error" in ln), "") or \
-            f"exit code {err.returncode}"
-        raise UserError(f"{cfg.name}: the generated C does not compile ({Path(str(err.cmd[0])).name}: "
-                        f"{detail[:200]}); check the config's name and values") from None
+    except ToolError as err:   # str(err) is the wrapper's one line: "tool: first error line"
+        raise UserError(f"{cfg.name}: the generated C does not compile ({err}); "
+                        "check the config's name and values") from None
 
 
 def run(args: Any) -> int:
