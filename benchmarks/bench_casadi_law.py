@@ -5,7 +5,7 @@ anti-windup and clamp, discrete H-infinity, velocity filter, feedback linearizat
 with state hold, singular guard - written as one CasADi SX expression of (state, position, p1,
 p2, ref[HORIZON]) -> (valve_voltage, dp_ref, u_aux, status, state+), branches as ``if_else``,
 and emitted by ``casadi.CodeGenerator`` (casadi_real = the config's precision). It is fed the
-same recorded closed-loop sequence as benchmarks/bench_codegen.py (codegen.replay) and counted
+same recorded closed-loop sequence as benchmarks/bench_codegen.py (tests/support/replay.py) and counted
 by valgrind callgrind inside the CasADi function, callees included.
 
 Check: the SX function, evaluated in float64 on that sequence, gives the same valve voltages as
@@ -26,6 +26,8 @@ import casadi as ca
 import numpy as np
 
 REPO = Path(__file__).resolve().parent.parent
+if str(REPO) not in sys.path:   # tests.support (the replay harness) is imported from the checkout
+    sys.path.insert(0, str(REPO))
 CONFIGS = ("paper_rodless", "paper_double_acting")
 STEPS = 400
 
@@ -164,8 +166,8 @@ def callgrind_per_call(exe: Path, function: str, calls: int) -> float:
 
 
 def bench_config(name: str, tmp: Path) -> dict:
-    from pneucascade.codegen import replay
-    from pneucascade.codegen.harness import prepare
+    from tests.support import replay
+    from tests.support.harness import prepare
 
     p = prepare(REPO / "configs" / f"{name}.toml", tmp)
     spec, plant = p.spec, p.plant

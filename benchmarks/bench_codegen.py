@@ -6,7 +6,7 @@ GPC call, and the Cortex-M4F sizes of the float build.
     .venv/bin/python benchmarks/bench_codegen.py [CONFIG ...] [--json FILE]
 
 Each count is collected inside the step function (callees included: the CasADi law) over a
-recorded closed-loop sequence (codegen.replay, every ref[i] = the current set-point, as
+recorded closed-loop sequence (tests/support/replay.py, every ref[i] = the current set-point, as
 recorded), one callgrind profile per call. Two numbers per implementation: the mean over all calls (the GPC runs on every
 INNER_RATE_MULTIPLE-th call only), and the worst call that runs the GPC.
 """
@@ -27,8 +27,9 @@ import numpy as np
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from pneucascade.codegen import build, harness, replay  # noqa: E402
+from pneucascade.codegen import build  # noqa: E402
 from pneucascade.codegen.render import render  # noqa: E402
+from tests.support import TEMPLATES, harness, replay  # noqa: E402
 
 STEPS = 400
 
@@ -95,7 +96,7 @@ def bench_config(config: Path, tmp: Path) -> dict:
     ctx = dict(name=spec.name, uname=spec.uname, positions=list(rec.position), p1=list(rec.p1),
                p2=list(rec.p2), setpoints=list(rec.setpoint))
     main = tmp / "bench_main.c"
-    main.write_text(render("bench_main.c.j2", spec.precision, **ctx))
+    main.write_text(render("bench_main.c.j2", spec.precision, template_dir=TEMPLATES, **ctx))
     sf_ctx = {k: getattr(spec, k) for k in spec.__dataclass_fields__}
     from pneucascade.synthesis.gpc import filtered_prediction
 
@@ -106,7 +107,7 @@ def bench_config(config: Path, tmp: Path) -> dict:
     pad = (lambda rows, n: [list(r) + [0.0] * (n - len(r)) for r in rows])
     sf_ctx.update(fm=pad(fs, ny), gp=pad(gs, nu), k=list(g.K), tf=t, t_sum=float(np.sum(g.t_filter)),
                   u_scale=g.u_scale, hinf_order=spec.hinf_order)
-    (tmp / "bench_straightforward.c").write_text(render("bench_straightforward.c.j2", spec.precision, **sf_ctx))
+    (tmp / "bench_straightforward.c").write_text(render("bench_straightforward.c.j2", spec.precision, template_dir=TEMPLATES, **sf_ctx))
     gen = p.gen_dir.resolve()
     flags = [*build.STRICT_FLAGS, "-O2", "-I", str(gen), "-I", str(tmp)]
     gen_exe, sf_exe = tmp / "bench_generated", tmp / "bench_straightforward"

@@ -45,11 +45,12 @@ def c_number(value: float, precision: Precision) -> str:
     return text + ("f" if precision == "float" else "")
 
 
-@lru_cache(maxsize=4)
-def environment(precision: Precision) -> jinja2.Environment:
-    """The template environment for one precision; filter ``c`` formats a number."""
+@lru_cache(maxsize=8)
+def environment(precision: Precision, template_dir: Path = TEMPLATES) -> jinja2.Environment:
+    """The template environment for one precision; filter ``c`` formats a number. ``template_dir``
+    is codegen/templates/ for the shipped templates (the test harnesses pass their own folder)."""
     env = jinja2.Environment(
-        loader=jinja2.FileSystemLoader(str(TEMPLATES)),
+        loader=jinja2.FileSystemLoader(str(template_dir)),
         undefined=jinja2.StrictUndefined,
         keep_trailing_newline=True,
         trim_blocks=True,
@@ -60,6 +61,6 @@ def environment(precision: Precision) -> jinja2.Environment:
     return env
 
 
-def render(template: str, number_precision: Precision, **context: Any) -> str:
-    """Render ``templates/<template>`` with ``context``."""
-    return environment(number_precision).get_template(template).render(**context)
+def render(template: str, number_precision: Precision, *, template_dir: Path = TEMPLATES, **context: Any) -> str:
+    """Render ``<template_dir>/<template>`` (default codegen/templates/) with ``context``."""
+    return environment(number_precision, template_dir).get_template(template).render(**context)

@@ -11,7 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from pneucascade.codegen import build, harness
+from pneucascade.codegen import build
+from tests.support import harness
 
 from conftest import CONFIGS, REPO, require_tool
 

@@ -16,10 +16,11 @@ import math
 import numpy as np
 import pytest
 
-from pneucascade.codegen import build, harness
+from pneucascade.codegen import build
+from tests.support import harness
 from pneucascade.codegen.ctypes_binding import Controller
 from pneucascade.codegen.reference import ReferenceController
-from pneucascade.codegen.replay import record_closed_loop
+from tests.support.replay import record_closed_loop
 from pneucascade.codegen.spec import STATUS_BAD_INPUT, STATUS_REF_LIMITED, STATUS_SATURATED, STATUS_SINGULAR
 
 from conftest import CONFIGS, require_tool

@@ -9,7 +9,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pneucascade.codegen import build, harness, replay
+from pneucascade.codegen import build
+from tests.support import harness, replay
 from pneucascade.codegen.reference import ReferenceController
 
 from conftest import CONFIGS, require_tool

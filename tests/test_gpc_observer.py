@@ -17,7 +17,8 @@ import math
 import numpy as np
 import pytest
 
-from pneucascade.codegen import build, harness
+from pneucascade.codegen import build
+from tests.support import harness
 from pneucascade.codegen.ctypes_binding import Controller
 from pneucascade.codegen.reference import ReferenceController
 from pneucascade.codegen.spec import STATUS_BAD_INPUT

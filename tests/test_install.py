@@ -19,6 +19,33 @@ import pytest
 from conftest import REPO
 
 STAGES = ("model", "synthesis", "codegen", "cosim")
+# repository folder -> its place inside the installed pneucascade/ (pyproject.toml's package-dir)
+PACKAGE_DIRS = {"pneucascade": "", "model": "model/", "synthesis": "synthesis/", "codegen": "codegen/",
+                "cosim": "cosim/"}
+# what only the tests and benchmarks use (tests/support/), as it was once named inside codegen/
+TEST_ONLY = {"codegen/replay.py", "codegen/harness.py", "codegen/templates/replay_main.c.j2",
+             "codegen/templates/bench_main.c.j2", "codegen/templates/bench_straightforward.c.j2"}
+
+
+def _shipped_files() -> set[str]:
+    """The tracked files of the package folders, as paths inside the installed pneucascade/."""
+    out = subprocess.run(["git", "ls-files", "-z", *PACKAGE_DIRS], cwd=REPO, capture_output=True, text=True,
+                         check=True).stdout
+    files = set()
+    for name in filter(None, out.split("\0")):
+        folder, _, rest = name.partition("/")
+        files.add(PACKAGE_DIRS[folder] + rest)
+    return files
+
+
+def test_test_machinery_lives_outside_the_package() -> None:
+    """The files the wheel must not hold exist in tests/support/, and none is tracked in a package folder."""
+    for name in TEST_ONLY:
+        moved = REPO / "tests" / "support" / Path(name).relative_to("codegen")
+        assert moved.is_file(), moved
+    assert not TEST_ONLY & _shipped_files()
+    # the check can fail: a test-only path under a package folder maps onto a TEST_ONLY name
+    assert PACKAGE_DIRS["codegen"] + "replay.py" in TEST_ONLY
 
 
 def _site_packages(python: Path) -> Path:
@@ -58,6 +85,13 @@ def test_fresh_venv_imports_the_package(tmp_path: Path, editable: bool) -> None:
         for data in ("codegen/templates/source.c.j2", "codegen/support/startup_m4.c", "cosim/csrc/loop.c",
                      "commands/generate.py"):
             assert (pkg / data).is_file(), data
+        # exactly the tracked files of the package folders are installed: no test or benchmark
+        # machinery (issue 12, item 4), nothing left out
+        installed = {p.relative_to(pkg).as_posix() for p in pkg.rglob("*")
+                     if p.is_file() and "__pycache__" not in p.parts}
+        assert installed == _shipped_files(), (sorted(installed - _shipped_files()),
+                                                sorted(_shipped_files() - installed))
+        assert not installed & TEST_ONLY, sorted(installed & TEST_ONLY)
 
     probe = ("import importlib, pneucascade; "
              "mods = [importlib.import_module('pneucascade.' + s) for s in %r]; "

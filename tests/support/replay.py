@@ -1,9 +1,10 @@
-"""Recorded input sequences for the generated controller, and the C main that replays them.
+"""Recorded input sequences for the generated controller, and the C main that replays them
+(test and benchmark machinery; not part of the shipped package).
 
 :func:`record_closed_loop` runs the Python reference controller against the model's design ODE
 (fitted valve, eq. 5 mechanics, RK4) through set-point steps and records what the controller
 saw: position [load unit], p1, p2 [Pa] and the set-point. :func:`replay_main_source` renders
-``templates/replay_main.c.j2``, a main that feeds that sequence to NAME_step and prints every
+``tests/support/templates/replay_main.c.j2``, a main that feeds that sequence to NAME_step and prints every
 output's IEEE bits, for the emulated Cortex-M4 and the host.
 """
 
@@ -15,9 +16,11 @@ from typing import Any
 
 import numpy as np
 
-from .reference import ReferenceController
-from .render import render
-from .spec import ControllerSpec
+from pneucascade.codegen.reference import ReferenceController
+from pneucascade.codegen.render import render
+from pneucascade.codegen.spec import ControllerSpec
+
+from . import TEMPLATES
 
 _LINE = re.compile(r"[0-9a-f]{8}( [0-9a-f]{8}){3}")
 
@@ -67,7 +70,7 @@ def as_float32(rec: Recording) -> Recording:
 
 def replay_main_source(spec: ControllerSpec, rec: Recording) -> str:
     """C source of the replay main (float literals: the float build's exact inputs)."""
-    return render("replay_main.c.j2", "float", name=spec.name, uname=spec.uname,
+    return render("replay_main.c.j2", "float", template_dir=TEMPLATES, name=spec.name, uname=spec.uname,
                   positions=list(rec.position), p1=list(rec.p1), p2=list(rec.p2), setpoints=list(rec.setpoint))
 
 

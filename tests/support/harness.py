@@ -1,5 +1,6 @@
-"""One call that readies a generated controller for tests, benchmarks and co-simulation:
-config -> real model and synthesis -> generated folder -> spec (the numbers it embeds)."""
+"""One call that readies a generated controller for tests and benchmarks (not part of the
+shipped package): config -> real model and synthesis -> generated folder -> spec (the numbers it
+embeds)."""
 
 from __future__ import annotations
 
@@ -7,9 +8,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from pneucascade.codegen.generate import generate
+from pneucascade.codegen.spec import ControllerSpec, controller_spec
 from pneucascade.config import Config, load_config
-from .generate import generate
-from .spec import ControllerSpec, controller_spec
 
 
 @dataclass(frozen=True)
