@@ -3,6 +3,14 @@
 * Item 5: no module of the shipped package is longer than about 400 lines.
 * Item 1: one step-response implementation, pneucascade/step_response.py; the synthesis's linear
   simulation and the co-simulation's metrics call it and compute no crossing of their own.
+* Item 2: one compiler wrapper, codegen/build.py: no other package module runs a process
+  (``subprocess``, ``os.system``, ``os.popen``) or looks a tool up (``shutil.which``).
+* Item 3: one cache, codegen/cache.py: no other module names its location
+  (``PNEUCASCADE_CACHE``) or defines a cache folder of its own; only the wrapper and the cache
+  module write into it.
+* Item 8: typed hand-offs: no dataclass field of the package is annotated ``Any``, and
+  ``Synthesis``'s fields resolve to the stages' own classes.
+* Item 7 (no import cycle) is tests/test_import_cycles.py.
 * Item 6: one import style. A module imports another folder's code absolutely
   (``from pneucascade.config import ...``), never by climbing out of its own folder
   (``from ..config import ...``); it imports a module of its own folder relatively
@@ -129,3 +137,95 @@ def test_the_step_response_check_can_fail(tmp_path):
     copy = tmp_path / "linear_sim.py"
     copy.write_text("def edge_metrics(t, y):\n    above90 = np.nonzero(seg >= 0.9)[0]\n")
     assert len(_step_metric_problems([copy])) == 2
+
+
+COMPILER_WRAPPER = REPO / "codegen" / "build.py"
+CACHE = REPO / "codegen" / "cache.py"
+
+
+def _process_problems(paths: list[Path]) -> list[str]:
+    """Modules other than the compiler wrapper that start a process or look up a tool."""
+    bad = []
+    for path in paths:
+        if path == COMPILER_WRAPPER:
+            continue
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Import) and any(a.name == "subprocess" for a in node.names) or \
+                    isinstance(node, ast.ImportFrom) and node.module == "subprocess":
+                bad.append(f"{path.name}:{node.lineno}: imports subprocess")
+            elif isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and \
+                    (node.value.id, node.attr) in {("shutil", "which"), ("os", "system"), ("os", "popen")}:
+                bad.append(f"{path.name}:{node.lineno}: {node.value.id}.{node.attr}")
+    return bad
+
+
+def test_one_compiler_wrapper():
+    problems = _process_problems(sorted(_package_modules()))
+    assert not problems, problems
+
+
+def test_the_compiler_wrapper_check_can_fail(tmp_path):
+    mod = tmp_path / "plant.py"
+    mod.write_text("import shutil\nimport subprocess\ncc = shutil.which('gcc')\nsubprocess.run([cc])\n")
+    assert len(_process_problems([mod])) == 2
+
+
+def _cache_problems(paths: list[Path]) -> list[str]:
+    bad = []
+    for path in paths:
+        if path == CACHE:
+            continue
+        text = path.read_text(encoding="utf-8")
+        if "PNEUCASCADE_CACHE" in text or "pneucascade-cache" in text or "def cache_dir" in text:
+            bad.append(f"{path.name}: a cache location of its own")
+        if "cache_dir()" in text and path != COMPILER_WRAPPER:
+            bad.append(f"{path.name}: writes into the cache itself (go through codegen.cache or codegen.build)")
+    return bad
+
+
+def test_one_cache():
+    problems = _cache_problems(sorted(_package_modules()))
+    assert not problems, problems
+    # the documented location is the one the code uses
+    doc = (REPO / "docs" / "architecture.md").read_text(encoding="utf-8")
+    assert "PNEUCASCADE_CACHE" in doc and "pneucascade-cache-" in doc and "codegen/cache.py" in doc
+
+
+def test_the_cache_check_can_fail(tmp_path):
+    mod = tmp_path / "plant.py"
+    mod.write_text("def cache_dir():\n    return os.environ.get('PNEUCASCADE_CACHE')\nout = cache_dir() / 'x.so'\n")
+    assert len(_cache_problems([mod])) == 2
+
+
+def _any_fields(path: Path) -> list[str]:
+    """``name: Any`` (or ``Any | None``...) fields of the dataclasses in ``path``."""
+    bad = []
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.ClassDef) and any("dataclass" in ast.unparse(d) for d in node.decorator_list):
+            for item in node.body:
+                if isinstance(item, ast.AnnAssign) and re.search(r"\bAny\b", ast.unparse(item.annotation)):
+                    bad.append(f"{path.name}:{item.lineno}: {node.name}.{ast.unparse(item.target)}")
+    return bad
+
+
+def test_hand_offs_are_typed():
+    bad = [b for p in sorted(_package_modules()) for b in _any_fields(p)]
+    assert not bad, bad
+    import typing
+
+    from pneucascade.synthesis.cascade import CascadeModel
+    from pneucascade.synthesis.gpc import GpcDesign
+    from pneucascade.synthesis.hinf import HinfDesign
+    from pneucascade.synthesis.pipeline import Synthesis
+
+    hints = typing.get_type_hints(Synthesis, localns={"HinfDesign": HinfDesign, "CascadeModel": CascadeModel,
+                                                      "GpcDesign": GpcDesign})
+    assert hints["hinf"] is HinfDesign and hints["cascade"] is CascadeModel and hints["gpc"] is GpcDesign
+    assert hints["gpc_payload"] == tuple[GpcDesign, ...]
+
+
+def test_the_typed_hand_off_check_can_fail(tmp_path):
+    mod = tmp_path / "pipeline.py"
+    mod.write_text("@dataclass(frozen=True)\nclass S:\n    hinf: Any  # HinfDesign\n    n: int\n")
+    assert _any_fields(mod) == ["pipeline.py:3: S.hinf"]
