@@ -68,10 +68,10 @@
  * output u_aux [N/s] (paper sign convention): x+ = Ad x + Bd e, u_aux = Cd x + Dd e.
  * Ad is row-major. */
 static const paper_double_acting_real_t paper_double_acting_hinf_ad[1] = {
-PAPER_DOUBLE_ACTING_K(0.859158933f)
+PAPER_DOUBLE_ACTING_K(0.859158993f)
 };
-static const paper_double_acting_real_t paper_double_acting_hinf_bd[1] = { PAPER_DOUBLE_ACTING_K(-0.0144983316f) };
-static const paper_double_acting_real_t paper_double_acting_hinf_cd[1] = { PAPER_DOUBLE_ACTING_K(13.1555986f) };
+static const paper_double_acting_real_t paper_double_acting_hinf_bd[1] = { PAPER_DOUBLE_ACTING_K(-0.0144983307f) };
+static const paper_double_acting_real_t paper_double_acting_hinf_cd[1] = { PAPER_DOUBLE_ACTING_K(13.1555967f) };
 #define PAPER_DOUBLE_ACTING_HINF_DD PAPER_DOUBLE_ACTING_K(-145.728058f)
 
 /* GPC, safe fixed-coefficient form (synthesis/gpc.py), in load units and N:
@@ -104,7 +104,7 @@ static const paper_double_acting_real_t paper_double_acting_gpc_ke_tab[3][PAPER_
         PAPER_DOUBLE_ACTING_K(27.5469589f),
         PAPER_DOUBLE_ACTING_K(16.2365532f),
         PAPER_DOUBLE_ACTING_K(6.97614002f),
-        PAPER_DOUBLE_ACTING_K(-0.142163873f),
+        PAPER_DOUBLE_ACTING_K(-0.142163888f),
         PAPER_DOUBLE_ACTING_K(-5.18698692f),
         PAPER_DOUBLE_ACTING_K(-8.35011578f),
         PAPER_DOUBLE_ACTING_K(-9.90650749f),
@@ -137,7 +137,7 @@ static const paper_double_acting_real_t paper_double_acting_gpc_ke_tab[3][PAPER_
         PAPER_DOUBLE_ACTING_K(-0.114299312f)
     },
     {
-        PAPER_DOUBLE_ACTING_K(98.2288284f),
+        PAPER_DOUBLE_ACTING_K(98.2288361f),
         PAPER_DOUBLE_ACTING_K(43.5392685f),
         PAPER_DOUBLE_ACTING_K(55.8566399f),
         PAPER_DOUBLE_ACTING_K(68.955925f),
@@ -184,7 +184,7 @@ static const paper_double_acting_real_t paper_double_acting_gpc_ke_tab[3][PAPER_
         PAPER_DOUBLE_ACTING_K(1.0192647f),
         PAPER_DOUBLE_ACTING_K(0.659343421f),
         PAPER_DOUBLE_ACTING_K(0.335829228f),
-        PAPER_DOUBLE_ACTING_K(0.0705407932f),
+        PAPER_DOUBLE_ACTING_K(0.0705407858f),
         PAPER_DOUBLE_ACTING_K(-0.124136984f),
         PAPER_DOUBLE_ACTING_K(-1.81593692f)
     },
@@ -250,7 +250,7 @@ static const paper_double_acting_real_t paper_double_acting_gpc_c_tab[3][4] = {
     { PAPER_DOUBLE_ACTING_K(68404.8828f), PAPER_DOUBLE_ACTING_K(-124196.031f), PAPER_DOUBLE_ACTING_K(71650.0156f), PAPER_DOUBLE_ACTING_K(-13364.4492f) }
 };
 static const paper_double_acting_real_t paper_double_acting_gpc_r_tab[3][3] = {
-    { PAPER_DOUBLE_ACTING_K(0.540687025f), PAPER_DOUBLE_ACTING_K(-0.226180747f), PAPER_DOUBLE_ACTING_K(-0.0176547077f) },
+    { PAPER_DOUBLE_ACTING_K(0.540687025f), PAPER_DOUBLE_ACTING_K(-0.226180747f), PAPER_DOUBLE_ACTING_K(-0.0176547095f) },
     { PAPER_DOUBLE_ACTING_K(0.461943746f), PAPER_DOUBLE_ACTING_K(-0.195585132f), PAPER_DOUBLE_ACTING_K(-0.0143133979f) },
     { PAPER_DOUBLE_ACTING_K(0.415910393f), PAPER_DOUBLE_ACTING_K(-0.177368701f), PAPER_DOUBLE_ACTING_K(-0.0124748331f) }
 };
@@ -281,24 +281,24 @@ static int paper_double_acting_law_and_gain_sx(const casadi_real** arg, casadi_r
   a03=(a03+a05);
   a03=(a02/a03);
   a05=((casadi_real)8.4148707500000004e+04);
-  a06=-((casadi_real)7.6112625170436030e-02);
+  a06=-((casadi_real)7.6112625170414089e-02);
   a07=arg[2]? arg[2][0] : 0;
   a08=((casadi_real)700000.);
   a09=(a07/a08);
   a10=(a06*a09);
-  a11=((casadi_real)2.0779539176588557e-01);
+  a11=((casadi_real)2.0779539176582212e-01);
   a10=(a10+a11);
   a10=(a10*a09);
-  a12=-((casadi_real)2.1924796994503895e-01);
+  a12=-((casadi_real)2.1924796994497089e-01);
   a10=(a10+a12);
   a10=(a10*a09);
-  a13=((casadi_real)1.0843106433365249e-01);
+  a13=((casadi_real)1.0843106433361922e-01);
   a10=(a10+a13);
   a10=(a10*a09);
-  a14=-((casadi_real)2.7798700104969074e-02);
+  a14=-((casadi_real)2.7798700104961809e-02);
   a10=(a10+a14);
   a10=(a10*a09);
-  a15=((casadi_real)4.7077911227489007e-03);
+  a15=((casadi_real)4.7077911227483404e-03);
   a10=(a10+a15);
   a10=(a05*a10);
   a16=arg[1]? arg[1][0] : 0;
@@ -333,21 +333,21 @@ static int paper_double_acting_law_and_gain_sx(const casadi_real** arg, casadi_r
   a06=(a07*a06);
   a10=(a10+a06);
   a00=(a00-a10);
-  a10=-((casadi_real)3.6450495031140742e-02);
+  a10=-((casadi_real)3.6450495031140229e-02);
   a06=(a10*a09);
-  a17=((casadi_real)8.3248696212915849e-02);
+  a17=((casadi_real)8.3248696212914794e-02);
   a06=(a06+a17);
   a06=(a06*a09);
-  a16=-((casadi_real)6.8115738507021364e-02);
+  a16=-((casadi_real)6.8115738507020920e-02);
   a06=(a06+a16);
   a06=(a06*a09);
-  a15=((casadi_real)2.0320588655422835e-02);
+  a15=((casadi_real)2.0320588655423098e-02);
   a06=(a06+a15);
   a06=(a06*a09);
-  a14=((casadi_real)1.5811271423424710e-03);
+  a14=((casadi_real)1.5811271423421477e-03);
   a06=(a06+a14);
   a06=(a06*a09);
-  a09=((casadi_real)1.9023772477927746e-03);
+  a09=((casadi_real)1.9023772477928678e-03);
   a06=(a06+a09);
   a06=(a05*a06);
   a03=(a03*a06);

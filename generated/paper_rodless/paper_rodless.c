@@ -68,10 +68,10 @@
  * output u_aux [Pa/s] (paper sign convention): x+ = Ad x + Bd e, u_aux = Cd x + Dd e.
  * Ad is row-major. */
 static const paper_rodless_real_t paper_rodless_hinf_ad[1] = {
-PAPER_RODLESS_K(0.859158933f)
+PAPER_RODLESS_K(0.859158993f)
 };
-static const paper_rodless_real_t paper_rodless_hinf_bd[1] = { PAPER_RODLESS_K(-0.0144983316f) };
-static const paper_rodless_real_t paper_rodless_hinf_cd[1] = { PAPER_RODLESS_K(13.1555986f) };
+static const paper_rodless_real_t paper_rodless_hinf_bd[1] = { PAPER_RODLESS_K(-0.0144983307f) };
+static const paper_rodless_real_t paper_rodless_hinf_cd[1] = { PAPER_RODLESS_K(13.1555967f) };
 #define PAPER_RODLESS_HINF_DD PAPER_RODLESS_K(-145.728058f)
 
 /* GPC, safe fixed-coefficient form (synthesis/gpc.py), in load units and Pa:
@@ -99,7 +99,7 @@ static const paper_rodless_real_t paper_rodless_gpc_ke_tab[3][PAPER_RODLESS_HORI
         PAPER_RODLESS_K(124004.805f),
         PAPER_RODLESS_K(107883.391f),
         PAPER_RODLESS_K(90044.2812f),
-        PAPER_RODLESS_K(71670.7969f),
+        PAPER_RODLESS_K(71670.7891f),
         PAPER_RODLESS_K(53828.0742f),
         PAPER_RODLESS_K(37387.7109f),
         PAPER_RODLESS_K(22986.2266f),
@@ -115,7 +115,7 @@ static const paper_rodless_real_t paper_rodless_gpc_ke_tab[3][PAPER_RODLESS_HORI
         PAPER_RODLESS_K(-6737.26025f),
         PAPER_RODLESS_K(-4533.12842f),
         PAPER_RODLESS_K(-2508.64062f),
-        PAPER_RODLESS_K(-782.214233f),
+        PAPER_RODLESS_K(-782.214172f),
         PAPER_RODLESS_K(581.448059f),
         PAPER_RODLESS_K(1562.58386f),
         PAPER_RODLESS_K(2176.49194f),
@@ -172,14 +172,14 @@ static const paper_rodless_real_t paper_rodless_gpc_ke_tab[3][PAPER_RODLESS_HORI
         PAPER_RODLESS_K(-5033.47803f),
         PAPER_RODLESS_K(-3121.81665f),
         PAPER_RODLESS_K(-1426.14355f),
-        PAPER_RODLESS_K(-0.680801392f),
+        PAPER_RODLESS_K(-0.68079859f),
         PAPER_RODLESS_K(1126.64966f),
         PAPER_RODLESS_K(1949.73315f),
         PAPER_RODLESS_K(2479.79492f),
         PAPER_RODLESS_K(2741.29321f),
         PAPER_RODLESS_K(2768.42212f),
         PAPER_RODLESS_K(2602.30298f),
-        PAPER_RODLESS_K(2288.74072f),
+        PAPER_RODLESS_K(2288.74048f),
         PAPER_RODLESS_K(1876.21045f),
         PAPER_RODLESS_K(1413.65308f),
         PAPER_RODLESS_K(947.716675f),
@@ -213,7 +213,7 @@ static const paper_rodless_real_t paper_rodless_gpc_ke_tab[3][PAPER_RODLESS_HORI
         PAPER_RODLESS_K(22159.3691f),
         PAPER_RODLESS_K(12404.0127f),
         PAPER_RODLESS_K(4240.39551f),
-        PAPER_RODLESS_K(-2311.56006f),
+        PAPER_RODLESS_K(-2311.5603f),
         PAPER_RODLESS_K(-7300.91113f),
         PAPER_RODLESS_K(-10831.5723f),
         PAPER_RODLESS_K(-13048.0967f),
@@ -227,7 +227,7 @@ static const paper_rodless_real_t paper_rodless_gpc_ke_tab[3][PAPER_RODLESS_HORI
         PAPER_RODLESS_K(-4915.29004f),
         PAPER_RODLESS_K(-3060.39697f),
         PAPER_RODLESS_K(-1394.07129f),
-        PAPER_RODLESS_K(26.4832478f),
+        PAPER_RODLESS_K(26.4832516f),
         PAPER_RODLESS_K(1162.94421f),
         PAPER_RODLESS_K(1995.17871f),
         PAPER_RODLESS_K(2520.93188f),
@@ -245,12 +245,12 @@ static const paper_rodless_real_t paper_rodless_gpc_ke_tab[3][PAPER_RODLESS_HORI
  * increments are filtered, dtheta_f = dtheta / T and ddp_f = ddp / T, and c_dy, r act on those. */
 static const paper_rodless_real_t paper_rodless_gpc_t[2] = { PAPER_RODLESS_K(-1.20000005f), PAPER_RODLESS_K(0.360000014f) };
 static const paper_rodless_real_t paper_rodless_gpc_c_tab[3][4] = {
-    { PAPER_RODLESS_K(54541020.0f), PAPER_RODLESS_K(-97851120.0f), PAPER_RODLESS_K(55975184.0f), PAPER_RODLESS_K(-10367595.0f) },
+    { PAPER_RODLESS_K(54541024.0f), PAPER_RODLESS_K(-97851120.0f), PAPER_RODLESS_K(55975184.0f), PAPER_RODLESS_K(-10367595.0f) },
     { PAPER_RODLESS_K(71695632.0f), PAPER_RODLESS_K(-129587984.0f), PAPER_RODLESS_K(74525824.0f), PAPER_RODLESS_K(-13865147.0f) },
     { PAPER_RODLESS_K(86140888.0f), PAPER_RODLESS_K(-156448864.0f), PAPER_RODLESS_K(90277608.0f), PAPER_RODLESS_K(-16842054.0f) }
 };
 static const paper_rodless_real_t paper_rodless_gpc_r_tab[3][3] = {
-    { PAPER_RODLESS_K(0.532159269f), PAPER_RODLESS_K(-0.222900704f), PAPER_RODLESS_K(-0.0172810759f) },
+    { PAPER_RODLESS_K(0.532159269f), PAPER_RODLESS_K(-0.222900704f), PAPER_RODLESS_K(-0.0172810778f) },
     { PAPER_RODLESS_K(0.457446128f), PAPER_RODLESS_K(-0.193816274f), PAPER_RODLESS_K(-0.0141299935f) },
     { PAPER_RODLESS_K(0.412974179f), PAPER_RODLESS_K(-0.176198259f), PAPER_RODLESS_K(-0.0123604722f) }
 };
@@ -281,24 +281,24 @@ static int paper_rodless_law_and_gain_sx(const casadi_real** arg, casadi_real** 
   a05=(a02+a04);
   a05=(a01/a05);
   a06=((casadi_real)8.4148707500000004e+04);
-  a07=-((casadi_real)7.6112625170436030e-02);
+  a07=-((casadi_real)7.6112625170414089e-02);
   a08=arg[2]? arg[2][0] : 0;
   a09=((casadi_real)700000.);
   a10=(a08/a09);
   a11=(a07*a10);
-  a12=((casadi_real)2.0779539176588557e-01);
+  a12=((casadi_real)2.0779539176582212e-01);
   a11=(a11+a12);
   a11=(a11*a10);
-  a13=-((casadi_real)2.1924796994503895e-01);
+  a13=-((casadi_real)2.1924796994497089e-01);
   a11=(a11+a13);
   a11=(a11*a10);
-  a14=((casadi_real)1.0843106433365249e-01);
+  a14=((casadi_real)1.0843106433361922e-01);
   a11=(a11+a14);
   a11=(a11*a10);
-  a15=-((casadi_real)2.7798700104969074e-02);
+  a15=-((casadi_real)2.7798700104961809e-02);
   a11=(a11+a15);
   a11=(a11*a10);
-  a16=((casadi_real)4.7077911227489007e-03);
+  a16=((casadi_real)4.7077911227483404e-03);
   a11=(a11+a16);
   a11=(a06*a11);
   a17=arg[1]? arg[1][0] : 0;
@@ -328,21 +328,21 @@ static int paper_rodless_law_and_gain_sx(const casadi_real** arg, casadi_real** 
   a07=(a01*a07);
   a11=(a11-a07);
   a00=(a00-a11);
-  a11=-((casadi_real)3.6450495031140742e-02);
+  a11=-((casadi_real)3.6450495031140229e-02);
   a07=(a11*a10);
-  a02=((casadi_real)8.3248696212915849e-02);
+  a02=((casadi_real)8.3248696212914794e-02);
   a07=(a07+a02);
   a07=(a07*a10);
-  a16=-((casadi_real)6.8115738507021364e-02);
+  a16=-((casadi_real)6.8115738507020920e-02);
   a07=(a07+a16);
   a07=(a07*a10);
-  a17=((casadi_real)2.0320588655422835e-02);
+  a17=((casadi_real)2.0320588655423098e-02);
   a07=(a07+a17);
   a07=(a07*a10);
-  a15=((casadi_real)1.5811271423424710e-03);
+  a15=((casadi_real)1.5811271423421477e-03);
   a07=(a07+a15);
   a07=(a07*a10);
-  a10=((casadi_real)1.9023772477927746e-03);
+  a10=((casadi_real)1.9023772477928678e-03);
   a07=(a07+a10);
   a07=(a06*a07);
   a05=(a05*a07);
