@@ -33,7 +33,9 @@ from pneucascade.config import Config, config_hash
 from pneucascade.errors import ToolMissingError
 
 CSRC = Path(__file__).resolve().parent / "csrc"
-CFLAGS = ("-O2", "-std=c99", "-fPIC", "-shared")
+# -fno-math-errno lets gcc inline sqrt (no errno to set): same IEEE results, about 7 % fewer
+# instructions per RK4 step (callgrind, docs/campaigns.md)
+CFLAGS = ("-O2", "-fno-math-errno", "-std=c99", "-fPIC", "-shared")
 
 
 def cache_dir() -> Path:
@@ -45,7 +47,11 @@ def cache_dir() -> Path:
 
 
 def rk4_step_function(sim_ode: ca.Function, name: str = "pc_rk4") -> ca.Function:
-    """``name(x, u, p, h) -> x_next``: one classical RK4 step of ``sim_ode`` (CasADi SX)."""
+    """``name(x, u, p, h) -> x_next``: one classical RK4 step of ``sim_ode`` (CasADi SX).
+
+    Built with CasADi's common-subexpression elimination (``cse``): the four stages share the
+    valve's edge flows, which the supply meter and the chambers also share; 2049 -> 1394
+    operations per step for the shipped configs, the same arithmetic on every value kept."""
     nx = sim_ode.size1_in(0)
     x = ca.SX.sym("x", nx)
     u = ca.SX.sym("u")
@@ -56,7 +62,7 @@ def rk4_step_function(sim_ode: ca.Function, name: str = "pc_rk4") -> ca.Function
     k3 = sim_ode(x + 0.5 * h * k2, u, p)
     k4 = sim_ode(x + h * k3, u, p)
     return ca.Function(name, [x, u, p, h], [x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)],
-                       ["x", "u", "p", "h"], ["x_next"])
+                       ["x", "u", "p", "h"], ["x_next"], {"cse": True})
 
 
 def compile_shared(sources: dict[str, str], defines: dict[str, str], stem: str) -> Path:
