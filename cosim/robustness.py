@@ -25,16 +25,15 @@ the goal when it is below :data:`GOAL_DEG`. A sample whose simulation fails (non
 state) counts as missing the goal, with its error recorded.
 
 Cost: the design, the compiled plant and the controller library are built once, in the parent;
-worker processes (``fork``) inherit them, so a sample costs one run of the loop: the compiled
-loop of :mod:`cosim.cloop`, as ``simulate`` runs it (about 0.03 s for the 8.5 s pulse).
+local worker processes (``fork``) inherit them, and each Dask worker builds them once on its
+first sample (:mod:`cosim.campaign`), so a sample costs one run of the loop: the compiled loop of
+:mod:`cosim.cloop`, as ``simulate`` runs it (about 0.02 s for the 8.5 s pulse).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-import multiprocessing as mp
-import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -43,6 +42,8 @@ from pathlib import Path
 import numpy as np
 
 from pneucascade.config import Config
+
+from .campaign import default_jobs
 
 GOAL_DEG = 1.0          # paper, section IV: "a precision better than 1 deg"
 SCENARIO = "pulse"      # Fig. 6, the pick-and-place motion
@@ -107,6 +108,7 @@ class RobustnessResult:
     jobs: int
     wall_seconds: float
     results: tuple[SampleResult, ...]
+    backend: str = "local"          # "local" (process pool) or the Dask scheduler's address
 
     @property
     def fraction_meeting_goal(self) -> float:
@@ -124,7 +126,7 @@ class RobustnessResult:
         return {"config": self.config_name, "scenario": self.scenario, "samples": len(self.results),
                 "goal_deg": self.goal_deg, "fraction_meeting_goal": self.fraction_meeting_goal,
                 "failed_simulations": self.failures, "precision_deg": self.precision_percentiles(),
-                "seed": self.seed, "jobs": self.jobs, "wall_seconds": self.wall_seconds,
+                "seed": self.seed, "jobs": self.jobs, "backend": self.backend, "wall_seconds": self.wall_seconds,
                 "ranges": dataclasses.asdict(RANGES)}
 
     def to_json(self) -> dict:
@@ -230,59 +232,50 @@ def run_sample(ctx: Context, s: Sample) -> SampleResult:
                         saturation_fraction=m.saturation_fraction, meets_goal=prec < GOAL_DEG)
 
 
-_CTX: Context | None = None  # the workers' shared context (inherited through fork)
+_CONTEXTS: dict[tuple[str, str], Context] = {}   # per process: (config hash, scenario) -> Context
 
 
-def _worker(s: Sample) -> SampleResult:
-    assert _CTX is not None
-    return run_sample(_CTX, s)
+def context(cfg: Config, scenario_name: str) -> Context:
+    """:func:`prepare`, once per process and config (a forked worker inherits the parent's)."""
+    from pneucascade.config import config_hash
+
+    key = (config_hash(cfg), scenario_name)
+    if key not in _CONTEXTS:
+        _CONTEXTS.clear()           # one config at a time per process: the libraries stay loaded
+        _CONTEXTS[key] = prepare(cfg, scenario_name)
+    return _CONTEXTS[key]
 
 
-def _init_worker(cfg: Config, scenario_name: str) -> None:
-    global _CTX
-    if _CTX is None:  # a spawned (not forked) worker builds its own
-        _CTX = prepare(cfg, scenario_name)
-
-
-def default_jobs() -> int:
-    """The local cores this process may use."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # pragma: no cover - not Linux
-        return os.cpu_count() or 1
+def sample_task(task: tuple[Config, str, Sample]) -> SampleResult:
+    """One campaign task (cosim/campaign.py): ``(cfg, scenario name, sample)`` -> its result."""
+    cfg, scenario_name, s = task
+    return run_sample(context(cfg, scenario_name), s)
 
 
 def run_robustness(cfg: Config, n_samples: int, *, seed: int = 0, jobs: int = 0,
                    progress: Callable[[int, int], None] | None = None,
-                   scenario_name: str = SCENARIO) -> RobustnessResult:
-    """Run ``n_samples`` perturbed testbeds over ``jobs`` processes (0: every local core).
+                   scenario_name: str = SCENARIO, scheduler: str | None = None) -> RobustnessResult:
+    """Run ``n_samples`` perturbed testbeds over ``jobs`` local processes (0: every local core), or
+    on the Dask cluster at ``scheduler`` (``HOST:PORT``; ``jobs`` is then the cluster's threads).
 
-    ``progress(done, total)`` is called after each finished sample.
+    ``progress(done, total)`` is called after each finished sample. The results depend only on
+    ``seed``, whichever backend ran them.
     """
-    global _CTX
-    jobs = jobs or default_jobs()
+    from .campaign import cluster_workers, run_tasks
+
     start = time.perf_counter()
-    _CTX = prepare(cfg, scenario_name)
+    if scheduler is None:
+        jobs = jobs or default_jobs()
+        context(cfg, scenario_name)     # built once here; the forked workers inherit it
+    else:
+        jobs = cluster_workers(scheduler)
     samples = draw_samples(n_samples, seed)
-    results: list[SampleResult] = []
-    try:
-        if jobs == 1 or n_samples == 1:
-            for s in samples:
-                results.append(run_sample(_CTX, s))
-                if progress:
-                    progress(len(results), n_samples)
-        else:
-            method = "fork" if "fork" in mp.get_all_start_methods() else "spawn"
-            with mp.get_context(method).Pool(jobs, initializer=_init_worker, initargs=(cfg, scenario_name)) as pool:
-                for r in pool.imap_unordered(_worker, samples, chunksize=max(1, min(8, n_samples // (4 * jobs)))):
-                    results.append(r)
-                    if progress:
-                        progress(len(results), n_samples)
-    finally:
-        _CTX = None
+    results = [r for _, r in run_tasks(sample_task, [(cfg, scenario_name, s) for s in samples],
+                                       scheduler=scheduler, jobs=jobs, progress=progress)]
     results.sort(key=lambda r: r.sample.index)
     return RobustnessResult(config_name=cfg.name, scenario=scenario_name, goal_deg=GOAL_DEG, seed=seed, jobs=jobs,
-                            wall_seconds=time.perf_counter() - start, results=tuple(results))
+                            wall_seconds=time.perf_counter() - start, results=tuple(results),
+                            backend=scheduler or "local")
 
 
 def histogram_png(result: RobustnessResult, path: Path) -> Path:

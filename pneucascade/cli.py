@@ -36,6 +36,13 @@ def _add_config(p: argparse.ArgumentParser, *, optional: bool = False, many: boo
                    help="override a config value, e.g. --set controller.gpc.lambda=1e-5 (repeatable)")
 
 
+def _add_engine(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--jobs", type=int, default=None, metavar="J",
+                   help="local worker processes, >= 1 (default: every local core; ignored with --scheduler)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run on the Dask cluster whose scheduler is at HOST:PORT (docs/campaigns.md)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="pneucascade", description=(
         "GPC / H-infinity cascade position control of pneumatic cylinders: symbolic model, "
@@ -108,11 +115,28 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, metavar="S",
                    help="seed of the perturbations and sensor noise (>= 0, default 0): the same seed gives "
                         "the same samples")
-    p.add_argument("--jobs", type=int, default=None, metavar="J",
-                   help="worker processes, >= 1 (default: every local core)")
+    _add_engine(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--out", metavar="DIR",
                    help="folder for NAME_robustness.png and NAME_robustness.json (created if missing)")
+
+    p = sub.add_parser("tune", help="search controller designs over a SPACE.toml, scored on the goal matrix",
+                       description="Seeded search (Latin hypercube, then a refinement around the best) over the "
+                       "design keys of SPACE.toml; each candidate is scored on the smooth-control goal matrix on "
+                       "the nominal plant and on N perturbed testbeds. Writes DIR/results.csv (appended as "
+                       "results arrive; a rerun with the same DIR resumes), DIR/pareto.csv and DIR/best.toml "
+                       "(docs/campaigns.md).")
+    _add_config(p)
+    p.add_argument("--space", required=True, metavar="SPACE.toml",
+                   help="the design keys and their ranges or choices (format in docs/campaigns.md)")
+    p.add_argument("--samples", type=int, default=20, metavar="N",
+                   help="perturbed testbeds per candidate (0 to 10000, default 20)")
+    p.add_argument("--budget", type=int, default=50, metavar="K",
+                   help="candidates in all (1 to 100000, default 50): 3/4 Latin hypercube, then refinement")
+    p.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the search and of the samples (>= 0)")
+    _add_engine(p)
+    p.add_argument("--out", required=True, metavar="DIR", help="campaign folder (created if missing)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
     return parser
 
 

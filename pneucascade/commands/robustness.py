@@ -1,6 +1,7 @@
-"""``pneucascade robustness CONFIG --samples N [--seed S] [--jobs J] [--json] [--out DIR]``.
+"""``pneucascade robustness CONFIG --samples N [--seed S] [--jobs J | --scheduler ADDRESS] [--json] [--out DIR]``.
 
-``--jobs`` is >= 1; without it every local core is used.
+``--jobs`` is >= 1; without it every local core is used. ``--scheduler HOST:PORT`` runs the
+samples on an existing Dask cluster instead (cosim/campaign.py, docs/campaigns.md).
 
 Monte-Carlo robustness of the generated cascade over perturbed testbeds (cosim/robustness.py):
 prints the fraction of samples meeting the paper's 1 deg precision goal. A progress bar goes to
@@ -49,12 +50,22 @@ class ProgressBar:
         self.stream.flush()
 
 
-def _check_args(args: Any) -> None:
-    if not 1 <= args.samples <= MAX_SAMPLES:
-        raise ConfigError("--samples", str(args.samples), f"must be an integer in [1, {MAX_SAMPLES}]")
+def check_engine_args(args: Any) -> None:
+    """``--jobs`` in [1, 4 x cores] and a ``--scheduler`` that looks like HOST:PORT."""
+    if args.scheduler is not None:
+        addr = args.scheduler.split("://", 1)[-1]
+        host, _, port = addr.rpartition(":")
+        if not host or not port.isdigit() or not 0 < int(port) < 65536:
+            raise ConfigError("--scheduler", args.scheduler, "must be HOST:PORT of a Dask scheduler, e.g. 127.0.0.1:8786")
     if args.jobs is not None and not 1 <= args.jobs <= 4 * (os.cpu_count() or 1):
         raise ConfigError("--jobs", str(args.jobs),
                           f"must be an integer in [1, {4 * (os.cpu_count() or 1)}] (omit it for every local core)")
+
+
+def _check_args(args: Any) -> None:
+    if not 1 <= args.samples <= MAX_SAMPLES:
+        raise ConfigError("--samples", str(args.samples), f"must be an integer in [1, {MAX_SAMPLES}]")
+    check_engine_args(args)
     if args.seed < 0:
         raise ConfigError("--seed", str(args.seed), "must be >= 0")
     if args.out:
@@ -87,14 +98,15 @@ def run(args: Any) -> int:
     from ..cosim.robustness import run_robustness
 
     res = run_robustness(cfg, args.samples, seed=args.seed, jobs=args.jobs or 0,
-                         progress=ProgressBar(f"robustness {cfg.name}"))
+                         progress=ProgressBar(f"robustness {cfg.name}"), scheduler=args.scheduler)
     written = _write_outputs(res, Path(args.out)) if args.out else []
     if args.json:
         print_json({**res.summary(), "files": [str(p) for p in written]})
         return 0
     s = res.summary()
     pct = s["precision_deg"]
-    print(f"{cfg.name}: {s['samples']} perturbed testbeds ({s['scenario']}), {s['jobs']} processes, "
+    where = "processes" if s["backend"] == "local" else f"Dask workers at {s['backend']}"
+    print(f"{cfg.name}: {s['samples']} perturbed testbeds ({s['scenario']}), {s['jobs']} {where}, "
           f"{s['wall_seconds']:.1f} s")
     print(f"  meet the {s['goal_deg']:g} deg precision goal: {100 * s['fraction_meeting_goal']:.1f} %")
     print(f"  precision [deg]: median {pct['p50']:.3g}, 5 % {pct['p5']:.3g}, 95 % {pct['p95']:.3g}; "
