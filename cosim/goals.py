@@ -99,17 +99,33 @@ class Score:
         return total
 
 
-def nominal_runs(cfg: Config):
-    """The goal matrix's runs of ``cfg`` on its nominal plant: {group: [Metrics, ...]}.
+def run_metrics(ctx, *, payload_kg: float = 0.0, untold_kg: float = 0.0):
+    """(Metrics, precision [deg]) of one pulse run in the robustness context ``ctx`` (the candidate's
+    design, generated C and compiled testbed, :func:`cosim.robustness.prepare`), with ``payload_kg``
+    told to the controller and ``untold_kg`` at the tip that it is not told; nominal otherwise.
+    The same run as ``simulate`` (tests/test_tune.py checks it), without building the testbed
+    again for each untold mass. Raises FloatingPointError on a non-finite plant state."""
+    from .loop import run_loop
+    from .metrics import compute_metrics
+    from .robustness import Sample, parameter_vector, precision_deg
 
-    Raises FloatingPointError when a run's plant state becomes non-finite."""
-    from .run import simulate, with_overrides
+    cfg, sc = ctx.cfg, ctx.scenario
+    p = parameter_vector(ctx, Sample(-1, untold_kg, 0.0, 1.0, 1.0, 1.0, 1.0, cfg.simulation.seed))
+    x0 = ctx.model.sim_rest_state(cfg, 0.0, p)
+    res = run_loop(cfg, ctx.plant, ctx.model.sim_ode, x0, p, sc, ctx.controller, ctx.sensors, cfg.simulation.seed,
+                   ctx.model.linearized_output, payload_kg=payload_kg)
+    m = compute_metrics(res.t, res.reference, res.theta, res.volts, cfg.valve.min_voltage_V, cfg.valve.max_voltage_V,
+                        sc.edges(), sc.plateau_starts(), preview_s=ctx.preview_s)
+    return m, precision_deg(res.t, res.reference, res.theta, sc.plateau_starts(), ctx.preview_s)
 
-    nominal = simulate(cfg, SCENARIO).metrics
-    told = [simulate(cfg, SCENARIO, payload_kg=kg).metrics for kg in TOLD_PAYLOADS_KG]
-    untold = [simulate(with_overrides(cfg, (f"plant.added_tip_mass_kg={kg!r}",), "tune"), SCENARIO).metrics
-              for kg in UNTOLD_PAYLOADS_KG]
-    return {"nominal": [nominal], "told": told, "untold": [nominal] + untold}
+
+def nominal_runs(ctx) -> tuple[dict, float]:
+    """The goal matrix's runs in ``ctx`` (see :func:`run_metrics`): ({group: [Metrics, ...]},
+    the nominal run's precision [deg])."""
+    nominal, precision = run_metrics(ctx)
+    told = [run_metrics(ctx, payload_kg=kg)[0] for kg in TOLD_PAYLOADS_KG]
+    untold = [run_metrics(ctx, untold_kg=kg)[0] for kg in UNTOLD_PAYLOADS_KG]
+    return {"nominal": [nominal], "told": told, "untold": [nominal] + untold}, precision
 
 
 def score(runs: dict, precisions_deg: list[float], nominal_precision_deg: float) -> Score:

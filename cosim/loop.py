@@ -154,7 +154,9 @@ def run_loop(cfg: Config, plant: CompiledPlant, sim_ode: ca.Function, x0: np.nda
     coord = angle_to_load(cfg)
     reference = scenario.reference(t)
     # plant parameters per sample: the scenario's tip mass on top of [plant].added_tip_mass_kg
-    tip = np.array([scenario.tip_mass(tk) for tk in t])
+    tip = np.zeros(n)      # scenario.tip_mass(t) on the grid, summed in the same order (same floats)
+    for t0, m in scenario.tip_mass_events:
+        tip = tip + np.where(t >= t0 - 1e-12, m, 0.0)
     params = np.repeat(p_nominal[None, :].astype(float), n, axis=0)
     params[:, 0] += tip + payload_kg
     faulty = faults is not None and faults.active

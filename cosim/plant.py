@@ -33,9 +33,10 @@ from pneucascade.config import Config, config_hash
 from pneucascade.errors import ToolMissingError
 
 CSRC = Path(__file__).resolve().parent / "csrc"
-# -fno-math-errno lets gcc inline sqrt (no errno to set): same IEEE results, about 7 % fewer
-# instructions per RK4 step (callgrind, docs/campaigns.md)
-CFLAGS = ("-O2", "-fno-math-errno", "-std=c99", "-fPIC", "-shared")
+# -fno-math-errno lets gcc inline sqrt (no errno to set), -fno-semantic-interposition lets it
+# inline CasADi's small helpers (casadi_sq, casadi_fmax) that -fPIC would call through the PLT:
+# the same IEEE operations, about 25 % fewer instructions per RK4 step (callgrind, docs/campaigns.md)
+CFLAGS = ("-O2", "-fno-math-errno", "-fno-semantic-interposition", "-std=c99", "-fPIC", "-shared")
 
 
 def cache_dir() -> Path:

@@ -105,10 +105,8 @@ def evaluate(task: CandidateTask) -> list[dict]:
     except Exception as err:  # noqa: BLE001 - any failure of synthesis or generation is recorded, the search goes on
         return [dict(summary, status="synthesis-failed", reason=_reason(err))]
     try:
-        runs = nominal_runs(cand)
         ctx = prepare(cand)
-        nominal = Sample(-1, 0.0, 0.0, 1.0, 1.0, 1.0, 1.0, cand.simulation.seed)
-        nominal_precision = run_sample(ctx, nominal).precision_deg
+        runs, nominal_precision = nominal_runs(ctx)
         rows, precisions = [], []
         for s in task.samples:
             r = run_sample(ctx, s)

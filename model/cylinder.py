@@ -18,6 +18,8 @@ Testbed parameter vector ``p`` (plant deviations, see :data:`SIM_PARAMETERS`):
 
 from __future__ import annotations
 
+import functools
+
 import casadi as ca
 import numpy as np
 
@@ -102,14 +104,23 @@ def build_sim_ode(cfg: Config) -> ca.Function:
     c = cfg.cylinder
     v1 = ca.fmax(v1, MIN_VOLUME_FRACTION * dead_scale * c.dead_volume_1_m3)
     v2 = ca.fmax(v2, MIN_VOLUME_FRACTION * dead_scale * c.dead_volume_2_m3)
-    q1, q2 = valve.chamber_mass_flows(cfg, spool[0], p1, p2, p_supply, flow_scale)
+    # "ordered" edges: the same values at half the operations (the simulation takes no derivatives)
+    q1, q2 = valve.chamber_mass_flows(cfg, spool[0], p1, p2, p_supply, flow_scale, form="ordered")
     dp1 = chamber.pressure_rate(p1, v1, a1 * sdot, q1, **_air(cfg))
     dp2 = chamber.pressure_rate(p2, v2, -a2 * sdot, q2, **_air(cfg))
     tip = cfg.load.tip_mass_kg + added_mass
     sddot = mechanics.sim_acceleration(cfg, s, sdot, p1, p2, tip_mass_kg=tip, friction_scale=fric)
-    air = valve.supply_mass_flow(cfg, spool[0], p1, p2, p_supply, flow_scale)
+    air = valve.supply_mass_flow(cfg, spool[0], p1, p2, p_supply, flow_scale, form="ordered")
     xdot = ca.vertcat(sdot, sddot, dp1, dp2, *valve.spool_rates(cfg, spool, u), air)
     return ca.Function("sim_ode", [x, u, p], [xdot], ["x", "u", "p"], ["xdot"])
+
+
+@functools.lru_cache(maxsize=8)
+def _rest_flow(cfg: Config) -> ca.Function:
+    """``q(p, p_supply, flow_scale)``: the net flow [kg/s] into chamber 1 with the spool centred and
+    both chambers at ``p`` [Pa]; built once per config (a campaign asks for a rest state per run)."""
+    pp, ps, fs = ca.SX.sym("p"), ca.SX.sym("p_supply"), ca.SX.sym("flow_scale")
+    return ca.Function("q", [pp, ps, fs], [valve.chamber_mass_flows(cfg, 0.0, pp, pp, ps, fs)[0]])
 
 
 def sim_rest_state(cfg: Config, s: float = 0.0, p_vector: np.ndarray | None = None) -> np.ndarray:
@@ -120,11 +131,11 @@ def sim_rest_state(cfg: Config, s: float = 0.0, p_vector: np.ndarray | None = No
     The pressures are found by bisection on the static valve flow (it is monotone in p).
     """
     pv = nominal_sim_parameters(cfg) if p_vector is None else np.asarray(p_vector, dtype=float)
-    pp = ca.SX.sym("p")
-    q = ca.Function("q", [pp], [valve.chamber_mass_flows(cfg, 0.0, pp, pp, float(pv[1]), float(pv[3]))[0]])
-    lo, hi = cfg.supply.atmospheric_Pa, float(pv[1])
+    q = _rest_flow(cfg)
+    ps, fs = float(pv[1]), float(pv[3])
+    lo, hi = cfg.supply.atmospheric_Pa, ps
     for _ in range(80):
         mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if float(q(mid)) > 0 else (lo, mid)
+        lo, hi = (mid, hi) if float(q(mid, ps, fs)) > 0 else (lo, mid)
     p_rest = 0.5 * (lo + hi)
     return np.array([s, 0.0, p_rest, p_rest] + [0.0] * valve.spool_state_size(cfg) + [0.0])

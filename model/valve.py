@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Literal
 
 import casadi as ca
 import numpy as np
@@ -54,19 +55,28 @@ def flow_factor(r, b: float, r_lam: float):
 
 
 def edge_mass_flow(C, p_a, p_b, *, b: float, r_lam: float, temperature_K: float,
-                   rho0_kg_per_m3: float, T0_K: float):
+                   rho0_kg_per_m3: float, T0_K: float, form: Literal["branches", "ordered"] = "branches"):
     """Mass flow [kg/s] from port a to port b through one metering edge (ISO 6358).
 
     ``q = rho0 C p_up sqrt(T0 / T_up) * flow_factor(p_down / p_up)``, signed: negative when
     ``p_b > p_a`` (the flow reverses). ``C`` [m^3/(s Pa)] sonic conductance, ``p_a``, ``p_b``
     [Pa] absolute, upstream temperature ``temperature_K`` [K], ANR reference density and
     temperature ``rho0``, ``T0`` (ISO 8778).
+
+    ``form``: "branches" evaluates the law once per direction and selects (exact derivatives at
+    ``p_a = p_b``); "ordered" evaluates it once on ``(max, min)`` of the pressures and signs it:
+    the same value, bit for bit, at half the operations, for the simulation, which takes no
+    derivatives (its derivative at ``p_a = p_b`` exactly is half the laminar one).
     """
     k = rho0_kg_per_m3 * C * math.sqrt(T0_K / temperature_K)
 
     def one_way(p_up, p_down):  # valid for p_up >= p_down; finite (unused) otherwise
         p_up = ca.fmax(p_up, P_FLOOR_PA)
         return k * p_up * flow_factor(ca.fmax(p_down, 0.0) / p_up, b, r_lam)
+
+    if form == "ordered":
+        q = one_way(ca.fmax(p_a, p_b), ca.fmin(p_a, p_b))
+        return ca.if_else(p_a >= p_b, q, -q)
 
     # two branches rather than max/min of the pressures, so the slope at p_a = p_b is the
     # laminar one (max/min would halve each partial derivative there)
@@ -100,28 +110,30 @@ def edge_conductances(cfg: Config, u_spool_V, flow_scale=1.0):
     return flow_scale * c_plus, flow_scale * c_minus
 
 
-def _edge(cfg: Config, C, p_a, p_b):
+def _edge(cfg: Config, C, p_a, p_b, form: Literal["branches", "ordered"] = "branches"):
     v, air = cfg.valve, cfg.air
     return edge_mass_flow(C, p_a, p_b, b=v.critical_pressure_ratio, r_lam=v.laminar_pressure_ratio,
                           temperature_K=air.temperature_K, rho0_kg_per_m3=air.reference_density_kg_per_m3,
-                          T0_K=air.reference_temperature_K)
+                          T0_K=air.reference_temperature_K, form=form)
 
 
-def chamber_mass_flows(cfg: Config, u_spool_V, p1, p2, p_supply=None, flow_scale=1.0):
+def chamber_mass_flows(cfg: Config, u_spool_V, p1, p2, p_supply=None, flow_scale=1.0,
+                       form: Literal["branches", "ordered"] = "branches"):
     """Net mass flows [kg/s] into chambers 1 and 2 for a spool at ``u_spool_V`` [V rel. neutral].
 
     ``p1``, ``p2`` chamber pressures [Pa abs]; ``p_supply`` [Pa abs] defaults to the config's;
-    the exhaust is ``supply.atmospheric_Pa``.
+    the exhaust is ``supply.atmospheric_Pa``; ``form`` as in :func:`edge_mass_flow`.
     """
     ps = cfg.supply.pressure_Pa if p_supply is None else p_supply
     p0 = cfg.supply.atmospheric_Pa
     c_plus, c_minus = edge_conductances(cfg, u_spool_V, flow_scale)
-    q1 = _edge(cfg, c_plus, ps, p1) - _edge(cfg, c_minus, p1, p0)
-    q2 = _edge(cfg, c_minus, ps, p2) - _edge(cfg, c_plus, p2, p0)
+    q1 = _edge(cfg, c_plus, ps, p1, form) - _edge(cfg, c_minus, p1, p0, form)
+    q2 = _edge(cfg, c_minus, ps, p2, form) - _edge(cfg, c_plus, p2, p0, form)
     return q1, q2
 
 
-def supply_mass_flow(cfg: Config, u_spool_V, p1, p2, p_supply=None, flow_scale=1.0):
+def supply_mass_flow(cfg: Config, u_spool_V, p1, p2, p_supply=None, flow_scale=1.0,
+                     form: Literal["branches", "ordered"] = "branches"):
     """Mass flow [kg/s] drawn from the supply through its two edges (supply -> chamber 1 and
     supply -> chamber 2), for a spool at ``u_spool_V`` [V rel. neutral], chamber pressures
     ``p1``, ``p2`` [Pa abs] and ``p_supply`` [Pa abs] (default: the config's).
@@ -131,7 +143,7 @@ def supply_mass_flow(cfg: Config, u_spool_V, p1, p2, p_supply=None, flow_scale=1
     """
     ps = cfg.supply.pressure_Pa if p_supply is None else p_supply
     c_plus, c_minus = edge_conductances(cfg, u_spool_V, flow_scale)
-    return _edge(cfg, c_plus, ps, p1) + _edge(cfg, c_minus, ps, p2)
+    return _edge(cfg, c_plus, ps, p1, form) + _edge(cfg, c_minus, ps, p2, form)
 
 
 def branch_mass_flows(cfg: Config, u_V, p1, p2, branch: str):
