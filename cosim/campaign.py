@@ -58,10 +58,17 @@ def _chunks(tasks: Sequence[Any], size: int) -> list[list[tuple[int, Any]]]:
     return [indexed[i:i + size] for i in range(0, len(indexed), size)]
 
 
-def connect(scheduler: str, timeout_s: float = 20.0):
-    """A ``distributed.Client`` on ``scheduler``; raises :class:`SchedulerError` in one line."""
+def connect(scheduler: str, timeout_s: float | None = None):
+    """A ``distributed.Client`` on ``scheduler``; raises :class:`SchedulerError` in one line.
+
+    ``timeout_s`` [s] defaults to ``$PNEUCASCADE_CONNECT_TIMEOUT_S`` or 20."""
     from distributed import Client
 
+    if timeout_s is None:
+        try:
+            timeout_s = float(os.environ.get("PNEUCASCADE_CONNECT_TIMEOUT_S", "20"))
+        except ValueError:
+            timeout_s = 20.0
     address = scheduler if "://" in scheduler else f"tcp://{scheduler}"
     try:
         return Client(address, timeout=f"{timeout_s:g}s", set_as_default=False)
@@ -142,7 +149,7 @@ def _run_dask(fn: Callable[[Any], Any], tasks: Sequence[Any], scheduler: str, ch
             part = pending.pop()
             return client.submit(_run_chunk, fn, part, key=f"pneucascade-{token}-{part[0][0]}", pure=False)
 
-        futures = as_completed([submit() for _ in range(min(in_flight, len(pending)))])
+        futures = as_completed([submit() for _ in range(min(in_flight, len(pending)))], loop=client.loop)
         done = 0
         for fut in futures:
             part = fut.result()
