@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 import re
 import tomllib
+import types
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -182,12 +183,13 @@ def _dim(source: str, key: str, spec: Any, cfg: Config, plain: dict) -> Dim:
         raise ConfigError(source, f"{key}.integer", "must be true or false")
     if scale not in ("linear", "log"):
         raise ConfigError(source, f"{key}.scale", f"must be \"linear\" or \"log\" (got {scale!r})")
-    if not _is_number(current):
+    # an optional key at None (e.g. controller.hinf.gamma_max): the schema check below decides
+    if current is not None and not _is_number(current):
         raise ConfigError(source, key, f"takes {type(current).__name__} values: give {{ choices = [...] }}")
     if isinstance(current, int) and not integer:
         raise ConfigError(source, key, "is an integer key: give integer = true (or choices)")
     if integer:
-        if not isinstance(current, int):
+        if current is not None and not isinstance(current, int):
             raise ConfigError(source, f"{key}.integer", "integer = true needs an integer key (this one is a number)")
         if "scale" in spec:
             raise ConfigError(source, f"{key}.scale", "not allowed with integer = true")
@@ -202,10 +204,34 @@ def _dim(source: str, key: str, spec: Any, cfg: Config, plain: dict) -> Dim:
     return Dim(key=key, scale="integer" if integer else scale, low=float(low), high=float(high))
 
 
+def _leaf(path: list[str | int]):
+    """(type, field metadata) of the config field at ``path`` (a ``parse_key`` result)."""
+    import dataclasses
+    import typing
+
+    tp: Any = Config
+    meta: Any = {}
+    for part in path:
+        if isinstance(part, int):
+            tp = typing.get_args(tp)[0]           # tuple[X, ...] -> X
+            continue
+        if typing.get_origin(tp) in (types.UnionType, typing.Union):
+            tp = [a for a in typing.get_args(tp) if a is not type(None)][0]
+        hints = typing.get_type_hints(tp)
+        field = next(f for f in dataclasses.fields(tp) if (f.metadata.get("key") or f.name) == part)
+        tp, meta = hints[field.name], field.metadata
+    return tp, meta
+
+
 def _check_value(source: str, key: str, value: Any, cfg: Config, what: str) -> None:
-    """Refuse ``value`` for ``key`` when the schema rejects it at that key (its bounds or type)."""
+    """Refuse ``value`` for ``key`` when the schema's field check (type and bounds) rejects it;
+    cross-key constraints (``validate()``) are left to the candidates."""
+    tp, meta = _leaf(parse_key(key))
     try:
-        build_candidate(cfg, {key: value}, source)
+        v = schema._convert(tp, list(value) if isinstance(value, tuple) else value, source, key)
     except ConfigError as err:
-        if err.key == key or err.key.startswith(key + "[") or key.startswith(err.key + "["):
-            raise ConfigError(source, key, f"{what} is outside the config schema: {err.message}") from None
+        raise ConfigError(source, key, f"{what} is outside the config schema: {err.message}") from None
+    check = meta.get("check")
+    msg = check(v) if check is not None and v is not None else None
+    if msg:
+        raise ConfigError(source, key, f"{what} is outside the config schema: {msg}")
