@@ -1,5 +1,6 @@
 """Median real-time factor of the `pulse` co-simulation (cascade, generated C, config precision),
-in the compiled loop (cosim/cloop.py, the default) and, for the ratio, in the Python loop.
+in the compiled loop (cosim/cloop.py, the default) and, for the ratio, in the Python loop; and the
+testbed's cost per RK4 step in instructions (callgrind: repeatable on this noisy machine).
 
 Usage: .venv/bin/python benchmarks/bench_cosim.py [CONFIG] [--repeats N]
 Counts only the closed loop (plant + sensors + controller), not design or compilation (cached),
@@ -9,14 +10,47 @@ nor the set-up of the run's arrays. Each engine: one warm-up run, then N runs, t
 from __future__ import annotations
 
 import argparse
+import os
+import shutil
 import statistics
+import subprocess
+import tempfile
 from pathlib import Path
+
+import numpy as np
 
 from pneucascade.config import load_config
 from pneucascade.cosim.run import simulate
 
 REPO = Path(__file__).resolve().parent.parent
-TARGET = 200.0   # issue: the pulse co-simulation at least 200x faster than real time
+TARGET = 1000.0  # issue 15: the pulse co-simulation at least 1000x faster than real time (issue 7 asked 200x)
+RK4_STEPS = 34000  # one 8.5 s pulse at h = 0.25 ms
+
+# A C driver that loads the compiled testbed and advances it over a pulse-like run (+-1 V valve
+# commands switching every 0.5 s, 8500 samples of 4 RK4 steps), for callgrind.
+DRIVER = r"""
+#include <dlfcn.h>
+#include <stdio.h>
+typedef int (*adv_t)(double *, double, const double *, double, int);
+int main(int argc, char **argv)
+{
+    void *lib = dlopen(argv[1], RTLD_NOW);
+    adv_t adv;
+    double x[16] = {0};
+    double p[16] = {0};
+    int k, i, n = 0, nx = 0, np = 0;
+    if (!lib) { puts(dlerror()); return 1; }
+    adv = (adv_t)dlsym(lib, "pc_advance");
+    if (sscanf(argv[2], "%d", &n) != 1 || sscanf(argv[3], "%d", &nx) != 1 || sscanf(argv[4], "%d", &np) != 1) return 2;
+    for (i = 0; i < nx; ++i) sscanf(argv[5 + i], "%lf", &x[i]);
+    for (i = 0; i < np; ++i) sscanf(argv[5 + nx + i], "%lf", &p[i]);
+    for (k = 0; k < n; ++k) {      /* n samples of 4 steps; n = 0 measures the start-up alone */
+        if (adv(x, (k / 500) % 2 ? 1.0 : -1.0, p, 0.00025, 4)) { printf("blew up at %d\n", k); return 1; }
+    }
+    printf("%.17g\n", x[0]);
+    return 0;
+}
+"""
 
 
 def measure(cfg, repeats: int) -> dict:
@@ -35,21 +69,56 @@ def step_text(cfg) -> str:
             f"{1e3 * c.inner_sample_time_s:g} ms loop sample)")
 
 
+def rk4_instructions(cfg) -> float | None:
+    """Instructions per RK4 step of the compiled testbed (callgrind over 34000 steps, libm included),
+    or None without valgrind/gcc."""
+    from pneucascade.cosim.plant import compiled_plant, plant_model
+
+    valgrind, gcc = shutil.which("valgrind"), shutil.which("gcc")
+    if not (valgrind and gcc):
+        return None
+    plant, model = compiled_plant(cfg), plant_model(cfg)
+    p = np.asarray(model.sim_nominal_parameters, dtype=float)
+    x = np.asarray(model.sim_rest_state(cfg, 0.0, p), dtype=float)
+    with tempfile.TemporaryDirectory(prefix="bench-rk4-") as tmp:
+        (Path(tmp) / "drv.c").write_text(DRIVER)
+        subprocess.run([gcc, "-O2", "-o", "drv", "drv.c", "-ldl"], cwd=tmp, check=True)
+        state = [str(x.size), str(p.size), *map(repr, x.tolist()), *map(repr, p.tolist())]
+
+        def refs(n_samples: int) -> int:
+            out = subprocess.run([valgrind, "--tool=callgrind", "--callgrind-out-file=/dev/null", "./drv",
+                                  str(plant.spec.library), str(n_samples), *state],
+                                 cwd=tmp, check=True, capture_output=True, text=True)
+            return next(int(line.split()[-1].replace(",", "")) for line in out.stderr.splitlines() if "refs:" in line)
+
+        return (refs(RK4_STEPS // 4) - refs(0)) / RK4_STEPS
+
+
 def run() -> list[dict]:
     """benchmarks/run protocol: one row per shipped config (7 runs per engine after a warm-up)."""
     rows = []
     for name in ("paper_rodless", "paper_double_acting"):
         cfg = load_config(REPO / "configs" / f"{name}.toml")
+        load0 = f"{os.getloadavg()[0]:.1f}"
         f = measure(cfg, 7)
+        load1 = f"{os.getloadavg()[0]:.1f}"
         med, med_py = statistics.median(f["c"]), statistics.median(f["python"])
         rows.append({"name": f"{name}: co-simulation real-time factor (pulse)", "value": round(med, 1), "unit": "x",
                      "target": f">= {TARGET:g}", "ok": med >= TARGET,
                      "detail": f"median of 7 closed-loop runs in the compiled loop (min {min(f['c']):.0f}x, max "
                                f"{max(f['c']):.0f}x), {step_text(cfg)}, generated C {cfg.codegen.precision}; "
-                               f"Python loop median {med_py:.0f}x, ratio {med / med_py:.2f}"})
+                               f"Python loop median {med_py:.0f}x, ratio {med / med_py:.2f}; load average "
+                               f"{load0} -> {load1} on {os.cpu_count()} cores shared with other jobs"})
         rows.append({"name": f"{name}: co-simulation speed-up, compiled / Python loop", "value": round(med / med_py, 2),
                      "unit": "x", "target": "", "ok": None,
                      "detail": "ratio of the medians of 7 pulse runs each (same plant, same generated C)"})
+        instr = rk4_instructions(cfg)
+        if instr is not None:
+            rows.append({"name": f"{name}: testbed instructions per RK4 step", "value": round(instr, 1),
+                         "unit": "instr", "target": "", "ok": None,
+                         "detail": "callgrind over 34000 steps of the compiled testbed (libm included; the driver's "
+                                   "own start-up subtracted), pulse-like +-1 V commands; 7006 (rodless) / 7013 before issue 15 "
+                                   "(no CSE, two-branch valve edges, -O2)"})
     return rows
 
 
