@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import threading
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
@@ -49,8 +50,15 @@ def default_jobs() -> int:
         return os.cpu_count() or 1
 
 
+# One task at a time per process: the compiled testbed keeps its CasADi work arrays in static
+# memory and a context holds one controller instance, so two threads of one Dask worker must not
+# run samples at once (a worker with several threads is correct, just no faster).
+_PROCESS_LOCK = threading.Lock()
+
+
 def _run_chunk(fn: Callable[[Any], Any], chunk: list[tuple[int, Any]]) -> list[tuple[int, Any]]:
-    return [(i, fn(task)) for i, task in chunk]
+    with _PROCESS_LOCK:
+        return [(i, fn(task)) for i, task in chunk]
 
 
 def _chunks(tasks: Sequence[Any], size: int) -> list[list[tuple[int, Any]]]:

@@ -16,7 +16,7 @@ plant samples of :mod:`cosim.robustness` (the same N samples, drawn from the see
 candidate). It returns its rows: one per sample, then its summary row.
 
 Files in DIR (docs/campaigns.md): ``campaign.json`` (what the campaign is: config hash, space,
-samples, seed, columns; a rerun with other ones is refused), ``results.csv`` (appended, one
+samples, budget, seed, columns; a rerun with other ones is refused), ``results.csv`` (appended, one
 write per candidate, as results arrive; keyed by the candidate's hash: a rerun skips the keys
 present and drops a torn last line), ``pareto.csv`` and ``best.toml`` (rewritten atomically at
 the end).
@@ -152,7 +152,7 @@ class ResultStore:
             if old != meta:
                 differs = sorted(k for k in set(old) | set(meta) if old.get(k) != meta.get(k))
                 raise ConfigError("--out", str(out), f"holds another campaign (its {', '.join(differs)} differ); "
-                                  "give a new folder, or the same config, space, --samples and --seed to resume")
+                                  "give a new folder, or the same config, space, --samples, --budget and --seed to resume")
         elif self.csv.exists() or (out / "pareto.csv").exists() or (out / "best.toml").exists():
             raise ConfigError("--out", str(out), "has results.csv, pareto.csv or best.toml but no campaign.json: "
                               "not written by pneucascade tune, left alone; give another folder")
@@ -223,7 +223,7 @@ def run_tune(cfg: Config, space: Space, out: Path, *, samples: int, budget: int,
 
     header = columns(space)
     meta = {"tool": "pneucascade tune", "config": cfg.name, "config_hash": config_hash(cfg), "samples": samples,
-            "seed": seed, "space": [{"key": d.key, "scale": d.scale,
+            "seed": seed, "budget": budget, "space": [{"key": d.key, "scale": d.scale,
                                      "low": d.low if math.isfinite(d.low) else None,
                                      "high": d.high if math.isfinite(d.high) else None,
                                      "choices": [_cell(c) for c in d.choices]} for d in space.dims],
@@ -237,11 +237,14 @@ def run_tune(cfg: Config, space: Space, out: Path, *, samples: int, budget: int,
     done = [0]
     resumed = [0]
 
+    made: list[str] = []
+
     def make(index: int, phase: str, u: np.ndarray) -> CandidateTask:
         plan[index] = u
         values = space.values(u)
-        return CandidateTask(cfg=cfg, values=tuple(values.items()), samples=draws, index=index, phase=phase,
-                             key=candidate_key(cfg, values, samples, seed))
+        key = candidate_key(cfg, values, samples, seed)
+        made.append(key)
+        return CandidateTask(cfg=cfg, values=tuple(values.items()), samples=draws, index=index, phase=phase, key=key)
 
     def run_phase(tasks: list[CandidateTask]) -> None:
         have = store.summaries()
@@ -263,8 +266,8 @@ def run_tune(cfg: Config, space: Space, out: Path, *, samples: int, budget: int,
     while index < budget:
         n = min(ROUND, budget - index)
         rng = np.random.default_rng([seed, 1, rnd])
-        have = store.summaries()
-        ok = sorted((r for r in have.values() if r["status"] == "ok" and int(r["candidate"]) in plan), key=rank)
+        have = store.summaries()      # only the candidates planned so far: a resumed run sees what a fresh one saw
+        ok = sorted((have[k] for k in made if k in have and have[k]["status"] == "ok"), key=rank)
         bases = [plan[int(r["candidate"])] for r in ok[:2]]
         sigma = 0.15 * 0.6 ** rnd
         tasks = []
@@ -280,11 +283,12 @@ def run_tune(cfg: Config, space: Space, out: Path, *, samples: int, budget: int,
         run_phase(tasks)
         index += n
         rnd += 1
-    return _finish(cfg, space, store, budget, resumed[0], {t: plan[t] for t in plan})
+    return _finish(cfg, space, store, resumed[0], made)
 
 
-def _finish(cfg: Config, space: Space, store: ResultStore, budget: int, resumed: int, plan: dict) -> TuneResult:
-    summaries = [r for r in store.summaries().values() if int(r["candidate"]) < budget]
+def _finish(cfg: Config, space: Space, store: ResultStore, resumed: int, made: list[str]) -> TuneResult:
+    have = store.summaries()
+    summaries = [have[k] for k in dict.fromkeys(made) if k in have]
     ok = sorted((r for r in summaries if r["status"] == "ok"), key=lambda r: int(r["candidate"]))
     points = [tuple(float(r[o]) for o in OBJECTIVES) for r in ok]
     front = [ok[i] for i in pareto_front(points)]

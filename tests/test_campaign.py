@@ -115,3 +115,21 @@ def test_bad_scheduler_is_one_line(address, fragment, monkeypatch):
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "--scheduler" in lines[0] and fragment in lines[0], proc.stderr
+
+
+def test_tune_on_dask_writes_the_local_rows(cluster, tmp_path):
+    from pneucascade.cosim.space import load_space
+    from pneucascade.cosim.tune import run_tune
+
+    cl, plugin = cluster
+    cfg = load_config(RODLESS)
+    space_path = tmp_path / "space.toml"
+    space_path.write_text('[space]\n"controller.gpc.lambda" = { low = 1e-9, high = 1e-6, scale = "log" }\n')
+    space = load_space(space_path, cfg)
+    before = sum(plugin.finished.values())
+    run_tune(cfg, space, tmp_path / "dask", samples=1, budget=2, seed=3, scheduler=cl.scheduler_address)
+    assert sum(plugin.finished.values()) >= before + 2          # one task per candidate, on the cluster
+    run_tune(cfg, space, tmp_path / "local", samples=1, budget=2, seed=3, jobs=1)
+    for name in ("results.csv", "pareto.csv", "best.toml", "campaign.json"):
+        a, b = (tmp_path / d / name for d in ("dask", "local"))
+        assert sorted(a.read_text().splitlines()) == sorted(b.read_text().splitlines()), name

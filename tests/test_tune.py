@@ -256,3 +256,14 @@ def test_latin_hypercube_stratifies_every_key():
     u = qmc.LatinHypercube(d=d, rng=np.random.default_rng([3, 0])).random(n)
     for k in range(d):   # written here from the definition: one point per stratum [i/n, (i+1)/n)
         assert sorted(np.floor(u[:, k] * n).astype(int)) == list(range(n))
+
+
+@pytest.mark.parametrize("args, fragment", [(("--budget", "0"), "--budget"), (("--samples", "-1"), "--samples"),
+                                            (("--seed", "-2"), "--seed"), (("--jobs", "0"), "--jobs"),
+                                            (("--scheduler", "nohost"), "--scheduler")])
+def test_bad_arguments_are_one_line(tmp_path, capsys, args, fragment):
+    space = tmp_path / "space.toml"
+    space.write_text('[space]\n"controller.gpc.lambda" = { low = 1e-9, high = 1e-6, scale = "log" }\n')
+    code, _, err = _tune(capsys, "--space", space, "--out", tmp_path / "o", *args)
+    assert code == 2 and len(err.strip().splitlines()) == 1 and fragment in err
+    assert not (tmp_path / "o").exists()
