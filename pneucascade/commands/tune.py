@@ -11,7 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from ..errors import ConfigError
+from pneucascade.errors import ConfigError
 from .common import check_out_folder, config_from_args, print_json
 from .robustness import ProgressBar, check_engine_args
 
@@ -29,8 +29,8 @@ def run(args: Any) -> int:
     check_engine_args(args)
     out = check_out_folder("--out", args.out)
     cfg = config_from_args(args)
-    from ..cosim.space import load_space
-    from ..cosim.tune import run_tune
+    from pneucascade.cosim.space import load_space
+    from pneucascade.cosim.tune import run_tune
 
     space = load_space(args.space, cfg)
     res = run_tune(cfg, space, Path(out), samples=args.samples, budget=args.budget, seed=args.seed,
