@@ -35,6 +35,14 @@ def _load() -> str:
     return f"{os.getloadavg()[0]:.1f}"
 
 
+def _cpu() -> float:
+    """CPU seconds [s] of this process and its finished children (the local pool's workers)."""
+    import resource
+
+    me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
+
+
 def robustness_rows(cfg, samples: int = SAMPLES, repeats: int = 3) -> list[dict]:
     import distributed
 
@@ -42,18 +50,21 @@ def robustness_rows(cfg, samples: int = SAMPLES, repeats: int = 3) -> list[dict]
 
     run_robustness(cfg, 4, seed=1, jobs=2)                  # warm: context built in this process
     load0 = _load()
-    local = []
+    local, cpu = [], []
     for r in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), _cpu()
         run_robustness(cfg, samples, seed=100 + r, jobs=2)
         local.append(time.perf_counter() - t0)
+        cpu.append(_cpu() - c0)
     load1 = _load()
     rate = samples / statistics.median(local)
+    cpu_per_sample = statistics.median(cpu) / samples
     rows = [{"name": "paper_rodless: robustness throughput, 2 local processes", "value": round(rate, 1),
              "unit": "samples/s", "target": f">= {ROBUST_TARGET:g}", "ok": rate >= ROBUST_TARGET,
              "detail": f"{samples} pulse samples per run, median of {repeats} runs ({', '.join(f'{t:.2f}' for t in local)}"
-                       f" s), context built before the clock; load average {load0} -> {load1} on "
-                       f"{os.cpu_count()} cores shared with other jobs"}]
+                       f" s), context built before the clock; CPU time {1e3 * cpu_per_sample:.1f} ms per sample "
+                       f"(pool workers included), i.e. {2 / cpu_per_sample:.0f} samples/s on 2 idle cores; load average "
+                       f"{load0} -> {load1} on {os.cpu_count()} cores shared with other jobs"}]
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
                                   silence_logs=40) as cl:
         addr = cl.scheduler_address
@@ -88,15 +99,16 @@ def tune_row(cfg, budget: int = 100, samples: int = 20) -> dict:
         space_path.write_text(example_space())
         space = load_space(space_path, cfg)
         load0 = _load()
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), _cpu()
         res = run_tune(cfg, space, Path(tmp) / "run", samples=samples, budget=budget, seed=0, jobs=2)
-        wall = time.perf_counter() - t0
+        wall, cpu = time.perf_counter() - t0, _cpu() - c0
         load1 = _load()
     return {"name": f"paper_rodless: tune, {budget} candidates x {samples} samples, 2 local processes",
             "value": round(wall, 1), "unit": "s", "target": f"< {TUNE_TARGET_S:g}", "ok": wall < TUNE_TARGET_S,
             "detail": f"example space of docs/campaigns.md, seed 0: {res.ok} candidates designed and simulated, "
                       f"{res.candidates - res.ok} failed, {res.meeting_all} meet every goal, Pareto set {res.pareto}; "
-                      f"one run; load average {load0} -> {load1} on {os.cpu_count()} cores shared with other jobs"}
+                      f"one run; CPU time {cpu:.0f} s (pool workers included), i.e. {cpu / 2:.0f} s on 2 idle cores; "
+                      f"load average {load0} -> {load1} on {os.cpu_count()} cores shared with other jobs"}
 
 
 def run(quick: bool = False) -> list[dict]:

@@ -54,11 +54,22 @@ int main(int argc, char **argv)
 
 
 def measure(cfg, repeats: int) -> dict:
-    """Real-time factors of ``repeats`` pulse runs per engine (after one warm-up each)."""
+    """Real-time factors of ``repeats`` pulse runs per engine (after one warm-up each); "c_cpu":
+    the compiled loop's simulated time over the CPU time of the whole ``simulate`` call (this
+    thread only: less sensitive to the other jobs on a shared machine than the wall time)."""
+    import time
+
     out = {}
     for engine in ("c", "python"):
         simulate(cfg, "pulse", engine=engine)   # warm the caches (design, compiled plant and controller)
-        out[engine] = [simulate(cfg, "pulse", engine=engine).result.realtime_factor for _ in range(repeats)]
+        out[engine], cpu = [], []
+        for _ in range(repeats):
+            t0 = time.thread_time()
+            run = simulate(cfg, "pulse", engine=engine)
+            cpu.append(time.thread_time() - t0)
+            out[engine].append(run.result.realtime_factor)
+        if engine == "c":
+            out["c_cpu"] = [run.scenario.duration_s / c for c in cpu]
     return out
 
 
@@ -107,7 +118,8 @@ def run() -> list[dict]:
                      "target": f">= {TARGET:g}", "ok": med >= TARGET,
                      "detail": f"median of 7 closed-loop runs in the compiled loop (min {min(f['c']):.0f}x, max "
                                f"{max(f['c']):.0f}x), {step_text(cfg)}, generated C {cfg.codegen.precision}; "
-                               f"Python loop median {med_py:.0f}x, ratio {med / med_py:.2f}; load average "
+                               f"Python loop median {med_py:.0f}x, ratio {med / med_py:.2f}; on CPU time (whole "
+                               f"simulate call, this thread) median {statistics.median(f['c_cpu']):.0f}x; load average "
                                f"{load0} -> {load1} on {os.cpu_count()} cores shared with other jobs"})
         rows.append({"name": f"{name}: co-simulation speed-up, compiled / Python loop", "value": round(med / med_py, 2),
                      "unit": "x", "target": "", "ok": None,
@@ -118,7 +130,7 @@ def run() -> list[dict]:
                          "unit": "instr", "target": "", "ok": None,
                          "detail": "callgrind over 34000 steps of the compiled testbed (libm included; the driver's "
                                    "own start-up subtracted), pulse-like +-1 V commands; 7006 (rodless) / 7013 before issue 15 "
-                                   "(no CSE, two-branch valve edges, -O2)"})
+                                   "(no CSE, two-branch valve edges, libm fmax/fmin, -O2)"})
     return rows
 
 

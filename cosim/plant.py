@@ -66,6 +66,22 @@ def rk4_step_function(sim_ode: ca.Function, name: str = "pc_rk4") -> ca.Function
                        ["x", "u", "p", "h"], ["x_next"], {"cse": True})
 
 
+# glibc's fmax/fmin return x when x and y compare equal (so fmax(-0, +0) = -0) and the other operand
+# when one is NaN. Written as below they give the same bits for every input (checked against libm
+# in tests/test_testbed_fast_forms.py), and gcc can inline them: a libm call each was 17 % of the
+# testbed's instructions (callgrind, docs/cosim.md).
+_MIN_MAX = {"return fmax(x, y);": "return (x >= y || y != y) ? x : y;",
+            "return fmin(x, y);": "return (x <= y || y != y) ? x : y;"}
+
+
+def inline_min_max(source: str) -> str:
+    """CasADi's generated ``casadi_fmax``/``casadi_fmin`` bodies without the libm call (same values)."""
+    for old, new in _MIN_MAX.items():
+        if source.count(old) == 1:
+            source = source.replace(old, new)
+    return source
+
+
 def compile_shared(sources: dict[str, str], defines: dict[str, str], stem: str) -> Path:
     """Compile C ``sources`` (file name -> text) into a cached shared library; return its path."""
     cc = shutil.which("gcc") or shutil.which("cc")
@@ -126,6 +142,7 @@ class CompiledPlant:
             cg.add(fn)
             cg.generate(tmp + os.sep)
             sources = {name: (Path(tmp) / name).read_text() for name in ("pc_plant.c", "pc_plant.h")}
+        sources["pc_plant.c"] = inline_min_max(sources["pc_plant.c"])
         sources["plant_advance.c"] = (CSRC / "plant_advance.c").read_text()
         sources["loop.c"] = (CSRC / "loop.c").read_text()   # the compiled closed loop, cosim/cloop.py
         nx = sim_ode.size1_in(0)

@@ -107,3 +107,49 @@ def test_cached_rest_flow_gives_the_old_rest_states():
         assert new == pytest.approx(ref, rel=1e-15)
         same += new == ref
     assert same >= 10        # measured: 12 of 12 bit for bit (the bisection only reads the flow's sign)
+
+
+C_MINMAX = r"""
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+#include <stdint.h>
+static double mx(double x, double y) { BODY_MAX }
+static double mn(double x, double y) { BODY_MIN }
+int main(void)
+{
+    const double v[] = {0.0, -0.0, 1.0, -1.0, 1e-300, -1e-300, 3.5, INFINITY, -INFINITY, NAN, 2.0, 7e5};
+    const int n = (int)(sizeof v / sizeof v[0]);
+    int i, j, bad = 0;
+    for (i = 0; i < n; ++i) {
+        for (j = 0; j < n; ++j) {
+            volatile double a = v[i], b = v[j];
+            double r[4] = {fmax(a, b), mx(a, b), fmin(a, b), mn(a, b)};
+            uint64_t u[4];
+            memcpy(u, r, sizeof u);
+            if (!(u[0] == u[1] || (isnan(r[0]) && isnan(r[1])))) ++bad;
+            if (!(u[2] == u[3] || (isnan(r[2]) && isnan(r[3])))) ++bad;
+        }
+    }
+    printf("%d\n", bad);
+    return bad != 0;
+}
+"""
+
+
+def test_inlined_min_max_equal_libm_for_every_kind_of_value(tmp_path):
+    """cosim.plant.inline_min_max against glibc's fmax/fmin, bit patterns compared, on zeros of
+    both signs, infinities, NaN and ordinary values (every ordered pair)."""
+    import subprocess
+
+    from conftest import require_tool
+    from pneucascade.cosim.plant import _MIN_MAX, inline_min_max
+
+    gcc = require_tool("gcc")
+    src = C_MINMAX.replace("BODY_MAX", _MIN_MAX["return fmax(x, y);"]).replace("BODY_MIN", _MIN_MAX["return fmin(x, y);"])
+    (tmp_path / "t.c").write_text(src)
+    subprocess.run([gcc, "-O2", "-fno-math-errno", "-std=c99", "-o", "t", "t.c", "-lm"], cwd=tmp_path, check=True)
+    out = subprocess.run(["./t"], cwd=tmp_path, capture_output=True, text=True, check=False)
+    assert out.returncode == 0 and out.stdout.strip() == "0"
+    generated = "casadi_real f(casadi_real x, casadi_real y) {\n  return fmax(x, y);\n}\n"
+    assert "fmax(" not in inline_min_max(generated).split("{", 1)[1]
