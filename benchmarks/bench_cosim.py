@@ -105,6 +105,20 @@ def rk4_instructions(cfg) -> float | None:
         return (refs(RK4_STEPS // 4) - refs(0)) / RK4_STEPS
 
 
+def testbed_ab(config: Path, rounds: int = 3) -> tuple[list[float], list[float]]:
+    """CPU-time real-time factors of the compiled pulse loop, old testbed (before issue 15) and new,
+    in interleaved fresh processes (benchmarks/testbed_ab.py): their ratio holds on a loaded machine."""
+    import sys
+
+    old, new = [], []
+    for _ in range(rounds):
+        for mode, out in (("old", old), ("new", new)):
+            proc = subprocess.run([sys.executable, str(REPO / "benchmarks" / "testbed_ab.py"), mode, str(config)],
+                                  check=True, capture_output=True, text=True)
+            out.append(float(proc.stdout.split()[-1]))
+    return old, new
+
+
 def run() -> list[dict]:
     """benchmarks/run protocol: one row per shipped config (7 runs per engine after a warm-up)."""
     rows = []
@@ -124,6 +138,16 @@ def run() -> list[dict]:
         rows.append({"name": f"{name}: co-simulation speed-up, compiled / Python loop", "value": round(med / med_py, 2),
                      "unit": "x", "target": "", "ok": None,
                      "detail": "ratio of the medians of 7 pulse runs each (same plant, same generated C)"})
+        load0 = f"{os.getloadavg()[0]:.1f}"
+        old, new = testbed_ab(REPO / "configs" / f"{name}.toml")
+        ratio = statistics.median(new) / statistics.median(old)
+        rows.append({"name": f"{name}: testbed speed-up over the issue-7 testbed (CPU time, A/B)", "value": round(ratio, 2),
+                     "unit": "x", "target": "", "ok": None,
+                     "detail": f"compiled pulse loop, simulated time / CPU time, median of 9 runs per process, 3 "
+                               f"interleaved processes each (benchmarks/testbed_ab.py): old {', '.join(f'{v:.0f}' for v in old)}x, "
+                               f"new {', '.join(f'{v:.0f}' for v in new)}x; from the about 400x of the old testbed on a quiet "
+                               f"machine (issue 15) this projects {400 * ratio:.0f}x; load average {load0} -> "
+                               f"{os.getloadavg()[0]:.1f}"})
         instr = rk4_instructions(cfg)
         if instr is not None:
             rows.append({"name": f"{name}: testbed instructions per RK4 step", "value": round(instr, 1),
