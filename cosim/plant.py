@@ -33,7 +33,10 @@ from pneucascade.config import Config, config_hash
 from pneucascade.errors import ToolMissingError
 
 CSRC = Path(__file__).resolve().parent / "csrc"
-CFLAGS = ("-O2", "-std=c99", "-fPIC", "-shared")
+# -fno-math-errno lets gcc inline sqrt (no errno to set), -fno-semantic-interposition lets it
+# inline CasADi's small helpers (casadi_sq, casadi_fmax) that -fPIC would call through the PLT:
+# the same IEEE operations, about 25 % fewer instructions per RK4 step (callgrind, docs/campaigns.md)
+CFLAGS = ("-O2", "-fno-math-errno", "-fno-semantic-interposition", "-std=c99", "-fPIC", "-shared")
 
 
 def cache_dir() -> Path:
@@ -45,7 +48,11 @@ def cache_dir() -> Path:
 
 
 def rk4_step_function(sim_ode: ca.Function, name: str = "pc_rk4") -> ca.Function:
-    """``name(x, u, p, h) -> x_next``: one classical RK4 step of ``sim_ode`` (CasADi SX)."""
+    """``name(x, u, p, h) -> x_next``: one classical RK4 step of ``sim_ode`` (CasADi SX).
+
+    Built with CasADi's common-subexpression elimination (``cse``): the four stages share the
+    valve's edge flows, which the supply meter and the chambers also share; 2049 -> 1394
+    operations per step for the shipped configs, the same arithmetic on every value kept."""
     nx = sim_ode.size1_in(0)
     x = ca.SX.sym("x", nx)
     u = ca.SX.sym("u")
@@ -56,7 +63,23 @@ def rk4_step_function(sim_ode: ca.Function, name: str = "pc_rk4") -> ca.Function
     k3 = sim_ode(x + 0.5 * h * k2, u, p)
     k4 = sim_ode(x + h * k3, u, p)
     return ca.Function(name, [x, u, p, h], [x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)],
-                       ["x", "u", "p", "h"], ["x_next"])
+                       ["x", "u", "p", "h"], ["x_next"], {"cse": True})
+
+
+# glibc's fmax/fmin return x when x and y compare equal (so fmax(-0, +0) = -0) and the other operand
+# when one is NaN. Written as below they give the same bits for every input (checked against libm
+# in tests/test_testbed_fast_forms.py), and gcc can inline them: a libm call each was 17 % of the
+# testbed's instructions (callgrind, docs/cosim.md).
+_MIN_MAX = {"return fmax(x, y);": "return (x >= y || y != y) ? x : y;",
+            "return fmin(x, y);": "return (x <= y || y != y) ? x : y;"}
+
+
+def inline_min_max(source: str) -> str:
+    """CasADi's generated ``casadi_fmax``/``casadi_fmin`` bodies without the libm call (same values)."""
+    for old, new in _MIN_MAX.items():
+        if source.count(old) == 1:
+            source = source.replace(old, new)
+    return source
 
 
 def compile_shared(sources: dict[str, str], defines: dict[str, str], stem: str) -> Path:
@@ -119,6 +142,7 @@ class CompiledPlant:
             cg.add(fn)
             cg.generate(tmp + os.sep)
             sources = {name: (Path(tmp) / name).read_text() for name in ("pc_plant.c", "pc_plant.h")}
+        sources["pc_plant.c"] = inline_min_max(sources["pc_plant.c"])
         sources["plant_advance.c"] = (CSRC / "plant_advance.c").read_text()
         sources["loop.c"] = (CSRC / "loop.c").read_text()   # the compiled closed loop, cosim/cloop.py
         nx = sim_ode.size1_in(0)
