@@ -34,8 +34,11 @@ M4_FLAGS = ("-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16
 # the float build of NAME.c and NAME_fl.c, each function and object in its own section.
 M4_SIZE_FLAGS = (*M4_FLAGS, "-ffunction-sections", "-fdata-sections")
 ARM_GCC = "arm-none-eabi-gcc"
-# Host shared libraries of the co-simulation (the compiled testbed and loop, cosim/plant.py)
-LIBRARY_FLAGS = ("-O2", "-std=c99", "-fPIC", "-shared")
+# Host shared libraries of the co-simulation (the compiled testbed and loop, cosim/plant.py).
+# -fno-math-errno lets gcc inline sqrt (no errno to set), -fno-semantic-interposition lets it
+# inline CasADi's small helpers (casadi_sq, casadi_fmax) that -fPIC would call through the PLT:
+# the same IEEE operations, about 25 % fewer instructions per RK4 step (callgrind, docs/campaigns.md)
+LIBRARY_FLAGS = ("-O2", "-fno-math-errno", "-fno-semantic-interposition", "-std=c99", "-fPIC", "-shared")
 
 
 class ToolError(UserError, subprocess.CalledProcessError):

@@ -8,7 +8,7 @@
 * Item 3: one cache, codegen/cache.py: no other module names its location
   (``PNEUCASCADE_CACHE``) or defines a cache folder of its own; only the wrapper and the cache
   module write into it.
-* Item 8: typed hand-offs: no dataclass field of the package is annotated ``Any``, and
+* Item 8: typed hand-offs: no dataclass field of the package is annotated a bare ``Any``, and
   ``Synthesis``'s fields resolve to the stages' own classes.
 * Item 7 (no import cycle) is tests/test_import_cycles.py.
 * Item 6: one import style. A module imports another folder's code absolutely
@@ -199,12 +199,15 @@ def test_the_cache_check_can_fail(tmp_path):
 
 
 def _any_fields(path: Path) -> list[str]:
-    """``name: Any`` (or ``Any | None``...) fields of the dataclasses in ``path``."""
+    """Fields of the dataclasses in ``path`` typed as a bare ``Any`` (or ``Any | None``): a
+    stand-in for a real type. A container of ``Any`` (``tuple[Any, ...]``, the heterogeneous TOML
+    values of a search space) says what it is and passes."""
     bad = []
     for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
         if isinstance(node, ast.ClassDef) and any("dataclass" in ast.unparse(d) for d in node.decorator_list):
             for item in node.body:
-                if isinstance(item, ast.AnnAssign) and re.search(r"\bAny\b", ast.unparse(item.annotation)):
+                if isinstance(item, ast.AnnAssign) and \
+                        re.fullmatch(r"(Any|Optional\[Any\]|Any \| None|None \| Any)", ast.unparse(item.annotation)):
                     bad.append(f"{path.name}:{item.lineno}: {node.name}.{ast.unparse(item.target)}")
     return bad
 
@@ -227,5 +230,6 @@ def test_hand_offs_are_typed():
 
 def test_the_typed_hand_off_check_can_fail(tmp_path):
     mod = tmp_path / "pipeline.py"
-    mod.write_text("@dataclass(frozen=True)\nclass S:\n    hinf: Any  # HinfDesign\n    n: int\n")
-    assert _any_fields(mod) == ["pipeline.py:3: S.hinf"]
+    mod.write_text("@dataclass(frozen=True)\nclass S:\n    hinf: Any  # HinfDesign\n    n: int\n"
+                   "    gpc: Any | None = None\n    values: tuple[Any, ...] = ()\n")
+    assert _any_fields(mod) == ["pipeline.py:3: S.hinf", "pipeline.py:5: S.gpc"]
