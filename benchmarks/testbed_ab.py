@@ -18,10 +18,11 @@ import casadi as ca
 
 
 def use_old_testbed() -> None:
+    import pneucascade.codegen.build as build
     import pneucascade.cosim.plant as plant
     import pneucascade.model.valve as valve
 
-    plant.CFLAGS = ("-O2", "-std=c99", "-fPIC", "-shared")
+    build.LIBRARY_FLAGS = ("-O2", "-std=c99", "-fPIC", "-shared")   # the testbed's flags (codegen/build.py)
     plant.inline_min_max = lambda source: source
 
     def rk4(sim_ode, name="pc_rk4"):
