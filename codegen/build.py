@@ -13,7 +13,7 @@ import subprocess
 from pathlib import Path
 
 from ..errors import ToolMissingError
-from .render import SUPPORT, Precision
+from .render import PIL, Precision
 
 STRICT_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Wshadow", "-Wdouble-promotion",
                 "-Wconversion", "-Werror")
@@ -126,14 +126,14 @@ def undefined_symbols(objs: list[Path], nm: str = "arm-none-eabi-nm") -> list[st
 
 
 def build_qemu_image(gen_dir: Path, main_c: Path, out_dir: Path) -> Path:
-    """Link the float controller, ``main_c`` and the start-up of ``codegen/support`` into a
+    """Link the float controller, ``main_c`` and the start-up of ``codegen/pil`` into a
     bare-metal ELF for qemu-system-arm -M mps2-an386 (no libc: semihosting by hand)."""
     out_dir = Path(out_dir).resolve()
     out_dir.mkdir(parents=True, exist_ok=True)
     elf = out_dir / "qemu_test.elf"
     cmd = [tool(ARM_GCC), *STRICT_FLAGS, *M4_FLAGS, "-ffp-contract=off", "-ffreestanding", "-nostdlib",
-           precision_define(gen_dir, "float"), "-I", str(Path(gen_dir).resolve()), "-I", str(SUPPORT),
-           "-T", str(SUPPORT / "mps2_an386.ld"), str(SUPPORT / "startup_m4.c"), str(SUPPORT / "semihost.c"),
+           precision_define(gen_dir, "float"), "-I", str(Path(gen_dir).resolve()), "-I", str(PIL),
+           "-T", str(PIL / "mps2_an386.ld"), str(PIL / "startup_m4.c"), str(PIL / "semihost.c"),
            str(Path(main_c).resolve()), *map(str, sources(gen_dir)), "-lgcc", "-o", str(elf)]
     _run(cmd, cwd=out_dir)
     return elf
@@ -159,7 +159,7 @@ def build_host_replay(gen_dir: Path, main_c: Path, out_dir: Path, cc: str = "gcc
     out_dir.mkdir(parents=True, exist_ok=True)
     exe = out_dir / "host_replay"
     cmd = [tool(cc), *STRICT_FLAGS, "-O2", "-ffp-contract=off", precision_define(gen_dir, "float"),
-           "-I", str(Path(gen_dir).resolve()), "-I", str(SUPPORT), str(SUPPORT / "semihost_host.c"),
+           "-I", str(Path(gen_dir).resolve()), "-I", str(PIL), str(PIL / "semihost_host.c"),
            str(Path(main_c).resolve()), *map(str, sources(gen_dir)), "-o", str(exe)]
     _run(cmd, cwd=out_dir)
     return exe

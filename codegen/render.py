@@ -16,7 +16,7 @@ import jinja2
 import numpy as np
 
 TEMPLATES = Path(__file__).resolve().parent / "templates"
-SUPPORT = Path(__file__).resolve().parent / "support"
+PIL = Path(__file__).resolve().parent / "pil"   # M4 start-up, linker script, semihosting (PIL, qemu)
 
 Precision = Literal["float", "double"]
 

@@ -55,7 +55,7 @@ def test_fresh_venv_imports_the_package(tmp_path: Path, editable: bool) -> None:
     assert "deprecated" not in noise and "absent from" not in noise, noise[-3000:]
     if not editable:  # the data folders and the sub-commands are in the wheel
         pkg = site / "pneucascade"
-        for data in ("codegen/templates/source.c.j2", "codegen/support/startup_m4.c", "cosim/csrc/loop.c",
+        for data in ("codegen/templates/source.c.j2", "codegen/pil/startup_m4.c", "cosim/csrc/loop.c",
                      "commands/generate.py"):
             assert (pkg / data).is_file(), data
 
