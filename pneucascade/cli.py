@@ -93,6 +93,18 @@ def build_parser() -> argparse.ArgumentParser:
                    help="inject a fault, KIND@START_S[+DURATION_S][:VALUE], e.g. p1-dropout@1.2+0.05; "
                         "repeatable; kinds and values in docs/cosim.md")
 
+    p = sub.add_parser(
+        "export-fmu", help="export the controller or the testbed as an FMI 2.0 co-simulation FMU",
+        description="Write an FMI 2.0 co-simulation FMU (docs/fmu.md): the controller (the generated C of "
+        "CONFIG, as simulate uses it) or the plant (the nonlinear testbed with its sensor and DAC models). "
+        "The FMU carries its C sources and a binary for this platform; an existing FILE is replaced only "
+        "if pneucascade wrote it.")
+    _add_config(p)
+    p.add_argument("--kind", required=True, choices=("controller", "plant"), help="which FMU to write")
+    p.add_argument("--out", required=True, metavar="FILE.fmu", help="the FMU file (its folder must exist)")
+    p.add_argument("--precision", choices=("float", "double"),
+                   help="C build of the controller FMU (default: the config's codegen.precision)")
+
     p = sub.add_parser("report", help="run every scenario for every controller and write an HTML report")
     _add_config(p, many=True)
     p.add_argument("--out", required=True, metavar="DIR",
@@ -122,7 +134,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 2
-    module = importlib.import_module(f"pneucascade.commands.{args.command}")
+    module = importlib.import_module(f"pneucascade.commands.{args.command.replace('-', '_')}")
     try:
         code = int(module.run(args) or 0)
         sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's exit
