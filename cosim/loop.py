@@ -39,7 +39,7 @@ from .plant import CompiledPlant
 from .scenarios import Scenario
 from .sensors import SensorModel
 
-Impl = Literal["generated-c", "python"]
+Impl = Literal["generated-c", "python", "pil"]   # pil: the M4 image in qemu (cosim/pil.py)
 # columns of the per-sample log, the same in the compiled loop (csrc/loop.c, cloop.py)
 LOG_NAMES = ("theta", "theta_measured", "p1", "p2", "y_ref", "volts", "volts_applied", "p1_measured",
              "p2_measured", "status")

@@ -94,6 +94,12 @@ def make_controller(cfg: Config, design_cfg: Config, scenario: Scenario, control
     t = np.arange(n) * ts
     k = angle_to_load(cfg)
     if controller == "cascade":
+        if impl == "pil":
+            from .pil import pil_controller
+
+            if precision not in (None, "float"):
+                raise ConfigError("--impl", impl, "the Cortex-M4F image is the float build (no double precision)")
+            return pil_controller(design_cfg, scenario, n)
         from .cascade import cascade_controller
 
         return cascade_controller(design_cfg, scenario, n, impl, precision)
@@ -126,7 +132,8 @@ def simulate(cfg: Config, scenario_name: str, controller: ControllerName = "casc
     ``cfg`` is the testbed as configured (its ``[plant]`` deviations affect only the simulated
     plant). The controller is designed from ``cfg`` with the scenario's design overrides and with
     ``[plant]`` reset to nominal. ``impl`` defaults to "generated-c" for the cascade and "python"
-    for the baselines; ``precision`` of the C build defaults to ``codegen.precision``. ``engine``
+    for the baselines ("pil": the cascade's float build on the emulated Cortex-M4F, :mod:`cosim.pil`);
+    ``precision`` of the C build defaults to ``codegen.precision``. ``engine``
     of the loop: "auto" runs the cascade in generated C in the compiled loop (:mod:`cosim.cloop`),
     everything else in the Python loop; "python" forces the Python loop (see :func:`run_loop`).
 
@@ -153,9 +160,14 @@ def simulate(cfg: Config, scenario_name: str, controller: ControllerName = "casc
     n = int(round(scenario.duration_s / sim_cfg.controller.inner_sample_time_s))
     ctrl = make_controller(sim_cfg, design_cfg, scenario, controller, impl, n, precision, payload_kg)
     x0 = model.sim_rest_state(sim_cfg, 0.0, model.sim_nominal_parameters)
-    result = run_loop(sim_cfg, plant, model.sim_ode, x0, model.sim_nominal_parameters, scenario, ctrl,
-                      sensor_model(sim_cfg), sim_cfg.simulation.seed, model.linearized_output, engine,
-                      payload_kg=payload_kg, faults=schedule(parsed, n, ts) if parsed else None)
+    try:
+        result = run_loop(sim_cfg, plant, model.sim_ode, x0, model.sim_nominal_parameters, scenario, ctrl,
+                          sensor_model(sim_cfg), sim_cfg.simulation.seed, model.linearized_output, engine,
+                          payload_kg=payload_kg, faults=schedule(parsed, n, ts) if parsed else None)
+    finally:
+        target = getattr(ctrl, "target", None)   # the qemu of a PIL run
+        if target is not None:
+            target.close()
     metrics = compute_metrics(result.t, result.reference, result.theta, result.volts,
                               cfg.valve.min_voltage_V, cfg.valve.max_voltage_V, scenario.edges(),
                               scenario.plateau_starts(), preview_s=preview_seconds(design_cfg),

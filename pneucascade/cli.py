@@ -78,8 +78,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scenario", required=True, metavar="NAME",
                    help="pulse, high-gain-step, load-step, chirp or unmodeled-mass")
     p.add_argument("--controller", default="cascade", choices=("cascade", "sliding-mode", "pid"))
-    p.add_argument("--impl", default="generated-c", choices=("generated-c", "python"),
-                   help="run the generated C (default) or the Python reference of the cascade")
+    p.add_argument("--impl", default="generated-c", choices=("generated-c", "python", "pil"),
+                   help="run the generated C (default), the Python reference of the cascade, or the cascade's "
+                        "float build as a Cortex-M4F image in qemu (processor-in-the-loop, docs/firmware.md)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--plot", metavar="FILE.png",
                    help="write a PNG plot of the run to FILE.png (the name must end in .png; its folder must "
