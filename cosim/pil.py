@@ -145,8 +145,9 @@ class PilController:
         return v, dp
 
 
-def pil_controller(cfg: Config, scenario: Scenario, n: int) -> PilController:
-    """The cascade of ``cfg`` for ``scenario`` on a fresh qemu (close it with ``.target.close()``)."""
+def pil_controller(cfg: Config, scenario: Scenario, n: int, qemu_extra: tuple[str, ...] = ()) -> PilController:
+    """The cascade of ``cfg`` for ``scenario`` on a fresh qemu (close it with ``.target.close()``);
+    ``qemu_extra``: more qemu options (the benchmark's instruction trace)."""
     from .cascade import design, generated_dir
     from .loop import angle_to_load
 
@@ -155,5 +156,34 @@ def pil_controller(cfg: Config, scenario: Scenario, n: int) -> PilController:
     t_ext = np.arange(n + m * (spec.horizon + 1)) * spec.step_period_s
     ref_ext = scenario.reference(t_ext) * angle_to_load(cfg)
     gen_dir, _, _ = generated_dir(cfg)
-    target = PilTarget(pil_image(gen_dir), spec.horizon)
+    target = PilTarget(pil_image(gen_dir), spec.horizon, qemu_extra)
     return PilController(target, ref_ext, spec.horizon, m)
+
+
+def trace_options(log: Path) -> tuple[str, ...]:
+    """qemu options that log every executed instruction with its symbol (one TB per instruction,
+    no chaining: ``-singlestep -d exec,nochain``) into ``log``."""
+    return ("-singlestep", "-d", "exec,nochain", "-D", str(log))
+
+
+def step_instructions(log: Path, name: str) -> list[int]:
+    """Instructions of each ``NAME_step`` call in a trace of :func:`trace_options`: from the
+    line of the call's first instruction (symbol ``NAME_step``) to the last one before the PC is
+    back in the caller ``pil_step`` (callees such as the CasADi law and libgcc included)."""
+    counts: list[int] = []
+    entry, caller = f"] {name}_step", "] pil_step"
+    n, inside = 0, False
+    with open(log, encoding="utf-8", errors="replace") as f:
+        for line in f:
+            if not line.startswith("Trace"):
+                continue
+            sym = line.rstrip("\n")
+            if inside:
+                if sym.endswith(caller) or sym.endswith("] main"):
+                    counts.append(n)
+                    inside = False
+                else:
+                    n += 1
+            elif sym.endswith(entry):
+                inside, n = True, 1
+    return counts
