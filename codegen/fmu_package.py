@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
-from ..errors import ToolMissingError
+from pneucascade.errors import ToolMissingError
 from .render import render
 
 Causality = Literal["parameter", "input", "output"]

@@ -16,7 +16,7 @@ import zipfile
 from pathlib import Path
 from typing import Any
 
-from ..errors import ConfigError
+from pneucascade.errors import ConfigError
 from .common import config_from_args
 
 
@@ -41,12 +41,12 @@ def check_target(out: str) -> Path:
 def run(args: Any) -> int:
     out = check_target(args.out)
     cfg = config_from_args(args)
-    from .. import __version__
-    from ..codegen.fmu_package import write_fmu
+    from pneucascade import __version__
+    from pneucascade.codegen.fmu_package import write_fmu
 
     if args.kind == "controller":
-        from ..codegen.fmu_controller import controller_model
-        from ..cosim.cascade import design, generated_dir
+        from pneucascade.codegen.fmu_controller import controller_model
+        from pneucascade.cosim.cascade import design, generated_dir
 
         _, _, spec = design(cfg)
         gen_dir, _, _ = generated_dir(cfg)
@@ -55,7 +55,7 @@ def run(args: Any) -> int:
     else:
         if args.precision:
             raise ConfigError("--precision", args.precision, "applies to --kind controller only (the plant is double)")
-        from ..cosim.fmu_plant import plant_fmu_model
+        from pneucascade.cosim.fmu_plant import plant_fmu_model
 
         model = plant_fmu_model(cfg)
     write_fmu(model, __version__, out)
