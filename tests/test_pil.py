@@ -10,6 +10,8 @@ voltage sooner or later in the 8500 samples of the pulse.
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 
 from pneucascade.codegen import build
@@ -34,6 +36,21 @@ def test_pil_pulse_matches_the_host_float_build_bit_for_bit():
     deg = np.degrees(pil.result.theta)
     assert deg.max() > 14.0 and deg.min() < -14.0
     assert pil.metrics.to_json() == host.metrics.to_json()
+
+
+def test_pil_from_the_command_line(capsys):
+    require_tool(build.ARM_GCC)
+    require_tool("qemu-system-arm")
+    from pneucascade.cli import main
+    from pneucascade.cosim.run import simulate
+    from pneucascade.jsonsafe import json_safe
+
+    cfg = CONFIGS / "paper_rodless.toml"
+    assert main(["simulate", str(cfg), "--scenario", "pulse", "--impl", "pil", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["controller_impl"] == "pil" and out["loop"] == "python"
+    host = simulate(load_config(cfg), "pulse", precision="float")   # cached design and library: cheap
+    assert out["metrics"] == json.loads(json.dumps(json_safe(host.metrics.to_json())))
 
 
 def test_pil_refuses_a_double_build():
