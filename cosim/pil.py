@@ -14,6 +14,7 @@ binary frames documented in the template. The host side is :class:`PilController
 from __future__ import annotations
 
 import hashlib
+import select
 import struct
 import subprocess
 from pathlib import Path
@@ -30,6 +31,7 @@ from .scenarios import Scenario
 
 OP_QUIT, OP_STEP, OP_RESET, OP_PAYLOAD, OP_RESET_ONLY = 0, 1, 2, 3, 4
 HELLO = b"PNEUPIL1"
+ANSWER_TIMEOUT_S = 30.0   # one answer of the target; qemu start-up included for the hello
 
 
 def qemu_command(elf: Path, extra: tuple[str, ...] = ()) -> list[str]:
@@ -76,6 +78,10 @@ class PilTarget:
     def _read(self, n: int) -> bytes:
         data = b""
         while len(data) < n:
+            ready, _, _ = select.select([self.proc.stdout], [], [], ANSWER_TIMEOUT_S)
+            if not ready:
+                self.proc.kill()
+                raise RuntimeError(f"the PIL target gave no answer within {ANSWER_TIMEOUT_S:g} s")
             chunk = self.proc.stdout.read(n - len(data))
             if not chunk:
                 err = self.proc.stderr.read().decode(errors="replace").strip()

@@ -77,8 +77,10 @@ def test_controller_alone_in_simulate_fmu(fmus):
     start = {f"ref[{i}]": np.radians(15.0) for i in range(1, 51)}
     moving = simulate_fmu(str(fmus["double"]), stop_time=0.05, start_values=start, output=["valve_voltage"])
     assert moving["valve_voltage"][-1] > 5.5
-    # a step that is not a whole number of controller periods is refused
-    with pytest.raises(Exception):
+    # a step that is not a whole number of controller periods is refused (fmi2DoStep -> fmi2Error)
+    from fmpy.fmi1 import FMICallException
+
+    with pytest.raises(FMICallException, match="fmi2DoStep"):
         simulate_fmu(str(fmus["double"]), stop_time=0.01, output_interval=0.0015)
 
 
