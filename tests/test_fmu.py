@@ -1,6 +1,7 @@
 """The FMUs of ``pneucascade export-fmu`` seen through fmpy, the independent FMI client.
 
-* fmpy.validation.validate_fmu (the FMI 2.0 schema and its rules) reports no problem;
+* fmpy.validation.validate_fmu (the FMI 2.0 schema and its rules) reports no problem, and fmpy's
+  own CMake build (build_platform_binary) rebuilds the controller from the FMU's sources/;
 * fmpy.simulate_fmu runs each FMU alone; the plant FMU alone is checked against the testbed of
   ``pneucascade simulate`` (cosim.plant.CompiledPlant, the same sim_ode integrated by the
   co-simulation's own RK4 library) under the same held valve command;
@@ -82,6 +83,26 @@ def test_controller_alone_in_simulate_fmu(fmus):
 
     with pytest.raises(FMICallException, match="fmi2DoStep"):
         simulate_fmu(str(fmus["double"]), stop_time=0.01, output_interval=0.0015)
+
+
+def test_fmpy_rebuilds_the_controller_from_its_sources(fmus, tmp_path):
+    # what a tool without our binary does: fmpy's CMake build from <SourceFiles> and sources/
+    require_tool("cmake")
+    from fmpy import simulate_fmu
+    from fmpy.build import build_platform_binary
+
+    unzipped = tmp_path / "fmu"
+    with zipfile.ZipFile(fmus["float"]) as zf:
+        zf.extractall(unzipped)
+    (unzipped / "binaries" / "linux64" / "paper_rodless_controller.so").unlink()
+    (tmp_path / "build").mkdir()
+    build_platform_binary(str(unzipped.resolve()), build_dir=str(tmp_path / "build"))
+    start = {f"ref[{i}]": np.radians(15.0) for i in range(1, 51)}
+    start.update(p1=4.0e5, p2=3.0e5)
+    ours = simulate_fmu(str(fmus["float"]), stop_time=0.05, start_values=start, output=["valve_voltage", "dp_ref"])
+    rebuilt = simulate_fmu(str(unzipped), stop_time=0.05, start_values=start, output=["valve_voltage", "dp_ref"])
+    assert np.array_equal(ours["valve_voltage"], rebuilt["valve_voltage"])
+    assert np.array_equal(ours["dp_ref"], rebuilt["dp_ref"]) and np.ptp(ours["dp_ref"]) > 0
 
 
 def test_plant_alone_matches_the_cosim_testbed(fmus):
