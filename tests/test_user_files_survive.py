@@ -28,7 +28,7 @@ def snapshot(root: Path) -> dict[str, str]:
 def test_no_command_removes_a_users_file(tmp_path: Path) -> None:
     work = tmp_path / "firmware"
     user_files = ["main.c", "notes.txt", "src/main.c", "src/board.h", "plots/keep.png", "report/style.css",
-                  "rob/results.csv", "generated/paper_rodless_notes.txt", "site/index.html"]
+                  "rob/results.csv", "generated/paper_rodless_notes.txt", "site/index.html", "fmu/mine.fmu"]
     for i, name in enumerate(user_files):
         (work / name).parent.mkdir(parents=True, exist_ok=True)
         (work / name).write_bytes(f"the user's file {i}\n".encode())
@@ -42,10 +42,12 @@ def test_no_command_removes_a_users_file(tmp_path: Path) -> None:
           ("report", RODLESS, "--out", "report", "--robustness-samples", "2"),
           ("robustness", RODLESS, "--samples", "2", "--jobs", "1", "--out", "rob"),
           ("generate", my_cfg, "--out", "gen_new"),
+          ("export-fmu", RODLESS, "--kind", "plant", "--out", "fmu/plant.fmu"),
           ("generate", my_cfg)]   # default: generated/paper_rodless beside the config, i.e. in work/
     refused = [("report", RODLESS, "--out", "site", "--robustness-samples", "0"),  # the user's own index.html
                ("generate", RODLESS, "--out", "src"), ("generate", RODLESS, "--out", "."),
-               ("generate", RODLESS, "--out", "generated"), ("generate", RODLESS, "--out", "main.c")]
+               ("generate", RODLESS, "--out", "generated"), ("generate", RODLESS, "--out", "main.c"),
+               ("export-fmu", RODLESS, "--kind", "plant", "--out", "fmu/mine.fmu")]   # not an FMU of ours
     for args in ok:
         proc = run_cli(*args, cwd=work)
         assert proc.returncode == 0, (args, proc.stderr[-2000:])
@@ -59,5 +61,5 @@ def test_no_command_removes_a_users_file(tmp_path: Path) -> None:
     assert snapshot(REPO / "generated") == committed, "a command changed the repository's generated/"
     # the commands did write what they should, beside the user's files
     for made in ("plots/pulse.png", "report/index.html", "rob/paper_rodless_robustness.json",
-                 "gen_new/manifest.json", "generated/paper_rodless/manifest.json"):
+                 "gen_new/manifest.json", "generated/paper_rodless/manifest.json", "fmu/plant.fmu"):
         assert made in after, made
