@@ -49,7 +49,7 @@ def pil_image(gen_dir: Path) -> Path:
     """The PIL image of the controller in ``gen_dir``, cached under a hash of its sources."""
     name = build.controller_name(gen_dir)
     main = render("pil_main.c.j2", "float", name=name, version=__version__)
-    h = hashlib.sha256(main.encode())
+    h = hashlib.sha256(main.encode() + " ".join((*build.STRICT_FLAGS, *build.M4_FLAGS)).encode())
     for src in sorted([*Path(gen_dir).glob("*.[ch]"), *build.PIL.glob("*")]):
         h.update(src.name.encode() + b"\0" + src.read_bytes())
     out = cache_dir() / f"pil-{h.hexdigest()[:20]}"
@@ -69,9 +69,14 @@ class PilTarget:
         self.horizon = horizon
         self.proc = subprocess.Popen(qemu_command(elf, extra), stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                                      stderr=subprocess.PIPE, bufsize=0)
-        hello = self._read(16)
-        if hello[:8] != HELLO or struct.unpack("<II", hello[8:]) != (horizon, 4):
-            raise RuntimeError(f"the PIL target did not answer as expected (got {hello!r})")
+        try:
+            hello = self._read(16)
+            if hello[:8] != HELLO or struct.unpack("<II", hello[8:]) != (horizon, 4):
+                raise RuntimeError(f"the PIL target did not answer as expected (got {hello!r})")
+        except BaseException:
+            self.proc.kill()
+            self.proc.wait()
+            raise
         self._frame = struct.Struct(f"<I{3 + horizon}f")
         self.calls = 0
 
