@@ -33,7 +33,8 @@ def controller_variables(spec: ControllerSpec) -> tuple[Variable, ...]:
     rows += [Variable("payload_kg", "Real", "input", "continuous",
                       f"payload at the tip told to the controller, 0 .. {spec.max_payload_kg:g} kg", 0.0, "kg"),
              Variable("valve_voltage", "Real", "output", "discrete",
-                      f"valve command, absolute, within [{spec.u_min_V:g}, {spec.u_max_V:g}] V", spec.neutral_V, "V"),
+                      f"valve command, absolute, within [{spec.neutral_V + spec.u_min_V:g}, "
+                      f"{spec.neutral_V + spec.u_max_V:g}] V", spec.neutral_V, "V"),
              Variable("dp_ref", "Real", "output", "discrete", "inner-loop reference (linearized output)", 0.0, y_unit),
              Variable("u_aux", "Real", "output", "discrete", "H-infinity output, demanded rate of the linearized output",
                       0.0, rate_unit),

@@ -55,6 +55,24 @@ def test_fmpy_validates_both(fmus):
 
     for path in fmus.values():
         assert validate_fmu(str(path)) == [], path
+    from fmpy import read_model_description
+
+    # the interface the issue asks for (issue 14, item 1)
+    md = read_model_description(str(fmus["double"]))
+    by = {c: [v.name for v in md.modelVariables if v.causality == c] for c in ("input", "output", "parameter")}
+    assert by["input"] == ["position", "p1", "p2", *[f"ref[{i}]" for i in range(1, 51)], "payload_kg"]
+    assert by["output"] == ["valve_voltage", "dp_ref", "u_aux", "status"]
+    assert md.coSimulation is not None and float(md.defaultExperiment.stepSize) == 0.001
+    md = read_model_description(str(fmus["plant"]))
+    by = {c: [v.name for v in md.modelVariables if v.causality == c] for c in ("input", "output", "parameter")}
+    assert by["input"] == ["valve_V"]
+    assert set(by["output"]) >= {"position", "p1", "p2", "true_position", "true_p1", "true_p2"}
+    assert {"added_tip_mass_kg", "supply_pressure_Pa", "friction_scale", "valve_flow_scale",
+            "dead_volume_scale"} <= set(by["parameter"])
+    for v in md.modelVariables:
+        assert v.description and (v.variability == "fixed") == (v.causality == "parameter")
+        if v.causality in ("input", "parameter"):
+            assert v.start is not None, v.name
     with zipfile.ZipFile(fmus["double"]) as zf:
         names = set(zf.namelist())
     assert {"sources/paper_rodless.c", "sources/paper_rodless.h", "sources/fmu_glue.c",
