@@ -95,8 +95,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "repeatable; kinds and values in docs/cosim.md")
 
     p = sub.add_parser(
-        "export-fmu", help="export the controller or the testbed as an FMI 2.0 co-simulation FMU",
-        description="Write an FMI 2.0 co-simulation FMU (docs/fmu.md): the controller (the generated C of "
+        "export-fmu", help="export the controller or the testbed as an FMI co-simulation FMU",
+        description="Write an FMI 2.0 (or 3.0) co-simulation FMU (docs/fmu.md): the controller (the generated C of "
         "CONFIG, as simulate uses it) or the plant (the nonlinear testbed with its sensor and DAC models). "
         "The FMU carries its C sources and a binary for this platform; an existing FILE is replaced only "
         "if pneucascade wrote it.")
@@ -105,6 +105,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="FILE.fmu", help="the FMU file (its folder must exist)")
     p.add_argument("--precision", choices=("float", "double"),
                    help="C build of the controller FMU (default: the config's codegen.precision)")
+    p.add_argument("--fmi-version", choices=("2", "3"), default="2",
+                   help="FMI 2.0 (default) or FMI 3.0 co-simulation")
 
     p = sub.add_parser("report", help="run every scenario for every controller and write an HTML report")
     _add_config(p, many=True)

@@ -216,3 +216,28 @@ def test_bad_options_exit_2_and_write_nothing(tmp_path, capsys):
     with pytest.raises(SystemExit) as e:
         main(["export-fmu", str(CFG), "--kind", "both", "--out", str(tmp_path / "b.fmu")])
     assert e.value.code == 2
+
+
+def test_fmi3_fmus_validate_and_close_the_loop(tmp_path):
+    # FMI 3.0 (--fmi-version 3): the same model behind the FMI 3.0 glue, checked the same way
+    from fmpy.validation import validate_fmu
+
+    from pneucascade.cosim.run import simulate
+    from pneucascade.cosim.scenarios import get_scenario
+
+    require_tool("gcc")
+    paths = {k: tmp_path / f"{k}3.fmu" for k in ("controller", "plant")}
+    for kind, path in paths.items():
+        assert main(["export-fmu", str(CFG), *QUIET, "--kind", kind, "--fmi-version", "3", "--out", str(path)]) == 0
+        assert validate_fmu(str(path)) == [], path
+        with zipfile.ZipFile(path) as zf:
+            assert b'fmiVersion="3.0"' in zf.read("modelDescription.xml")
+    cfg = load_config(CFG, ["sensors.pressure_noise_std_Pa=0"])
+    r = simulate(cfg, "pulse", precision=cfg.codegen.precision).result
+    n = 600   # the edge at 0.5 s and 0.1 s of its response
+    log = _loop_module().closed_loop(str(paths["controller"]), str(paths["plant"]), get_scenario("pulse").reference,
+                                     n, cfg.controller.inner_rate_multiple)
+    for ours, theirs in ((log["true_position"], r.theta[:n]), (log["true_p1"], r.p1[:n]),
+                         (log["valve_voltage"], r.volts[:n]), (log["dp_ref"], r.y_ref[:n])):
+        assert np.max(np.abs(ours - theirs)) <= REL * np.max(np.abs(theirs))
+    assert np.degrees(log["true_position"][-1]) > 3.0   # it moved towards +15 deg

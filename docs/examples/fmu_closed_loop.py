@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Close the loop of the two pneucascade FMUs with fmpy alone (docs/fmu.md).
+"""Close the loop of the two pneucascade FMUs (FMI 2.0 or 3.0) with fmpy alone (docs/fmu.md).
 
     pneucascade export-fmu configs/paper_rodless.toml --kind controller --out controller.fmu
     pneucascade export-fmu configs/paper_rodless.toml --kind plant --out plant.fmu
@@ -22,13 +22,50 @@ from collections.abc import Callable
 import numpy as np
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
+from fmpy.fmi3 import FMU3Slave
 
 
-def _slave(path: str, name: str):
-    md = read_model_description(path)
-    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(path), modelIdentifier=md.coSimulation.modelIdentifier,
-                    instanceName=name)
-    return fmu, {v.name: v.valueReference for v in md.modelVariables}, md
+class _Slave:
+    """One co-simulation FMU, FMI 2.0 or 3.0, behind the few calls the master needs."""
+
+    def __init__(self, path: str, name: str) -> None:
+        md = read_model_description(path)
+        self.md, self.fmi3 = md, md.fmiVersion.startswith("3")
+        self.vr = {v.name: v.valueReference for v in md.modelVariables}
+        ident, folder = md.coSimulation.modelIdentifier, extract(path)
+        if self.fmi3:
+            self.fmu = FMU3Slave(guid=md.instantiationToken, unzipDirectory=folder,
+                                 modelIdentifier=ident, instanceName=name)
+            self.fmu.instantiate()
+        else:
+            self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=folder, modelIdentifier=ident, instanceName=name)
+            self.fmu.instantiate()
+            self.fmu.setupExperiment(startTime=0.0)
+
+    def set(self, names: list[str], values) -> None:
+        vrs = [self.vr[n] for n in names]
+        (self.fmu.setFloat64 if self.fmi3 else self.fmu.setReal)(vrs, [float(v) for v in values])
+
+    def get(self, names: list[str]) -> list[float]:
+        vrs = [self.vr[n] for n in names]
+        return list((self.fmu.getFloat64 if self.fmi3 else self.fmu.getReal)(vrs))
+
+    def get_int(self, name: str) -> int:
+        return int((self.fmu.getInt32 if self.fmi3 else self.fmu.getInteger)([self.vr[name]])[0])
+
+    def initialize(self) -> None:
+        if self.fmi3:
+            self.fmu.enterInitializationMode(startTime=0.0)
+        else:
+            self.fmu.enterInitializationMode()
+        self.fmu.exitInitializationMode()
+
+    def step(self, t: float, h: float) -> None:
+        self.fmu.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+
+    def close(self) -> None:
+        self.fmu.terminate()
+        self.fmu.freeInstance()
 
 
 def pulse(t: np.ndarray) -> np.ndarray:
@@ -45,46 +82,40 @@ def closed_loop(controller_fmu: str, plant_fmu: str, reference: Callable[[np.nda
     ``outer_multiple``: controller periods per GPC period (NAME_INNER_RATE_MULTIPLE, 5 for the
     shipped configs). ``plant_parameters``: start values to override (e.g. added_tip_mass_kg).
     """
-    ctl, cv, cmd = _slave(controller_fmu, "controller")
-    plant, pv, _ = _slave(plant_fmu, "plant")
-    ts = float(cmd.defaultExperiment.stepSize)
-    horizon = sum(1 for v in cmd.modelVariables if v.name.startswith("ref["))
+    ctl, plant = _Slave(controller_fmu, "controller"), _Slave(plant_fmu, "plant")
+    ts = float(ctl.md.defaultExperiment.stepSize)
+    horizon = sum(1 for v in ctl.md.modelVariables if v.name.startswith("ref["))
     m = outer_multiple
     ref = reference(np.arange(n_steps + m * (horizon + 1)) * ts)
-    for fmu in (ctl, plant):
-        fmu.instantiate()
-        fmu.setupExperiment(startTime=0.0)
-    for name, value in (plant_parameters or {}).items():
-        plant.setReal([pv[name]], [float(value)])
-    plant.enterInitializationMode()
-    plant.exitInitializationMode()
-    measured = [pv["position"], pv["p1"], pv["p2"]]
-    true = [pv["true_position"], pv["true_p1"], pv["true_p2"]]
-    inputs = [cv["position"], cv["p1"], cv["p2"]] + [cv[f"ref[{i}]"] for i in range(1, horizon + 1)]
-    outputs = [cv["valve_voltage"], cv["dp_ref"], cv["u_aux"]]
-    ctl.setReal([cv["position"], cv["payload_kg"]], [plant.getReal(measured)[0], payload_kg])
-    ctl.enterInitializationMode()   # the controller resets at the measured start position
-    ctl.exitInitializationMode()
+    names = list((plant_parameters or {}).keys())
+    if names:
+        plant.set(names, [plant_parameters[n] for n in names])
+    plant.initialize()
+    measured = ["position", "p1", "p2"]
+    inputs = measured + [f"ref[{i}]" for i in range(1, horizon + 1)]
+    outputs = ["valve_voltage", "dp_ref", "u_aux"]
+    ctl.set(["position", "payload_kg"], [plant.get(["position"])[0], payload_kg])
+    ctl.initialize()   # the controller resets at the measured start position
     log = {k: np.empty(n_steps) for k in ("t", "true_position", "true_p1", "true_p2", "position", "valve_voltage",
                                           "dp_ref", "u_aux", "valve_applied")}
     status = np.empty(n_steps, dtype=np.int64)
     for k in range(n_steps):
         t = k * ts
-        previous = ctl.getReal([cv["valve_voltage"]])          # computed at t_{k-1}
-        y = plant.getReal(measured)
+        previous = ctl.get(["valve_voltage"])                  # computed at t_{k-1}
+        y = plant.get(measured)
         log["t"][k] = t
-        log["true_position"][k], log["true_p1"][k], log["true_p2"][k] = plant.getReal(true)
+        log["true_position"][k], log["true_p1"][k], log["true_p2"][k] = plant.get(["true_position", "true_p1",
+                                                                                   "true_p2"])
         log["position"][k] = y[0]
-        ctl.setReal(inputs, list(y) + list(ref[k + m: k + m * (horizon + 1): m]))
-        ctl.doStep(t, ts)
-        plant.setReal([pv["valve_V"]], previous)
-        plant.doStep(t, ts)
-        log["valve_voltage"][k], log["dp_ref"][k], log["u_aux"][k] = ctl.getReal(outputs)
+        ctl.set(inputs, list(y) + list(ref[k + m: k + m * (horizon + 1): m]))
+        ctl.step(t, ts)
+        plant.set(["valve_V"], previous)
+        plant.step(t, ts)
+        log["valve_voltage"][k], log["dp_ref"][k], log["u_aux"][k] = ctl.get(outputs)
         log["valve_applied"][k] = previous[0]
-        status[k] = ctl.getInteger([cv["status"]])[0]
-    for fmu in (ctl, plant):
-        fmu.terminate()
-        fmu.freeInstance()
+        status[k] = ctl.get_int("status")
+    ctl.close()
+    plant.close()
     log["status"] = status
     return log
 

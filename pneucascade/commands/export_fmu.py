@@ -1,4 +1,5 @@
-"""``pneucascade export-fmu CONFIG --kind controller|plant --out FILE.fmu [--precision P] [--set k=v]``.
+"""``pneucascade export-fmu CONFIG --kind controller|plant --out FILE.fmu [--precision P] [--fmi-version 2|3]
+[--set k=v]``.
 
 The controller FMU wraps the generated C that ``pneucascade simulate`` runs for CONFIG (the
 committed generated/NAME when its numbers are current, else a fresh render), built in
@@ -58,6 +59,6 @@ def run(args: Any) -> int:
         from pneucascade.cosim.fmu_plant import plant_fmu_model
 
         model = plant_fmu_model(cfg)
-    write_fmu(model, __version__, out)
+    write_fmu(model, __version__, out, args.fmi_version)
     print(out)
     return 0
