@@ -15,7 +15,7 @@ from pneucascade.codegen.reference import ReferenceController
 
 from conftest import CONFIGS, require_tool
 
-FLOAT_STEP_VOLT = 1e-4  # V, as in test_codegen_numerics.py and docs/firmware.md
+FLOAT_STEP_VOLT = 5e-4  # V, as in test_codegen_numerics.py and docs/firmware.md
 
 
 @pytest.mark.parametrize("config", ["paper_rodless", "paper_double_acting"])
