@@ -293,6 +293,11 @@ class Gpc:
     reference_alpha: float = field(default=0.0, metadata=between(
         0.0, 1.0, hi_open=True, doc="Clarke's reference trajectory r(t+j) = a r(t+j-1) + (1-a) w(t+j) from "
         "r(t) = y(t); 0: track w itself"))
+    preview_design: Literal["own", "matched"] = field(default="own", metadata=spec(
+        doc="preview weights: 'own' from the feedback's own GPC design; 'matched': chosen for the told "
+        "load with the feedback kept (two degrees of freedom, synthesis/preview.py)"))
+    preview_payload_kg: float = field(default=0.0, metadata=between(
+        0.0, 1000.0, "kg", doc="matched preview only: tip mass its model carries on top of the told payload"))
     preview_smoothing_s: float = field(default=0.0, metadata=between(
         0.0, 1.0, "s", doc="sigma of the centred Gaussian that smooths the previewed reference; 0: none"))
     observer_poles: tuple[float, ...] = field(default=(), metadata=spec(

@@ -205,7 +205,7 @@ def _equivalent_mass(cfg: Config, payload_kg: float = 0.0) -> tuple[float, Liter
     return float(design_equivalent_mass_kg(cfg)) + float(extra), "mechanics"
 
 
-def position_model(cfg: Config, inner: Any, payload_kg: float = 0.0) -> CascadeModel:
+def position_model(cfg: Config, inner: Any, payload_kg: float = 0.0, viscous_N_s_per_m: float = 0.0) -> CascadeModel:
     """Build ``G_position = G_cl / (M s^2)`` from the inner design and discretise it (ZOH).
 
     Parameters
@@ -219,6 +219,9 @@ def position_model(cfg: Config, inner: Any, payload_kg: float = 0.0) -> CascadeM
     payload_kg:
         Mass [kg] at the arm tip on top of ``load.tip_mass_kg`` (the payload the firmware is told
         with NAME_set_payload).
+    viscous_N_s_per_m:
+        Viscous friction [N s/m] at the cylinder in the model, ``G_cl / (M s^2 + c s)``; 0 (the
+        GPC's own design model): the friction is a disturbance the integral action rejects.
 
     Raises
     ------
@@ -234,7 +237,7 @@ def position_model(cfg: Config, inner: Any, payload_kg: float = 0.0) -> CascadeM
         raise InfeasibleError(f"inner closed loop DC gain is {dc:.6g}, not 1 (K(0) must be nonzero)")
     M, mass_source = _equivalent_mass(cfg, payload_kg)
     num = num_cl / M
-    den = np.polymul([1.0, 0.0, 0.0], den_cl)
+    den = np.polymul([1.0, viscous_N_s_per_m / M, 0.0], den_cl)
     Ts = cfg.controller.sample_time_s
     A, B = zoh_carima(num, den, Ts)
     rotary = cfg.arm.type == "rotary"

@@ -41,18 +41,35 @@ def synthesize(cfg: Config) -> Synthesis:
 
     The GPC for a told payload m [kg] is designed on the position model with
     ``m + controller.gpc.robust_payload_kg`` at the tip: a design for a heavier load than told
-    stays damped when the load is lighter (docs/design-notes.md, section 9)."""
+    stays damped when the load is lighter (docs/design-notes.md, section 9). With
+    ``preview_design = "matched"`` the preview weights are then chosen again for the told load
+    (synthesis/preview.py): robust feedback, preview for the load actually moved."""
     from . import cascade, gpc, hinf
 
     inner = hinf.design_inner(cfg.controller.hinf, cfg.controller.inner_sample_time_s)
     margin = cfg.controller.gpc.robust_payload_kg
-    model = cascade.position_model(cfg, inner, margin)
-    outer = gpc.design_gpc(model, cfg.controller.gpc)
     grid = payload_grid(cfg)
-    models = [model] + [cascade.position_model(cfg, inner, m + margin) for m in grid[1:]]
-    designs = (outer,) + tuple(gpc.design_gpc(mm, cfg.controller.gpc) for mm in models[1:])
+    models = [cascade.position_model(cfg, inner, m + margin) for m in grid]
+    designs = tuple(_design_for_payload(cfg, inner, mm, m) for mm, m in zip(models, grid))
+    model, outer = models[0], designs[0]
     return Synthesis(hinf=inner, cascade=model, gpc=outer, payload_grid_kg=grid, gpc_payload=designs,
                      payload_masses_kg=tuple(float(mm.M) for mm in models))
+
+
+def _design_for_payload(cfg: Config, inner: HinfDesign, model: CascadeModel, payload_kg: float) -> GpcDesign:
+    """The GPC for a told ``payload_kg``, designed on ``model`` (the payload plus the robustness
+    margin). With ``preview_design = "matched"`` its preview weights are chosen again on the model
+    of ``payload_kg + preview_payload_kg``, with the config's viscous friction, the feedback kept
+    (synthesis/preview.py)."""
+    from . import cascade, gpc, preview
+
+    spec = cfg.controller.gpc
+    design = gpc.design_gpc(model, spec)
+    if spec.preview_design == "matched":
+        told_model = cascade.position_model(cfg, inner, payload_kg + spec.preview_payload_kg,
+                                            cfg.friction.viscous_N_s_per_m)
+        design = preview.matched_preview(design, gpc.design_gpc(told_model, spec), spec.preview_smoothing_s)
+    return design
 
 
 def payload_grid(cfg: Config) -> tuple[float, ...]:

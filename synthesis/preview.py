@@ -1,0 +1,132 @@
+"""Two-degree-of-freedom GPC: a robust feedback with preview weights matched to the told load.
+
+The firmware's GPC recurrence (synthesis/gpc.py, safe form) is
+
+    dyref(t) = sum_j kw_j w(t+j) - ke_sum theta(t) - sum_k c_k dtheta_f(t-k) - sum_i r_i dyref_f(t-i)
+
+The feedback (``ke_sum``, ``c``, ``r``, the observer polynomial) and the preview weights ``kw``
+need not come from the same design. A GPC designed for a heavier load than the one it moves
+stays damped over a range of untold loads (``controller.gpc.robust_payload_kg``), but its
+preview, designed for that heavier load, over-drives the lighter arm it actually moves: the
+tracking of a smooth reference suffers. Here the feedback is kept and the preview weights are
+chosen again, for the model of the load that the controller is told (the "matched" preview):
+
+    minimise   sum_refs  |Y_r kw - target_r|^2  +  rho |D_r kw|^2      subject to  sum kw = ke_sum
+
+``Y_r`` holds, column by column, the closed-loop output of the told model when only
+``w(t+j)`` drives the loop (the loop is linear, so the output is ``Y_r kw``), ``D_r`` the same
+for the increments of the inner reference, ``dyref``. The constraint keeps the steady state
+(``theta = w`` at rest) and the feedback unchanged. The references are the paper's pulse (target:
+the step smoothed by a centred Gaussian of ``controller.gpc.preview_smoothing_s``, so that the
+corner is rounded, not overshot)
+and its chirp (target: the chirp itself). ``rho`` is scaled so that the increments cost what
+they cost in the GPC's own cost, ``lambda / delta`` in model units.
+
+Units: ``theta`` and ``w`` in the load unit, ``dyref`` in the reference unit (Pa or N); the
+CARIMA model (``A``, ``B`` ascending in z^-1) in m and N, as in synthesis/cascade.py.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from .gpc import GpcDesign, smoothed_preview
+
+
+def _injection_response(feedback: GpcDesign, plant: GpcDesign, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Closed loop of ``plant``'s CARIMA model with ``feedback``'s safe-form feedback, driven by a
+    unit impulse added to ``dyref(0)`` [ref unit]: returns theta (load unit) and dyref (ref unit),
+    ``n`` samples each. The loop is the firmware's recurrence with every preview weight zero."""
+    A, B, d = plant.A, plant.B, plant.d
+    na, nb = len(A) - 1, len(B) - 1
+    ys, us = plant.y_scale, plant.u_scale
+    t_f = np.asarray(feedback.t_filter[1:], dtype=float)
+    c, r = np.asarray(feedback.c_dy, dtype=float), np.asarray(feedback.r, dtype=float)
+    y_hist = np.zeros(na + 1)
+    u_hist = np.zeros(nb + d + 1)
+    dth_f = np.zeros(max(len(c), len(t_f) + 1))
+    dyr_f = np.zeros(max(len(r), len(t_f), 1))
+    theta_prev, yref = 0.0, 0.0
+    theta_out, dyref_out = np.empty(n), np.empty(n)
+    for t in range(n):
+        y = -A[1:] @ y_hist[:na] + B @ u_hist[d:d + nb + 1]
+        y_hist = np.concatenate([[y], y_hist[:na]])
+        theta = y / ys
+        dth = theta - theta_prev
+        if len(t_f):
+            dth -= t_f @ dth_f[:len(t_f)]
+        dth_f = np.concatenate([[dth], dth_f[:-1]])
+        du = (1.0 if t == 0 else 0.0) - feedback.ke_sum * theta - c @ dth_f[:len(c)] - r @ dyr_f[:len(r)]
+        du_f = du - (t_f @ dyr_f[:len(t_f)] if len(t_f) else 0.0)
+        dyr_f = np.concatenate([[du_f], dyr_f[:-1]])
+        theta_prev = theta
+        yref += du
+        u_hist = np.concatenate([[us * yref], u_hist[:-1]])
+        theta_out[t], dyref_out[t] = theta, du
+    return theta_out, dyref_out
+
+
+def _columns(h: np.ndarray, w: np.ndarray, N1: int, N2: int) -> np.ndarray:
+    """``Y[t, j] = sum_tau h(t - tau) w(tau + N1 + j)``, w held at its last value past the end."""
+    n = len(w)
+    padded = np.concatenate([w, np.full(N2 + 1, w[-1])])
+    cols = []
+    for j in range(N2 - N1 + 1):
+        drive = padded[N1 + j:N1 + j + n]
+        cols.append(np.convolve(h, drive)[:n])
+    return np.stack(cols, axis=1)
+
+
+def training_references(Ts: float, smoothing_s: float) -> list[tuple[np.ndarray, np.ndarray, float]]:
+    """(reference, target, weight) triples, load unit: a 15 deg step held 1 s, whose target is the
+    step smoothed by a centred Gaussian of ``smoothing_s`` (at least one sample), and the paper's
+    15 deg chirp from 0.2 to 2 Hz over 10 s, whose target is itself."""
+    amp = math.radians(15.0)
+    n_step = int(round(1.2 / Ts))
+    t = np.arange(n_step) * Ts
+    step = np.where(t >= 0.2 - 1e-12, amp, 0.0)
+    sigma = max(smoothing_s / Ts, 1.0)
+    half = int(math.ceil(4.0 * sigma))
+    k = np.arange(-half, half + 1)
+    g = np.exp(-0.5 * (k / sigma) ** 2)
+    g /= g.sum()
+    step_target = np.convolve(np.concatenate([np.zeros(half), step, np.full(half, amp)]), g, mode="valid")
+    n_chirp = int(round(10.4 / Ts))
+    tc = np.arange(n_chirp) * Ts
+    tau = np.clip(tc - 0.2, 0.0, 10.0)
+    chirp = np.where(tc >= 0.2, amp * np.sin(2 * math.pi * (0.2 * tau + 1.8 * tau**2 / 20.0)), 0.0)
+    return [(step, step_target, 1.0), (chirp, chirp, 1.0)]
+
+
+def matched_preview(feedback: GpcDesign, told: GpcDesign, smoothing_s: float) -> GpcDesign:
+    """``feedback`` with its preview weights ``ke`` chosen for ``told``'s model (module docstring).
+
+    ``told`` is a GPC design on the model of the load the controller is told; only its CARIMA
+    model and scales are used. Returns a copy of ``feedback`` whose ``ke`` sum to the same
+    ``ke_sum``, so the feedback and the steady state are unchanged."""
+    n_pre = feedback.N2 - feedback.N1 + 1
+    refs = training_references(feedback.Ts, smoothing_s)
+    n_max = max(len(w) for w, _, _ in refs)
+    h_theta, h_dyref = _injection_response(feedback, told, n_max)
+    # the increments cost what they cost in the GPC's own cost, lambda/delta in N^2 per m^2,
+    # here per (ref unit)^2 against (load unit)^2
+    rho = (feedback.lambda_ / feedback.delta) * (feedback.u_scale / feedback.y_scale) ** 2
+    H = np.zeros((n_pre, n_pre))
+    g = np.zeros(n_pre)
+    for w, target, weight in refs:
+        Y = _columns(h_theta[:len(w)], w, feedback.N1, feedback.N2)
+        D = _columns(h_dyref[:len(w)], w, feedback.N1, feedback.N2)
+        H += weight * (Y.T @ Y + rho * D.T @ D)
+        g += weight * (Y.T @ target)
+    ones = np.ones(n_pre)
+    kkt = np.block([[2 * H, ones[:, None]], [ones[None, :], np.zeros((1, 1))]])
+    rhs = np.concatenate([2 * g, [feedback.ke_sum]])
+    sol = np.linalg.lstsq(kkt, rhs, rcond=None)[0]
+    ke = sol[:n_pre]
+    return dataclasses.replace(feedback, ke=ke)
+
+
+__all__ = ["matched_preview", "training_references", "smoothed_preview"]
