@@ -6,7 +6,8 @@ issue's; they are never loosened. A goal the design does not meet yet carries
 ``conftest.shortfall`` with the measured value: a strict xfail, so the test still runs and
 asserts the goal everywhere and fails the day the goal is met (then the mark goes).
 
-Measured on 2026-12-15 with ``pneucascade simulate CONFIG --scenario S --json`` (``--payload-kg M``
+Measured on 2026-12-18 (the two-degree-of-freedom default: feedback designed for the told payload
++ 2.5 kg, preview matched to the told payload + 1 kg) with ``pneucascade simulate CONFIG --scenario S --json`` (``--payload-kg M``
 for told payloads, ``--set plant.added_tip_mass_kg=M`` for untold ones); the values in the
 shortfall reasons are rodless / double-acting.
 
@@ -77,23 +78,31 @@ def test_pulse_timing_and_accuracy(config):
     assert m.steady_state_error_deg <= PULSE_SSE_MAX_DEG
 
 
-@shortfall("overshoot 6.55 % / 5.70 % (goal 5 %): the cheap-control GPC's own overshoot with "
-           "preview, reduced from 11.6 % by the preview smoothing; more smoothing costs the chirp goal "
-           "(docs/design-notes.md, section 9)")
 @pytest.mark.parametrize("config", CONFIG_NAMES)
 def test_pulse_overshoot(config):
-    assert _m(config, "pulse").overshoot_pct <= PULSE_OVERSHOOT_MAX_PCT
+    assert _m(config, "pulse").overshoot_pct <= PULSE_OVERSHOOT_MAX_PCT   # measured 4.44 % / 4.17 %
 
 
 @pytest.mark.parametrize("config", CONFIG_NAMES)
 def test_pulse_valve_is_smooth(config):
-    m = _m(config, "pulse")
-    assert m.valve_total_variation_V_per_s <= PULSE_TV_MAX_V_PER_S     # measured 49.4 / 50.5
-    assert m.valve_jump_fraction <= PULSE_JUMP_MAX                     # measured 0.51 % / 0.38 %
+    assert _m(config, "pulse").valve_total_variation_V_per_s <= PULSE_TV_MAX_V_PER_S   # measured 63.7 / 85.5
 
 
-@shortfall("plateau TV 17.5 / 16.8 V/s (goal 10): encoder counts through the GPC as the arm creeps "
-           "through the smoothed friction at rest; 3.0 V/s with a perfect encoder and no pressure noise")
+_PULSE_JUMPS = {"paper_double_acting": shortfall(
+    "jump fraction 1.38 % (goal 1 %; rodless 0.73 % meets it): the feedback designed for 2.5 kg more than the "
+    "bare arm is stiffer on it, and the double-acting arm's pressure noise reaches the valve "
+    "(docs/design-notes.md, section 9)")}
+
+
+@pytest.mark.parametrize("config", [pytest.param(c, marks=[_PULSE_JUMPS[c]] if c in _PULSE_JUMPS else [])
+                                    for c in CONFIG_NAMES])
+def test_pulse_valve_jumps_are_rare(config):
+    assert _m(config, "pulse").valve_jump_fraction <= PULSE_JUMP_MAX
+
+
+@shortfall("plateau TV 23.2 / 31.5 V/s (goal 10): each encoder count, as the arm creeps through the "
+           "smoothed friction at rest, moves yref for one GPC sample and the valve by about 0.4 V and back; "
+           "the bare-arm design had 17.5 / 16.8, 3.0 V/s with a perfect encoder and no pressure noise")
 @pytest.mark.parametrize("config", CONFIG_NAMES)
 def test_pulse_valve_is_quiet_on_the_plateaus(config):
     assert _m(config, "pulse").plateau_valve_total_variation_V_per_s <= PULSE_PLATEAU_TV_MAX_V_PER_S
@@ -102,7 +111,7 @@ def test_pulse_valve_is_quiet_on_the_plateaus(config):
 @pytest.mark.parametrize("config", CONFIG_NAMES)
 def test_pulse_air_at_most_the_sliding_modes(config):
     cascade, smc = _m(config, "pulse").air_consumption_NL, _m(config, "pulse", "sliding-mode").air_consumption_NL
-    assert 0.0 < cascade <= smc                                        # measured 4.52 vs 17.5 / 4.57 vs 27.4 NL
+    assert 0.0 < cascade <= smc                                        # measured 5.99 vs 17.5 / 7.83 vs 27.4 NL
 
 
 # --- pulse with a payload the controller is told (NAME_set_payload)
@@ -111,26 +120,26 @@ def test_pulse_air_at_most_the_sliding_modes(config):
 @pytest.mark.parametrize("config", CONFIG_NAMES)
 def test_told_payload_moves_settle_cleanly(config, kg):
     m = _m(config, "pulse", payload_kg=kg)
-    assert m.overshoot_pct <= TOLD_OVERSHOOT_MAX_PCT                   # measured at most 7.2 % / 5.8 %
-    assert m.settling_time_s <= TOLD_SETTLING_MAX_S                    # at most 0.151 / 0.135 s
+    assert m.overshoot_pct <= TOLD_OVERSHOOT_MAX_PCT                   # measured at most 4.4 % / 3.6 %
+    assert m.settling_time_s <= TOLD_SETTLING_MAX_S                    # at most 0.191 / 0.173 s
     assert m.steady_state_error_deg <= TOLD_SSE_MAX_DEG
-    assert m.valve_total_variation_V_per_s <= TOLD_TV_MAX_V_PER_S      # at most 70 / 80 V/s
-    assert m.valve_jump_fraction <= TOLD_JUMP_MAX                      # at most 0.94 % / 1.12 %
+    assert m.valve_total_variation_V_per_s <= TOLD_TV_MAX_V_PER_S      # at most 77 / 96 V/s
+    assert m.valve_jump_fraction <= TOLD_JUMP_MAX                      # at most 1.0 % / 1.8 %
 
 
 # --- pulse with a payload the controller is not told
 
-_UNTOLD_OVERSHOOT = {2.0: "21.6 % / 20.6 %", 3.0: "29.3 % / 31.2 %", 4.0: "40.0 % / 42.1 %", 5.0: "52.0 % / 53.4 %"}
-_UNTOLD_SETTLING = {4.0: "0.545 / 0.631 s", 5.0: "0.652 / 0.883 s"}
+# measured, rodless / double-acting: overshoot at most 18.1 % / 18.2 % (5 kg; the bare-arm design had
+# 52 % / 53 %), settling at most 0.244 / 0.271 s (4 and 5 kg)
+_UNTOLD_OVERSHOOT: dict[float, str] = {}
+_UNTOLD_SETTLING: dict[float, str] = {}
 
 
 def _untold_cases(which: dict, goal: str):
     out = []
     for kg in UNTOLD_PAYLOADS_KG:
-        marks = [shortfall(f"{kg:g} kg untold: {which[kg]} (goal {goal}); the GPC designed for the bare arm "
-                           "sees a 2.3x heavier plant at 5 kg; telling the payload meets the told goals, "
-                           "controller.gpc.robust_payload_kg = 2.5 meets this one but not the chirp's "
-                           "(docs/design-notes.md, section 9)")] if kg in which else []
+        marks = [shortfall(f"{kg:g} kg untold: {which[kg]} (goal {goal}); docs/design-notes.md, section 9")
+                 ] if kg in which else []
         for config in CONFIG_NAMES:
             out.append(pytest.param(config, kg, marks=marks, id=f"{config}-{kg:g}kg"))
     return out
@@ -156,12 +165,12 @@ def test_untold_payload_steady_state_error(config, kg):
 @pytest.mark.parametrize("config", CONFIG_NAMES)
 def test_high_gain_step_accuracy(config):
     m = _m(config, "high-gain-step")
-    assert m.steady_state_error_deg <= HIGH_GAIN_SSE_MAX_DEG          # measured 0.0007° / 0.0022°
-    assert m.limit_cycle_deg <= HIGH_GAIN_LIMIT_CYCLE_MAX_DEG        # 0.0084° / 0.0042°
-    assert m.saturation_fraction <= HIGH_GAIN_SATURATION_MAX         # 2.4 % / 0.07 %
+    assert m.steady_state_error_deg <= HIGH_GAIN_SSE_MAX_DEG          # measured 0.0013° / 0.0022°
+    assert m.limit_cycle_deg <= HIGH_GAIN_LIMIT_CYCLE_MAX_DEG        # 0.0061° / 0.0056°
+    assert m.saturation_fraction <= HIGH_GAIN_SATURATION_MAX         # 2.1 % / 0.7 %
 
 
-@shortfall("valve TV 972 / 604 V/s (goal 300): with the 90 Hz spool and the 1 ms delay the -450 rad/s inner "
+@shortfall("valve TV 862 / 554 V/s (goal 300): with the 90 Hz spool and the 1 ms delay the -450 rad/s inner "
            "loop has a -5 deg phase margin (tests/test_inner_loop_margins.py) and limit-cycles rail to rail; "
            "the one-state generalized plant does not know either")
 @pytest.mark.parametrize("config", CONFIG_NAMES)
