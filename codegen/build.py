@@ -228,6 +228,39 @@ def build_qemu_image(gen_dir: Path, main_c: Path, out_dir: Path) -> Path:
     return elf
 
 
+def cached_qemu_image(gen_dir: Path, main_text: str, stem: str) -> Path:
+    """The bare-metal ELF of :func:`build_qemu_image` for the controller in ``gen_dir`` and the
+    C text ``main_text``, built once per key (the sources, the start-up files and the flags) into
+    ``<stem>-<key>/qemu_test.elf`` in the cache."""
+    parts = [("main.c", main_text.encode())]
+    parts += [(f"gen/{p.name}", p.read_bytes()) for p in sorted(Path(gen_dir).glob("*.[ch]"))]
+    parts += [(f"pil/{p.name}", p.read_bytes()) for p in sorted(PIL.glob("*"))]
+    key = content_key(parts, *STRICT_FLAGS, *M4_FLAGS)
+    out = cache_dir() / f"{stem}-{key}" / "qemu_test.elf"
+
+    def build(target: Path) -> None:
+        work = target.parent / "work"
+        work.mkdir()
+        (work / "main.c").write_text(main_text)
+        os.replace(build_qemu_image(gen_dir, work / "main.c", work), target)
+
+    return _atomic_build(out, build)
+
+
+def compile_in(cmd: list[str], cwd: Path) -> None:
+    """Run a compiler command line ``cmd`` in ``cwd``; a failure raises :class:`ToolError`."""
+    _run(cmd, cwd=Path(cwd))
+
+
+ProcessTimeout = subprocess.TimeoutExpired   # raised by ``spawn(...).wait(timeout=...)``
+
+
+def spawn(cmd: list[str]) -> subprocess.Popen:
+    """Start ``cmd`` (an emulator, for the processor-in-the-loop) with pipes on stdin, stdout and
+    stderr, unbuffered; the caller talks to it and stops it."""
+    return subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, bufsize=0)
+
+
 def run_qemu(elf: Path, timeout_s: float = 60.0) -> str:
     """Run ``elf`` on qemu-system-arm -M mps2-an386 with semihosting; return its output
     (stdout and stderr: filter the lines you expect).

@@ -16,8 +16,6 @@ from __future__ import annotations
 import hashlib
 import os
 import platform
-import shutil
-import subprocess
 import tempfile
 import uuid
 import zipfile
@@ -26,6 +24,7 @@ from pathlib import Path
 from typing import Literal
 
 from pneucascade.errors import ToolMissingError
+from . import build
 from .render import render
 
 Causality = Literal["parameter", "input", "output"]
@@ -156,16 +155,14 @@ def platform_folder(fmi: FmiVersion = "2") -> str:
 def build_binary(files: dict[str, str], identifier: str, units: list[str], work: Path,
                  fmi: FmiVersion = "2") -> bytes:
     """Compile ``units`` (C files among ``files``) into the FMU's shared library with the host gcc."""
-    cc = shutil.which("gcc") or shutil.which("cc")
-    if cc is None:
-        raise ToolMissingError("no C compiler found (install gcc): export-fmu builds the FMU binary")
+    cc = build.host_cc()
     src = work / "src"
     src.mkdir(parents=True)
     for name, text in files.items():
         (src / name).write_text(text, encoding="utf-8", newline="\n")
     out = work / f"{identifier}.so"
     cmd = [cc, *HOST_FLAGS, "-I", ".", "-I", str(fmi_headers()), *units, "-o", str(out), "-lm"]
-    subprocess.run(cmd, cwd=src, check=True, capture_output=True, text=True)
+    build.compile_in(cmd, src)
     return out.read_bytes()
 
 

@@ -13,10 +13,8 @@ binary frames documented in the template. The host side is :class:`PilController
 
 from __future__ import annotations
 
-import hashlib
 import select
 import struct
-import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -26,7 +24,6 @@ from pneucascade.codegen import build
 from pneucascade.codegen.render import render
 from pneucascade.config import Config
 
-from .plant import cache_dir
 from .scenarios import Scenario
 
 OP_QUIT, OP_STEP, OP_RESET, OP_PAYLOAD, OP_RESET_ONLY = 0, 1, 2, 3, 4
@@ -46,20 +43,11 @@ def qemu_command(elf: Path, extra: tuple[str, ...] = ()) -> list[str]:
 
 
 def pil_image(gen_dir: Path) -> Path:
-    """The PIL image of the controller in ``gen_dir``, cached under a hash of its sources."""
+    """The PIL image of the controller in ``gen_dir``, cached under a hash of its sources and
+    flags (codegen.build.cached_qemu_image)."""
     name = build.controller_name(gen_dir)
     main = render("pil_main.c.j2", "float", name=name, version=__version__)
-    h = hashlib.sha256(main.encode() + " ".join((*build.STRICT_FLAGS, *build.M4_FLAGS)).encode())
-    for src in sorted([*Path(gen_dir).glob("*.[ch]"), *build.PIL.glob("*")]):
-        h.update(src.name.encode() + b"\0" + src.read_bytes())
-    out = cache_dir() / f"pil-{h.hexdigest()[:20]}"
-    elf = out / "qemu_test.elf"
-    if not elf.exists():
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "pil_main.c").write_text(main)
-        tmp = build.build_qemu_image(gen_dir, out / "pil_main.c", out / "build")
-        tmp.replace(elf)
-    return elf
+    return build.cached_qemu_image(gen_dir, main, "pil")
 
 
 class PilTarget:
@@ -67,8 +55,7 @@ class PilTarget:
 
     def __init__(self, elf: Path, horizon: int, extra: tuple[str, ...] = ()) -> None:
         self.horizon = horizon
-        self.proc = subprocess.Popen(qemu_command(elf, extra), stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                     stderr=subprocess.PIPE, bufsize=0)
+        self.proc = build.spawn(qemu_command(elf, extra))
         try:
             hello = self._read(16)
             if hello[:8] != HELLO or struct.unpack("<II", hello[8:]) != (horizon, 4):
@@ -106,7 +93,7 @@ class PilTarget:
                 self.proc.stdin.write(self._frame.pack(OP_QUIT, *np.zeros(3 + self.horizon)))
                 self.proc.stdin.close()
                 self.proc.wait(timeout=10)
-            except (OSError, subprocess.TimeoutExpired):
+            except (OSError, build.ProcessTimeout):
                 self.proc.kill()
                 self.proc.wait()
         for f in (self.proc.stdout, self.proc.stderr):

@@ -26,7 +26,7 @@ class Synthesis:
     gpc: GpcDesign                                # payload 0
     payload_grid_kg: tuple[float, ...] = (0.0,)   # kg at the tip, on top of load.tip_mass_kg
     gpc_payload: tuple[GpcDesign, ...] = ()       # one per payload_grid_kg entry
-    payload_masses_kg: tuple[float, ...] = ()     # M at the cylinder per payload_grid_kg entry
+    payload_masses_kg: tuple[float, ...] = ()     # M at the cylinder of each feedback design (+ robust_payload_kg)
 
     def to_json(self) -> dict:
         return {"hinf": self.hinf.to_json(), "cascade": self.cascade.to_json(), "gpc": self.gpc.to_json(),

@@ -136,9 +136,10 @@ def test_payload_grid_designs_use_the_payload_mass():
     syn = synthesize(cfg)
     assert syn.payload_grid_kg == (0.0, 2.5, 5.0)
     a = cfg.arm
+    margin = cfg.controller.gpc.robust_payload_kg      # the feedback is designed for kg + margin
     for kg, M in zip(syn.payload_grid_kg, syn.payload_masses_kg):
         # rotary arm: m_moving + (J + m L^2) / r^2 (model/mechanics.py, load_mass_kg)
-        expect = cfg.cylinder.moving_mass_kg + (a.inertia_kg_m2 + kg * a.tip_distance_m**2) / a.pulley_radius_m**2
+        expect = cfg.cylinder.moving_mass_kg + (a.inertia_kg_m2 + (kg + margin) * a.tip_distance_m**2) / a.pulley_radius_m**2
         assert M == pytest.approx(expect, rel=1e-12)
     # a heavier payload needs more force for the same error: the preview gains grow
     sums = [float(np.sum(g.ke)) for g in syn.gpc_payload]
