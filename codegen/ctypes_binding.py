@@ -1,4 +1,4 @@
-"""ctypes binding of a generated controller: NAME_init, NAME_reset and NAME_step.
+"""ctypes binding of a generated controller: NAME_init, NAME_reset, NAME_set_payload and NAME_step.
 
 ``Controller(lib, manifest, precision)`` loads a shared library built by
 :func:`codegen.build.build_shared_library` and mirrors NAME_t, NAME_in_t and NAME_out_t from
@@ -47,7 +47,8 @@ def struct_types(manifest: dict[str, Any], precision: Precision) -> tuple[type, 
     state += [("gpc_ke", real * horizon), ("gpc_c", real * n_c)]
     if len(safe["r"]) > 0:
         state.append(("gpc_r", real * len(safe["r"])))
-    state += [("gpc_ke_sum", real), ("payload_kg", real), ("saturation", ctypes.c_int32), ("phase", ctypes.c_uint32)]
+    state += [("gpc_ke_sum", real), ("payload_kg", real), ("saturation", ctypes.c_uint32), ("phase", ctypes.c_uint32),
+              ("sync", ctypes.c_uint32), ("missed", ctypes.c_uint32), ("gpc_skipped", ctypes.c_uint32)]
 
     class State(ctypes.Structure):
         _fields_ = state
@@ -97,7 +98,7 @@ class Controller:
         self._init = getattr(self.lib, f"{self.name}_init")
         self._init.argtypes, self._init.restype = [ctypes.POINTER(State)], None
         self._reset = getattr(self.lib, f"{self.name}_reset")
-        self._reset.argtypes, self._reset.restype = [ctypes.POINTER(State), self._real], None
+        self._reset.argtypes, self._reset.restype = [ctypes.POINTER(State), self._real], ctypes.c_uint32
         self._set_payload = getattr(self.lib, f"{self.name}_set_payload")
         self._set_payload.argtypes, self._set_payload.restype = [ctypes.POINTER(State), self._real], ctypes.c_uint32
         self._step = getattr(self.lib, f"{self.name}_step")
@@ -127,9 +128,10 @@ class Controller:
                         in_p2=In.p2.offset, in_ref=In.ref.offset, out_voltage=Out.valve_voltage.offset,
                         out_dp_ref=Out.dp_ref.offset, out_status=Out.status.offset)
 
-    def reset(self, position: float) -> None:
-        """NAME_reset: at rest at ``position`` [rad or m]."""
-        self._reset(self._pstate, position)
+    def reset(self, position: float) -> int:
+        """NAME_reset: at rest at ``position`` [rad or m]; returns the status (0, or BAD_INPUT
+        for a bad position: then the first plausible sample gives the position)."""
+        return int(self._reset(self._pstate, position))
 
     def set_payload(self, kg: float) -> int:
         """NAME_set_payload: the payload [kg] at the tip; returns the status (0 or BAD_INPUT)."""

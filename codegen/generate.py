@@ -25,8 +25,8 @@ from ..jsonsafe import json_safe
 from . import build
 from .casadi_law import casadi_sources
 from .render import render
-from .spec import (FLUSH_TINY, STATUS_BAD_INPUT, STATUS_REF_LIMITED, STATUS_SATURATED, STATUS_SINGULAR,
-                   ControllerSpec, controller_spec)
+from .spec import (FLUSH_TINY, STATUS_BAD_INPUT, STATUS_GPC_RAN, STATUS_REF_LIMITED, STATUS_SATURATED,
+                   STATUS_SINGULAR, SYNC_GAP, GPC_INTERP_MAX, SYNC_POSITION, SYNC_REF, ControllerSpec, controller_spec)
 
 
 def file_names(name: str) -> list[str]:
@@ -41,7 +41,9 @@ def template_context(spec: ControllerSpec, hinf_method: str) -> dict[str, Any]:
     ctx.update(version=spec.tool_version, hinf_order=spec.hinf_order, n_dtheta=spec.n_dtheta,
                n_c=len(spec.gpc_c_dy), n_r=len(spec.gpc_r), n_t=len(spec.gpc_t), n_ddp=spec.n_ddp,
                n_payload=len(spec.payload_grid_kg), ts_us=spec.ts_us, flush_tiny=FLUSH_TINY,
-               hinf_method=hinf_method)
+               hinf_method=hinf_method, vel_ss=spec.vel_ss, gpc_inv_t1=spec.gpc_inv_t1,
+               sync_position=SYNC_POSITION, sync_ref=SYNC_REF, sync_gap=SYNC_GAP, status_gpc_ran=STATUS_GPC_RAN,
+               gpc_interp_max=GPC_INTERP_MAX)
     return ctx
 
 
@@ -107,7 +109,7 @@ def manifest(cfg: Config, spec: ControllerSpec, plant: Any, synthesis: Any, file
         "UNAME_HORIZON": spec.horizon, "horizon": spec.horizon, "Ts": spec.step_period_s,
         "outer_Ts": spec.outer_period_s, "inner_rate_multiple": spec.inner_rate_multiple,
         "status_flags": {"SATURATED": STATUS_SATURATED, "BAD_INPUT": STATUS_BAD_INPUT, "SINGULAR": STATUS_SINGULAR,
-                         "REF_LIMITED": STATUS_REF_LIMITED},
+                         "REF_LIMITED": STATUS_REF_LIMITED, "GPC_RAN": STATUS_GPC_RAN},
         "sizes": {"cortex_m4_float": sizes,
                   "struct_bytes": {**structs, "note": f"{spec.precision} build, 4-byte int32 alignment: "
                                    "the same on x86-64 and the Cortex-M4"}},

@@ -14,8 +14,12 @@ from typing import Any
 
 import numpy as np
 
-from .spec import (FLUSH_TINY, STATUS_BAD_INPUT, STATUS_REF_LIMITED, STATUS_SATURATED, STATUS_SINGULAR,
-                   ControllerSpec)
+from .spec import (FLUSH_TINY, STATUS_BAD_INPUT, STATUS_GPC_RAN, STATUS_REF_LIMITED, STATUS_SATURATED,
+                   STATUS_SINGULAR, SYNC_GAP, SYNC_POSITION, SYNC_REF, GPC_FILL, GPC_INTERP_MAX, ControllerSpec)
+
+SAT_UP, SAT_DOWN = 1, 2          # NAME_t.saturation bits, as the C
+MISSED_MAX = 0xFFFFFFFF          # the gap counter saturates here, as the C
+
 
 
 def flush(x: float) -> float:
@@ -56,8 +60,10 @@ class ReferenceController:
         self.init()
 
     def init(self) -> None:
+        """NAME_init: payload 0 kg, not synchronised (the first plausible sample gives the
+        position, at rest there, and dp_ref)."""
         self.payload_kg = 0.0
-        self.reset(0.0)
+        self._clear(0.0, SYNC_REF | SYNC_POSITION)
 
     def set_payload(self, kg: float) -> int:
         """NAME_set_payload: GPC gains interpolated for ``kg`` [kg]; BAD_INPUT (state unchanged)
@@ -81,10 +87,9 @@ class ReferenceController:
         self.payload_kg = float(kg)
         return 0
 
-    def reset(self, position: float) -> None:
-        """At rest at ``position`` [load unit]; a NaN or implausible position counts as 0."""
+    def _clear(self, position: float, sync: int) -> None:
+        """NAME_clear: at rest at ``position`` with the sync bits ``sync``, payload kept."""
         sp = self.spec
-        position = float(position) if -sp.position_limit <= position <= sp.position_limit else 0.0
         if self.set_payload(getattr(self, "payload_kg", 0.0)) != 0:   # as the C: keep a valid payload
             self.set_payload(0.0)
         self.hinf_x = np.zeros(sp.hinf_order)
@@ -94,14 +99,93 @@ class ReferenceController:
         self.velocity = 0.0
         self.theta_prev = float(position)
         self.dp_ref = 0.0
-        self.saturation = 0
+        self.saturation = 0      # bits: SAT_UP, SAT_DOWN seen since the last GPC sample
         self.phase = 0
+        self.sync, self.missed, self.gpc_skipped = sync, 0, 0
 
-    def _bad(self) -> StepOutput:
+    def reset(self, position: float) -> int:
+        """NAME_reset: at rest at ``position`` [load unit], dp_ref seeded from the first y; a NaN
+        or implausible position returns BAD_INPUT and leaves init's state (payload kept)."""
         sp = self.spec
+        if -sp.position_limit <= position <= sp.position_limit:
+            self._clear(float(position), SYNC_REF)
+            return 0
+        self._clear(0.0, SYNC_REF | SYNC_POSITION)
+        return STATUS_BAD_INPUT
+
+    def _bad(self, ref: Any) -> StepOutput:
+        sp = self.spec
+        # NAME_miss: the gap counts, for the resync of the first plausible sample
+        self.sync |= SYNC_GAP
+        self.missed = min(self.missed + 1, MISSED_MAX)
+        if self.phase == 0:
+            self._gpc_skip()
+        dp_out = self._clamp_ref(self.dp_ref + self._feedforward(ref)) if sp.ff_force != 0.0 else self.dp_ref
         if sp.inner_rate_multiple > 1:   # the phase counts calls, BAD_INPUT ones included, as the C
             self.phase = 0 if self.phase + 1 >= sp.inner_rate_multiple else self.phase + 1
-        return StepOutput(sp.neutral_V, self.dp_ref, 0.0, STATUS_BAD_INPUT)
+        return StepOutput(sp.neutral_V, dp_out, 0.0, STATUS_BAD_INPUT)
+
+    def _feedforward(self, ref: Any) -> float:
+        """NAME_feedforward: the friction feedforward [y unit] of ``ref`` (0 when disabled)."""
+        sp = self.spec
+        if sp.ff_force == 0.0:
+            return 0.0
+        refs = np.broadcast_to(np.asarray(ref, dtype=float), (sp.horizon,))
+        with np.errstate(invalid="ignore"):
+            vr = sp.ff_gain * (refs[1] - refs[0])
+        vr = 1.0 if vr > 1.0 else -1.0 if vr < -1.0 else 0.0 if math.isnan(vr) else vr
+        return sp.ff_force * float(vr)
+
+    def _clamp_ref(self, x: float) -> float:
+        sp = self.spec
+        return sp.ref_max if x > sp.ref_max else sp.ref_min if x < sp.ref_min else x
+
+    def _resync(self, theta: float, s: float, y_seed: float) -> None:
+        """NAME_resync: the first plausible sample after init, reset or rejected calls."""
+        sp = self.spec
+        if self.sync & SYNC_POSITION:
+            self.s_prev, self.theta_prev, self.velocity, self.gpc_skipped = s, theta, 0.0, 0
+        elif self.sync & SYNC_GAP:
+            d = (s - self.s_prev) / float(self.missed + 1)
+            self.velocity = flush(sp.vel_ss * d)
+            self.s_prev = s - d
+        if self.sync & SYNC_REF:
+            self.dp_ref = self._clamp_ref(y_seed)
+        self.missed, self.sync = 0, 0
+
+    def _gpc_skip(self) -> None:
+        """NAME_gpc_skip: one more skipped GPC sample."""
+        self.gpc_skipped = GPC_INTERP_MAX + 1 if self.gpc_skipped >= GPC_INTERP_MAX else self.gpc_skipped + 1
+
+    def _gpc_resync(self, theta: float) -> bool:
+        """NAME_gpc_resync: after at most GPC_INTERP_MAX skipped samples, the gap's motion split
+        into equal increments; after more, anchor theta_prev and skip, then fill the history with
+        the steady motion of the one measured increment (GPC_FILL). Whether the GPC runs now."""
+        sp = self.spec
+        if self.gpc_skipped > GPC_INTERP_MAX and self.gpc_skipped != GPC_FILL:
+            self.theta_prev, self.gpc_skipped = theta, GPC_FILL
+            return False
+        if self.gpc_skipped == GPC_FILL:
+            d_f = flush(sp.gpc_inv_t1 * (theta - self.theta_prev))
+            self.dtheta = [d_f] * sp.n_dtheta
+            self.ddp = [0.0] * sp.n_ddp
+            self.gpc_skipped = 0
+            return True
+        d = (theta - self.theta_prev) / float(self.gpc_skipped + 1)
+        for _ in range(self.gpc_skipped):
+            if self.dtheta:
+                f = d
+                for tk, dth in zip(sp.gpc_t, self.dtheta):
+                    f -= tk * dth
+                self.dtheta = [flush(f)] + self.dtheta[:-1]
+            if self.ddp:
+                g = 0.0
+                for tk, dd in zip(sp.gpc_t, self.ddp):
+                    g -= tk * dd
+                self.ddp = [flush(g)] + self.ddp[:-1]
+        self.theta_prev = theta - d
+        self.gpc_skipped = 0
+        return True
 
     def step(self, position: float, p1: float, p2: float, ref: Any) -> StepOutput:
         """One call: ``position`` [load unit], ``p1``, ``p2`` [Pa abs], ``ref`` [load unit],
@@ -111,21 +195,25 @@ class ReferenceController:
         if not (-sp.position_limit <= theta <= sp.position_limit
                 and sp.pressure_min_Pa <= p1 <= sp.pressure_max_Pa
                 and sp.pressure_min_Pa <= p2 <= sp.pressure_max_Pa):
-            return self._bad()
+            return self._bad(ref)
         s = sp.s_per_load * theta
+        y = p1 - p2 if sp.linearized_output == "pressure_difference" else sp.y_c1 * p1 - sp.y_c2 * p2
+        ff = self._feedforward(ref)
+        if self.sync:
+            self._resync(theta, s, y - ff)
         gpc_run = self.phase == 0
         status = 0
         dp, ddp, dtheta0 = self.dp_ref, 0.0, 0.0
         if gpc_run:
             refs = np.broadcast_to(np.asarray(ref, dtype=float), (sp.horizon,))
-            dtheta0 = theta - self.theta_prev
             acc = [0.0, 0.0, 0.0, 0.0]  # four partial sums, as the C (it vectorises them)
             n4 = sp.horizon - sp.horizon % 4
-            for i in range(n4):
-                acc[i % 4] += self.gpc_ke[i] * (refs[i] - theta)
-            for i in range(n4, sp.horizon):
-                acc[0] += self.gpc_ke[i] * (refs[i] - theta)
-            preview = float((acc[0] + acc[1]) + (acc[2] + acc[3]))
+            with np.errstate(invalid="ignore", over="ignore"):
+                for i in range(n4):
+                    acc[i % 4] += self.gpc_ke[i] * (refs[i] - theta)
+                for i in range(n4, sp.horizon):
+                    acc[0] += self.gpc_ke[i] * (refs[i] - theta)
+                preview = float((acc[0] + acc[1]) + (acc[2] + acc[3]))
             # the ke-weighted mean of the refs clamped to +-ref_limit; a non-finite sum (NaN/Inf
             # ref) skips this GPC sample while the inner loop runs on, as the C
             pv_max = self.gpc_ke_sum * (sp.ref_limit - theta)
@@ -133,11 +221,15 @@ class ReferenceController:
             if not math.isfinite(preview):
                 status |= STATUS_REF_LIMITED
                 gpc_run = False
+                self._gpc_skip()
             elif preview > pv_max:
                 status, preview = status | STATUS_REF_LIMITED, pv_max
             elif preview < pv_min:
                 status, preview = status | STATUS_REF_LIMITED, pv_min
+        if gpc_run and self.gpc_skipped:
+            gpc_run = self._gpc_resync(theta)
         if gpc_run:
+            dtheta0 = theta - self.theta_prev
             for tk, dth in zip(sp.gpc_t, self.dtheta):  # filtered increment dtheta / T
                 dtheta0 -= tk * dth
             past = self.gpc_c[0] * dtheta0
@@ -149,17 +241,12 @@ class ReferenceController:
                 for r, d in zip(self.gpc_r, self.ddp):
                     past += r * d
                 ddp -= past
-            if (self.saturation > 0 and ddp > 0) or (self.saturation < 0 and ddp < 0):
+            # anti-windup against every saturation of this GPC period, as the C
+            if (self.saturation & SAT_UP and ddp > 0) or (self.saturation & SAT_DOWN and ddp < 0):
                 ddp = 0.0
-            dp = min(max(self.dp_ref + ddp, sp.ref_min), sp.ref_max)
+            dp = self._clamp_ref(self.dp_ref + ddp)
             ddp = dp - self.dp_ref
-        y = p1 - p2 if sp.linearized_output == "pressure_difference" else sp.y_c1 * p1 - sp.y_c2 * p2
-        dp_in = dp
-        if sp.ff_force != 0.0:  # friction feedforward, as the C
-            refs_ff = np.broadcast_to(np.asarray(ref, dtype=float), (sp.horizon,))
-            vr = sp.ff_gain * (refs_ff[1] - refs_ff[0])
-            vr = 1.0 if vr > 1.0 else -1.0 if vr < -1.0 else 0.0 if math.isnan(vr) else vr
-            dp_in = dp + sp.ff_force * vr
+        dp_in = self._clamp_ref(dp + ff) if sp.ff_force != 0.0 else dp
         e = y - dp_in
         u_aux = sp.hinf_dd * e + float(self._cd @ self.hinf_x)
         x_new = np.array([flush(float(x)) for x in self._bd * e + self._ad @ self.hinf_x])
@@ -173,18 +260,18 @@ class ReferenceController:
             u_sat, hold_x, u_aux = 0.0, True, 0.0
             status |= STATUS_SINGULAR
             dp, ddp = self.dp_ref, 0.0
-            dp_in = dp
+            dp_in = self._clamp_ref(dp + ff) if sp.ff_force != 0.0 else dp
         elif u > sp.u_max_V:
-            u_sat, saturation, hold_x = sp.u_max_V, 1, dx_u * f2 > 0
+            u_sat, saturation, hold_x = sp.u_max_V, SAT_UP, dx_u * f2 > 0
         elif u < sp.u_min_V:
-            u_sat, saturation, hold_x = sp.u_min_V, -1, dx_u * f2 < 0
+            u_sat, saturation, hold_x = sp.u_min_V, SAT_DOWN, dx_u * f2 < 0
         else:
             u_sat = u
         if saturation:
             status |= STATUS_SATURATED
         if not hold_x:
             self.hinf_x = x_new
-        self.velocity, self.s_prev, self.saturation = v, s, saturation
+        self.velocity, self.s_prev = v, s
         if gpc_run:
             if self.dtheta:
                 self.dtheta = [flush(dtheta0)] + self.dtheta[:-1]
@@ -193,6 +280,10 @@ class ReferenceController:
                     ddp -= tk * d
                 self.ddp = [flush(ddp)] + self.ddp[:-1]
             self.theta_prev, self.dp_ref = theta, dp
+            self.saturation = saturation      # a new GPC period starts with this call
+            status |= STATUS_GPC_RAN
+        else:
+            self.saturation |= saturation
         if sp.inner_rate_multiple > 1:
             self.phase = 0 if self.phase + 1 >= sp.inner_rate_multiple else self.phase + 1
         volts = sp.neutral_V + u_sat  # clipped to the absolute range too, as the C

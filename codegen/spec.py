@@ -25,6 +25,19 @@ STATUS_SATURATED = 1
 STATUS_BAD_INPUT = 2
 STATUS_SINGULAR = 4
 STATUS_REF_LIMITED = 8
+STATUS_GPC_RAN = 16
+
+# Bits of NAME_t.sync (what the next plausible sample must re-synchronise, issue 18 item 2).
+SYNC_POSITION = 1   # s_prev, theta_prev hold no measurement (init, reset with a bad position)
+SYNC_REF = 2        # dp_ref is not seeded yet (init, reset): it starts from the measured y
+SYNC_GAP = 4        # calls were rejected (BAD_INPUT) since the last plausible sample
+# After at most this many skipped GPC samples the gap's motion is split into equal increments (the
+# history before it kept); after more, the GPC restarts from one measured increment (NAME_gpc_resync).
+# Measured in the loop (rodless pulse, encoder dropouts just after the 0.5 s edge, Python reference):
+# splitting gave 0.10-0.29 deg of deviation for gaps of 1-3 GPC samples (1-11 ms) against
+# 0.59-0.82 deg restarting, but 3-11 rail samples for 4-6 (16-30 ms), where restarting gave none.
+GPC_INTERP_MAX = 3
+GPC_FILL = 0xFFFFFFFF
 
 # |x| below this is stored as 0 in the state (velocity, H-infinity state, the GPC's filtered
 # increments, the position): no subnormal is ever stored (FPU flags stay clear, x86 stays fast).
@@ -152,6 +165,18 @@ class ControllerSpec:
         return int(round(self.step_period_s * 1e6))
 
     @property
+    def vel_ss(self) -> float:
+        """``vel_b / (1 - vel_a)`` [1/s]: the velocity estimate's steady state per unit of
+        position increment per call (about 1 / TS); a resync after a gap starts there."""
+        return self.vel_b / (1.0 - self.vel_a)
+
+    @property
+    def gpc_inv_t1(self) -> float:
+        """``1 / T(1) = 1 / (1 + sum(gpc_t))``: the steady state of the T filter per unit of
+        constant increment (1 without an observer polynomial)."""
+        return 1.0 / (1.0 + sum(self.gpc_t))
+
+    @property
     def hinf_order(self) -> int:
         return len(self.hinf_bd)
 
@@ -191,8 +216,9 @@ class ControllerSpec:
                        "u_max_V": self.u_max_V, "neutral_V": self.neutral_V, "ref_min": self.ref_min,
                        "ref_max": self.ref_max, "f2_guard": self.f2_guard, "preview_limit": self.preview_limit,
                        "ref_limit": self.ref_limit, "flush_tiny": FLUSH_TINY},
-            "velocity_filter": {"a": self.vel_a, "b": self.vel_b,
-                                "recurrence": "v(k) = a v(k-1) + b (s(k) - s(k-1)), s in m, v in m/s"},
+            "velocity_filter": {"a": self.vel_a, "b": self.vel_b, "steady": self.vel_ss,
+                                "recurrence": "v(k) = a v(k-1) + b (s(k) - s(k-1)), s in m, v in m/s",
+                                "steady_meaning": "b / (1 - a): v per position increment per call, at steady motion"},
             "hinf_discrete": {"Ad": [list(r) for r in self.hinf_ad], "Bd": list(self.hinf_bd),
                               "Cd": list(self.hinf_cd), "Dd": self.hinf_dd,
                               "recurrence": "x+ = Ad x + Bd e, u_aux = Cd x + Dd e, e = y - dp_ref"},
@@ -203,7 +229,7 @@ class ControllerSpec:
                         "r": [list(r) for r in self.gpc_r_tab],
                         "interpolation": "linear in kg between grid rows (NAME_set_payload)"},
             "gpc_safe": {"ke": list(self.gpc_ke), "c_dy": list(self.gpc_c_dy), "r": list(self.gpc_r),
-                         "ke_index": "ke[i] weights ref[i] = w(t+1+i)",
+                         "ke_index": "ke[i] weights ref[i] = w(t+1+i)", "inv_t1": self.gpc_inv_t1,
                          **({"t": list(self.gpc_t), "n_dtheta": self.n_dtheta, "n_ddp": self.n_ddp,
                              "filter": "dtheta_f = dtheta / T, ddp_f = ddp / T, T = 1 + t[0] z^-1 + ..."}
                             if self.gpc_t else {})},

@@ -20,7 +20,8 @@ from pneucascade.codegen import build, harness
 from pneucascade.codegen.ctypes_binding import Controller
 from pneucascade.codegen.reference import ReferenceController
 from pneucascade.codegen.replay import record_closed_loop
-from pneucascade.codegen.spec import STATUS_BAD_INPUT, STATUS_REF_LIMITED, STATUS_SATURATED, STATUS_SINGULAR
+from pneucascade.codegen.spec import (STATUS_BAD_INPUT, STATUS_GPC_RAN, STATUS_REF_LIMITED, STATUS_SATURATED,
+                                      STATUS_SINGULAR)
 
 from conftest import CONFIGS, require_tool
 
@@ -229,7 +230,8 @@ def test_gpc_matches_fixed_law(rodless_single_rate):
     n1, n2 = b.spec.n1, b.spec.horizon
     for row in zip(rec.position, rec.p1, rec.p2, rec.setpoint):
         out = c.step(*row)
-        assert out[3] == 0, "this check needs an unsaturated run"
+        # single rate: the GPC takes its sample on every call (GPC_RAN), nothing else is flagged
+        assert out[3] == STATUS_GPC_RAN, "this check needs an unsaturated run"
         expected = law.step(row[0], np.full(n2 - n1 + 1, row[3]))
         assert out[1] == pytest.approx(expected, rel=1e-10, abs=1e-6)
 
@@ -251,12 +253,15 @@ def test_velocity_estimate_is_tustin_differentiator(rodless_double):
 
 
 def test_bad_input_keeps_state_and_output_neutral(rodless_double):
+    """A sensor fault (BAD_INPUT) gives the neutral voltage, u_aux = 0 and the held inner
+    reference, and changes nothing of the state but the time it took (docs/firmware.md, status
+    flags): the phase advances, the gap is remembered (sync bit 4, missed + 1) and, on a GPC call,
+    one more GPC sample counts as skipped. Expected values written here from that spec."""
     b = rodless_double
-    c, twin = b.controller(), b.controller()
+    c = b.controller()
     rows = _random_run(b.spec, 200, seed=4)
     for row in rows[:150]:
         c.step(*row)
-        twin.step(*row)
     lim = b.spec.position_limit
     h = b.spec.horizon
     bads = [(math.nan, 3e5, 3e5, 0.0), (0.0, math.nan, 3e5, 0.0), (0.0, 3e5, math.inf, 0.0),
@@ -264,16 +269,19 @@ def test_bad_input_keeps_state_and_output_neutral(rodless_double):
             # sensor faults with a reference fault on top: still BAD_INPUT alone
             (math.nan, 3e5, 3e5, math.nan), (0.0, 3e5, 3e5 * 1e3, [0.0] * (h - 1) + [math.inf])]
     m = b.spec.inner_rate_multiple
+    assert c.state.phase == 0 and c.state.sync == 0 and c.state.missed == 0 and c.state.gpc_skipped == 0
     for bad in bads:
         before = bytes(c.state)
-        phase = c.state.phase
+        fields = {f: getattr(c.state, f) for f in ("phase", "sync", "missed", "gpc_skipped")}
         v, dp, ua, st = c.step(*bad)
         assert st == STATUS_BAD_INPUT and v == b.spec.neutral_V and ua == 0.0, bad
-        assert c.state.phase == (phase + 1) % m, f"the phase did not count {bad}"   # time moves on
-        c.state.phase = phase       # every bad case on the same (GPC) call
+        assert dp == c.state.dp_ref, bad            # the held reference (a constant ref: no feedforward)
+        assert c.state.phase == (fields["phase"] + 1) % m, f"the phase did not count {bad}"   # time moves on
+        assert c.state.sync == fields["sync"] | 4 and c.state.missed == fields["missed"] + 1, bad
+        assert c.state.gpc_skipped == fields["gpc_skipped"] + (1 if fields["phase"] == 0 else 0), bad
+        for f, val in fields.items():   # every bad case on the same (GPC) call
+            setattr(c.state, f, val)
         assert bytes(c.state) == before, f"state changed by {bad}"
-    for row in rows[150:]:  # recovers exactly as if the bad samples never came
-        assert c.step(*row) == twin.step(*row)
 
 
 def _copy_state(dst, src) -> None:
@@ -308,11 +316,13 @@ def test_bad_reference_skips_the_gpc_sample_not_the_inner_loop(rodless_double):
         twin_ref[1] = 0.0 if math.isnan(d) else math.copysign(1.0, d) if d != 0 else 0.0
         tv, tdp, tua, tst = twin.step(*sensors, twin_ref)
         before = bytes(c.state)
+        skipped = c.state.gpc_skipped
         v, dp, ua, st = c.step(*sensors, ref)
-        assert st == tst | STATUS_REF_LIMITED and not st & STATUS_BAD_INPUT, (ref, st)
+        assert st == tst | STATUS_REF_LIMITED and not st & (STATUS_BAD_INPUT | STATUS_GPC_RAN), (ref, st)
         assert math.isfinite(v) and (v, dp, ua) == (tv, tdp, tua), ref
         assert c.state.phase == 1 % b.spec.inner_rate_multiple
-        twin.state.phase = c.state.phase
+        assert c.state.gpc_skipped == skipped + 1      # one more skipped GPC sample, for the resync
+        twin.state.phase, twin.state.gpc_skipped = c.state.phase, c.state.gpc_skipped
         assert bytes(c.state) == bytes(twin.state), ref     # GPC state held, inner state advanced
         ctypes.memmove(ctypes.byref(c.state), before, len(before))
 
@@ -404,14 +414,18 @@ def test_singular_gain_gives_neutral(tmp_path_factory):
     b = _prepare(tmp_path_factory, "paper_rodless", "double")
     c, r = b.controller(), b.reference()
     rng = np.random.default_rng(7)
+    first = None
     for row in _random_run(b.spec, 100, seed=7):
         row[1], row[2] = rng.uniform(1.30e6, 1.45e6, 2)   # within the plausibility limit 1.5e6 Pa
         f2 = float(b.p.plant.gain(b.spec.s_per_load * row[0], row[1], row[2]))
         assert f2 < b.spec.f2_guard   # the model's own f2, evaluated independently of the C
+        first = first or row
         v, dp, ua, st = c.step(*row)
-        assert st == STATUS_SINGULAR and v == b.spec.neutral_V
-        assert r.step(*row).status == STATUS_SINGULAR
-    assert c.state.hinf_x[0] == 0.0 and c.state.dp_ref == 0.0
+        assert st & ~STATUS_GPC_RAN == STATUS_SINGULAR and v == b.spec.neutral_V
+        assert r.step(*row).status == st
+    # the H-infinity state held at 0 and every GPC move dropped: dp_ref stays where the first
+    # sample seeded it, the measured y = p1 - p2 (the reference is constant: no feedforward)
+    assert c.state.hinf_x[0] == 0.0 and c.state.dp_ref == first[1] - first[2]
 
 
 def test_inner_rate_multiple(tmp_path_factory):

@@ -43,14 +43,16 @@ CONFIG_NAMES = ("paper_rodless", "paper_double_acting")
 
 # measured figures of the shipped design (generated C, float build, compiled loop), after the
 # smooth-control re-tuning (docs/design-notes.md, section 9: disk -150, T = (1 - 0.6 z^-1)^2,
-# 20 ms preview smoothing)
+# 20 ms preview smoothing). unmodeled_rms re-measured after the bumpless start of issue 18 item 2
+# (dp_ref seeded from the measured y: 0.2063 / 0.2042 before; the Python reference without the
+# seeding gives 0.2057 rodless, with it 0.1946: the start transient is what changed)
 MEASURED = {
     "paper_rodless": {"rise": 0.02997, "settling": 0.14119, "overshoot": 6.553, "pulse_sse": 0.03455,
                       "pulse_saturation": 0.0, "load_sse": 0.02339, "chirp_rms": 0.08345,
-                      "unmodeled_rms": 0.2063},
+                      "unmodeled_rms": 0.19510},
     "paper_double_acting": {"rise": 0.02893, "settling": 0.12298, "overshoot": 5.700, "pulse_sse": 0.0091,
                             "pulse_saturation": 0.0, "load_sse": 0.00323, "chirp_rms": 0.09151,
-                            "unmodeled_rms": 0.20423},
+                            "unmodeled_rms": 0.19305},
 }
 TIME_RTOL = 0.05          # rise: 5 % (1.2 ms, about one 1 ms sample)
 SETTLING_ABS_S = 0.010    # settling: 10 ms, a few samples of the 2 % band crossing

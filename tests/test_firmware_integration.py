@@ -123,7 +123,9 @@ int main(void)
     paper_double_acting_step(&b, &ib, &ob);
     (void)paper_rodless_law_and_gain(arg, res, 0, 0, 0);
     (void)other_fun(darg, dres, 0, 0, 0);
-    return (oa.status | ob.status) == 0u && f2 > 0.0f && e == 1.5 ? 0 : 1;
+    /* the first call after init runs the GPC and flags nothing else */
+    return oa.status == PAPER_RODLESS_STATUS_GPC_RAN && ob.status == PAPER_DOUBLE_ACTING_STATUS_GPC_RAN &&
+           f2 > 0.0f && e == 1.5 ? 0 : 1;
 }
 """
 

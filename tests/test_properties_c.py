@@ -5,7 +5,8 @@ Properties of every call (docs: generated NAME.h, status flags):
   * valve_voltage is finite and within [valve.min_voltage_V, valve.max_voltage_V] of the config;
   * a NaN, Inf or out-of-limit position/p1/p2 (a sensor fault) gives status == BAD_INPUT,
     the neutral voltage and leaves the state bytes unchanged but the phase, which advances by one
-    call (time moves on: the GPC keeps the caller's schedule);
+    call (time moves on: the GPC keeps the caller's schedule), and the gap it took (sync, missed,
+    gpc_skipped: what the next plausible sample re-synchronises);
   * a non-finite ref on a GPC call with valid sensors (a reference fault, issue 18) is never
     BAD_INPUT: REF_LIMITED, the GPC state (theta_prev, dtheta, ddp, dp_ref) unchanged, the inner
     loop runs (a valid voltage); a ref equal to a position within the usable stroke
@@ -16,7 +17,8 @@ Properties of every call (docs: generated NAME.h, status flags):
   * NAME_set_payload(kg), interleaved with the steps: BAD_INPUT with the state bytes unchanged
     exactly when kg is non-finite or outside [0, load.max_payload_kg] (from the config), else OK;
   * recovery: after the sequence, valid samples are accepted (no BAD_INPUT), and every output
-    equals bit for bit that of a second controller that received only the accepted calls.
+    equals bit for bit that of a second controller that received only the accepted calls and,
+    for each rejected one, the gap it took.
 The voltage range comes from the config (an independent source); the plausibility limits from
 manifest.json, rounded to float as the C literals are.
 """
@@ -78,8 +80,15 @@ class Pair:
         self.multiple = int(manifest["embedded"]["inner_rate_multiple"])
 
     def advance(self, ctl) -> None:
-        """One call of time on ``ctl``: its phase as NAME_step advances it."""
-        ctl.state.phase = 0 if ctl.state.phase + 1 >= self.multiple else ctl.state.phase + 1
+        """A rejected call on ``ctl``, as docs/firmware.md specifies it: the gap is remembered
+        (sync bit 4, missed + 1 up to 2**32 - 1, and on a GPC call one more skipped GPC sample,
+        capped at GPC_INTERP_MAX + 1 = 4, a pending fill included), and the phase advances."""
+        st = ctl.state
+        st.sync |= 4
+        st.missed = min(st.missed + 1, 0xFFFFFFFF)
+        if st.phase == 0:
+            st.gpc_skipped = 4 if st.gpc_skipped >= 3 else st.gpc_skipped + 1
+        st.phase = 0 if st.phase + 1 >= self.multiple else st.phase + 1
 
     def as_real(self, v: float) -> float:
         """``v`` as the C real type holds it (float overflows to inf)."""
@@ -176,6 +185,7 @@ def run_sequence(pr: Pair, seq, tail_pos: float) -> None:
         phase_before = ctl.state.phase
         before = state_bytes(ctl)
         gpc_before = gpc_state(ctl)
+        seeds = ctl.state.sync & 3      # the first plausible sample seeds theta_prev (1) / dp_ref (2)
         v, dp_ref, u_aux, status = ctl.step(pos, p1, p2, ref_vec)
         where = f"call {k}: in={pos!r},{p1!r},{p2!r} -> V={v!r} status={status}"
         assert math.isfinite(v) and pr.vmin <= v <= pr.vmax, where
@@ -184,9 +194,10 @@ def run_sequence(pr: Pair, seq, tail_pos: float) -> None:
         if status & pr.BAD:
             assert status == pr.BAD and v == pr.neutral, where
             assert ctl.state.phase == (phase_before + 1) % pr.multiple, where + ": BAD_INPUT kept the phase"
-            ctl.state.phase = phase_before
-            assert state_bytes(ctl) == before, where + ": BAD_INPUT changed the state"
+            after = state_bytes(ctl)
+            ctypes.memmove(ctypes.addressof(ctl.state), before, len(before))
             pr.advance(ctl)
+            assert state_bytes(ctl) == after, where + ": BAD_INPUT changed the state beyond the gap it took"
             pr.advance(shadow)
         else:
             got = shadow.step(pos, p1, p2, ref_vec)
@@ -194,7 +205,9 @@ def run_sequence(pr: Pair, seq, tail_pos: float) -> None:
             assert state_bytes(ctl) == state_bytes(shadow), where
         if ref_fault:
             assert status & pr.REF and not status & pr.BAD, where + ": a bad ref is a reference fault"
-            assert gpc_state(ctl) == gpc_before, where + ": a bad ref moved the GPC state"
+            seeded = {0: seeds & 1, 3: seeds & 2}      # theta_prev, dp_ref: the resync's, not the GPC's
+            assert all(a == b for i, (a, b) in enumerate(zip(gpc_state(ctl), gpc_before)) if not seeded.get(i)), \
+                where + ": a bad ref moved the GPC state"
         if not gpc_call:
             assert not status & pr.REF, where
         elif ref is None and not bad_expected and abs(rpos) <= pr.ref_limit:
@@ -257,6 +270,7 @@ def test_command_never_pushes_the_error_the_wrong_way(pairs, name: str, precisio
     ctl = pr.ctl
     ctl.init()
     ctl.reset(0.0)
+    ctl.state.sync = 0    # dp_ref = 0 held, not seeded from this y (reset's bumpless start would make e = 0)
     v, _, _, status = ctl.step(0.0, pr.as_real(p1), pr.as_real(p2), 0.0)
     assert not status & pr.BAD
     if status & pr.SING:

@@ -144,10 +144,12 @@ def test_generated_c_rejects_each_field_on_both_sides(built):
                   and spec.neutral_V + spec.u_min_V <= v <= spec.neutral_V + spec.u_max_V
                   and (now == held) == skipped and c.state.phase == 1 % spec.inner_rate_multiple)
         elif bad:
-            # the state is unchanged but the phase, which counts the call (time moves on)
+            # the state is unchanged but the phase, which counts the call (time moves on), and
+            # the gap it took (sync bit 4, missed + 1, one more skipped GPC sample on this GPC call)
             advanced = c.state.phase == 1 % spec.inner_rate_multiple
-            c.state.phase = 0
-            ok = (st == STATUS_BAD_INPUT and v == spec.neutral_V and ua == 0.0 and bytes(c.state) == before
+            gap = (c.state.sync, c.state.missed, c.state.gpc_skipped) == (4, 1, 1)
+            c.state.phase, c.state.sync, c.state.missed, c.state.gpc_skipped = 0, 0, 0, 0
+            ok = gap and (st == STATUS_BAD_INPUT and v == spec.neutral_V and ua == 0.0 and bytes(c.state) == before
                   and dp == c.state.dp_ref and advanced)
         else:
             ok = not st & (STATUS_BAD_INPUT | STATUS_REF_LIMITED)
@@ -188,8 +190,9 @@ def test_reference_rejects_each_field_on_both_sides(prepared_double):
                   and math.isfinite(out.valve_voltage) and same_gpc == skipped)
         elif bad:
             advanced = r.phase == 1 % spec.inner_rate_multiple    # the phase counts the call
-            r.phase = 0
-            same = all(np.array_equal(getattr(r, k), v) for k, v in snapshot.items())
+            gap = (r.sync, r.missed, r.gpc_skipped) == (4, 1, 1)    # and the gap it took
+            r.phase, r.sync, r.missed, r.gpc_skipped = 0, 0, 0, 0
+            same = gap and all(np.array_equal(getattr(r, k), v) for k, v in snapshot.items())
             ok = (out.status == STATUS_BAD_INPUT and out.valve_voltage == spec.neutral_V and out.u_aux == 0.0
                   and same and advanced)
         else:

@@ -5,14 +5,17 @@
  *
  * One call of paper_double_acting_step:
  *   1. validate the sensor inputs (BAD_INPUT: neutral output, state unchanged but the phase, which
- *      counts calls); the GPC gains in NAME_t are those that paper_double_acting_set_payload interpolated;
- *   2. s = S_PER_LOAD * position [m];
+ *      counts calls, and the gap, NAME_miss); the GPC gains in NAME_t are those that
+ *      paper_double_acting_set_payload interpolated;
+ *   2. s = S_PER_LOAD * position [m], y, the friction feedforward ff; on the first plausible
+ *      sample after init, reset or a gap, re-synchronise the differences and seed dp_ref
+ *      (NAME_resync; NAME_gpc_resync on the next GPC call after skipped GPC samples);
  *   3. on a GPC call: the ke-weighted mean of the refs clamped to +-REF_LIMIT (REF_LIMITED); a
  *      NaN/Inf ref skips this GPC sample (REF_LIMITED, dp_ref held, the inner loop runs); else
- *      dp_ref += ddp, the GPC law
- *      in its safe fixed-coefficient form, held against the last valve saturation (anti-windup)
- *      and clamped to the reachable y;
- *   4. H-infinity: e = y - (dp_ref + ff), u_aux = Cd x + Dd e, x+ = Ad x + Bd e, where ff is
+ *      dp_ref += ddp (GPC_RAN), the GPC law in its safe fixed-coefficient form, held against
+ *      every valve saturation since the last GPC sample (anti-windup) and clamped to the
+ *      reachable y;
+ *   4. H-infinity: e = y - clamp(dp_ref + ff), u_aux = Cd x + Dd e, x+ = Ad x + Bd e, where ff is
  *      the friction feedforward along the reference velocity (0 when disabled);
  *   5. filtered differentiator for the velocity; (u, f2) = law_and_gain(s, v, p1, p2, u_aux),
  *      CasADi's body of paper_double_acting_law_and_gain (see below), inlined;
@@ -55,9 +58,27 @@
 #define PAPER_DOUBLE_ACTING_U_MAX PAPER_DOUBLE_ACTING_K(5.0f)
 /* Singular-gain guard, one-sided: f2 below it (a negative f2 included) is SINGULAR [N/(s V)]. */
 #define PAPER_DOUBLE_ACTING_F2_GUARD PAPER_DOUBLE_ACTING_K(194.21431f)
-/* Velocity: v(k) = VEL_A v(k-1) + VEL_B (s(k) - s(k-1)), Tustin of wc s/(s + wc) at TS. */
+/* Velocity: v(k) = VEL_A v(k-1) + VEL_B (s(k) - s(k-1)), Tustin of wc s/(s + wc) at TS;
+ * VEL_SS = VEL_B / (1 - VEL_A) [1/s], its steady state per position increment per call. */
 #define PAPER_DOUBLE_ACTING_VEL_A PAPER_DOUBLE_ACTING_K(0.827739596f)
 #define PAPER_DOUBLE_ACTING_VEL_B PAPER_DOUBLE_ACTING_K(172.260406f)
+#define PAPER_DOUBLE_ACTING_VEL_SS PAPER_DOUBLE_ACTING_K(1000.0f)
+/* 1 / T(1) (dimensionless): the T filter's steady state per unit of constant increment. */
+#define PAPER_DOUBLE_ACTING_GPC_INV_T1 PAPER_DOUBLE_ACTING_K(6.25f)
+/* NAME_t.sync bits: what the next plausible sample must re-synchronise. */
+#define PAPER_DOUBLE_ACTING_SYNC_POSITION 1u  /* no measurement in s_prev/theta_prev (init, reset(bad)) */
+#define PAPER_DOUBLE_ACTING_SYNC_REF 2u       /* dp_ref not seeded yet (init, reset) */
+#define PAPER_DOUBLE_ACTING_SYNC_GAP 4u       /* calls were rejected since the last plausible sample */
+/* NAME_t.gpc_skipped: GPC samples skipped since the last one taken, up to GPC_INTERP_MAX + 1
+ * (more: the next GPC call anchors theta_prev and skips, GPC_FILL), or GPC_FILL: the next GPC call
+ * fills the history from its one measured increment (see NAME_gpc_resync). */
+#define PAPER_DOUBLE_ACTING_GPC_INTERP_MAX 3u
+#define PAPER_DOUBLE_ACTING_GPC_FILL 0xFFFFFFFFu
+/* The gap counter saturates here (calls; about 49 days at 1 kHz). */
+#define PAPER_DOUBLE_ACTING_MISSED_MAX 0xFFFFFFFFu
+/* NAME_t.saturation bits: the valve saturated upwards / downwards on a call of this GPC period. */
+#define PAPER_DOUBLE_ACTING_SAT_UP 1u
+#define PAPER_DOUBLE_ACTING_SAT_DOWN 2u
 
 /* Friction feedforward [N]: ff = FF_FORCE * clip(FF_GAIN * (ref[1] - ref[0]), -1, 1),
  * a Coulomb estimate along the sign of the reference velocity, ramped near zero velocity. */
@@ -68,10 +89,10 @@
  * output u_aux [N/s] (paper sign convention): x+ = Ad x + Bd e, u_aux = Cd x + Dd e.
  * Ad is row-major. */
 static const paper_double_acting_real_t paper_double_acting_hinf_ad[1] = {
-PAPER_DOUBLE_ACTING_K(0.859158933f)
+PAPER_DOUBLE_ACTING_K(0.859158993f)
 };
-static const paper_double_acting_real_t paper_double_acting_hinf_bd[1] = { PAPER_DOUBLE_ACTING_K(-0.0144983316f) };
-static const paper_double_acting_real_t paper_double_acting_hinf_cd[1] = { PAPER_DOUBLE_ACTING_K(13.1555986f) };
+static const paper_double_acting_real_t paper_double_acting_hinf_bd[1] = { PAPER_DOUBLE_ACTING_K(-0.0144983307f) };
+static const paper_double_acting_real_t paper_double_acting_hinf_cd[1] = { PAPER_DOUBLE_ACTING_K(13.1555967f) };
 #define PAPER_DOUBLE_ACTING_HINF_DD PAPER_DOUBLE_ACTING_K(-145.728058f)
 
 /* GPC, safe fixed-coefficient form (synthesis/gpc.py), in load units and N:
@@ -104,7 +125,7 @@ static const paper_double_acting_real_t paper_double_acting_gpc_ke_tab[3][PAPER_
         PAPER_DOUBLE_ACTING_K(27.5469589f),
         PAPER_DOUBLE_ACTING_K(16.2365532f),
         PAPER_DOUBLE_ACTING_K(6.97614002f),
-        PAPER_DOUBLE_ACTING_K(-0.142163873f),
+        PAPER_DOUBLE_ACTING_K(-0.142163888f),
         PAPER_DOUBLE_ACTING_K(-5.18698692f),
         PAPER_DOUBLE_ACTING_K(-8.35011578f),
         PAPER_DOUBLE_ACTING_K(-9.90650749f),
@@ -137,7 +158,7 @@ static const paper_double_acting_real_t paper_double_acting_gpc_ke_tab[3][PAPER_
         PAPER_DOUBLE_ACTING_K(-0.114299312f)
     },
     {
-        PAPER_DOUBLE_ACTING_K(98.2288284f),
+        PAPER_DOUBLE_ACTING_K(98.2288361f),
         PAPER_DOUBLE_ACTING_K(43.5392685f),
         PAPER_DOUBLE_ACTING_K(55.8566399f),
         PAPER_DOUBLE_ACTING_K(68.955925f),
@@ -184,7 +205,7 @@ static const paper_double_acting_real_t paper_double_acting_gpc_ke_tab[3][PAPER_
         PAPER_DOUBLE_ACTING_K(1.0192647f),
         PAPER_DOUBLE_ACTING_K(0.659343421f),
         PAPER_DOUBLE_ACTING_K(0.335829228f),
-        PAPER_DOUBLE_ACTING_K(0.0705407932f),
+        PAPER_DOUBLE_ACTING_K(0.0705407858f),
         PAPER_DOUBLE_ACTING_K(-0.124136984f),
         PAPER_DOUBLE_ACTING_K(-1.81593692f)
     },
@@ -250,7 +271,7 @@ static const paper_double_acting_real_t paper_double_acting_gpc_c_tab[3][4] = {
     { PAPER_DOUBLE_ACTING_K(68404.8828f), PAPER_DOUBLE_ACTING_K(-124196.031f), PAPER_DOUBLE_ACTING_K(71650.0156f), PAPER_DOUBLE_ACTING_K(-13364.4492f) }
 };
 static const paper_double_acting_real_t paper_double_acting_gpc_r_tab[3][3] = {
-    { PAPER_DOUBLE_ACTING_K(0.540687025f), PAPER_DOUBLE_ACTING_K(-0.226180747f), PAPER_DOUBLE_ACTING_K(-0.0176547077f) },
+    { PAPER_DOUBLE_ACTING_K(0.540687025f), PAPER_DOUBLE_ACTING_K(-0.226180747f), PAPER_DOUBLE_ACTING_K(-0.0176547095f) },
     { PAPER_DOUBLE_ACTING_K(0.461943746f), PAPER_DOUBLE_ACTING_K(-0.195585132f), PAPER_DOUBLE_ACTING_K(-0.0143133979f) },
     { PAPER_DOUBLE_ACTING_K(0.415910393f), PAPER_DOUBLE_ACTING_K(-0.177368701f), PAPER_DOUBLE_ACTING_K(-0.0124748331f) }
 };
@@ -281,24 +302,24 @@ static int paper_double_acting_law_and_gain_sx(const casadi_real** arg, casadi_r
   a03=(a03+a05);
   a03=(a02/a03);
   a05=((casadi_real)8.4148707500000004e+04);
-  a06=-((casadi_real)7.6112625170436030e-02);
+  a06=-((casadi_real)7.6112625170414089e-02);
   a07=arg[2]? arg[2][0] : 0;
   a08=((casadi_real)700000.);
   a09=(a07/a08);
   a10=(a06*a09);
-  a11=((casadi_real)2.0779539176588557e-01);
+  a11=((casadi_real)2.0779539176582212e-01);
   a10=(a10+a11);
   a10=(a10*a09);
-  a12=-((casadi_real)2.1924796994503895e-01);
+  a12=-((casadi_real)2.1924796994497089e-01);
   a10=(a10+a12);
   a10=(a10*a09);
-  a13=((casadi_real)1.0843106433365249e-01);
+  a13=((casadi_real)1.0843106433361922e-01);
   a10=(a10+a13);
   a10=(a10*a09);
-  a14=-((casadi_real)2.7798700104969074e-02);
+  a14=-((casadi_real)2.7798700104961809e-02);
   a10=(a10+a14);
   a10=(a10*a09);
-  a15=((casadi_real)4.7077911227489007e-03);
+  a15=((casadi_real)4.7077911227483404e-03);
   a10=(a10+a15);
   a10=(a05*a10);
   a16=arg[1]? arg[1][0] : 0;
@@ -333,21 +354,21 @@ static int paper_double_acting_law_and_gain_sx(const casadi_real** arg, casadi_r
   a06=(a07*a06);
   a10=(a10+a06);
   a00=(a00-a10);
-  a10=-((casadi_real)3.6450495031140742e-02);
+  a10=-((casadi_real)3.6450495031140229e-02);
   a06=(a10*a09);
-  a17=((casadi_real)8.3248696212915849e-02);
+  a17=((casadi_real)8.3248696212914794e-02);
   a06=(a06+a17);
   a06=(a06*a09);
-  a16=-((casadi_real)6.8115738507021364e-02);
+  a16=-((casadi_real)6.8115738507020920e-02);
   a06=(a06+a16);
   a06=(a06*a09);
-  a15=((casadi_real)2.0320588655422835e-02);
+  a15=((casadi_real)2.0320588655423098e-02);
   a06=(a06+a15);
   a06=(a06*a09);
-  a14=((casadi_real)1.5811271423424710e-03);
+  a14=((casadi_real)1.5811271423421477e-03);
   a06=(a06+a14);
   a06=(a06*a09);
-  a09=((casadi_real)1.9023772477927746e-03);
+  a09=((casadi_real)1.9023772477928678e-03);
   a06=(a06+a09);
   a06=(a05*a06);
   a03=(a03*a06);
@@ -409,13 +430,11 @@ static paper_double_acting_real_t paper_double_acting_flush(paper_double_acting_
     return PAPER_DOUBLE_ACTING_ABS(x) < PAPER_DOUBLE_ACTING_FLUSH_TINY ? PAPER_DOUBLE_ACTING_K(0.0) : x;
 }
 
-/* The plain names are defined in parentheses: paper_double_acting.h maps init and reset to their
- * precision-tagged names for C callers. */
-void (paper_double_acting_reset)(paper_double_acting_t *c, paper_double_acting_real_t position)
+/* Clear the state for the payload told before: at rest at `position` [rad] with the sync
+ * bits `sync` (what the first plausible sample must seed). */
+static void paper_double_acting_clear(paper_double_acting_t *c, paper_double_acting_real_t position, uint32_t sync)
 {
     unsigned i;
-    const paper_double_acting_real_t p0 = (position >= -PAPER_DOUBLE_ACTING_POS_LIM && position <= PAPER_DOUBLE_ACTING_POS_LIM)
-                           ? position : PAPER_DOUBLE_ACTING_K(0.0);
     for (i = 0u; i < 1u; ++i) {
         c->hinf_x[i] = PAPER_DOUBLE_ACTING_K(0.0);
     }
@@ -430,18 +449,37 @@ void (paper_double_acting_reset)(paper_double_acting_t *c, paper_double_acting_r
     if (paper_double_acting_set_payload(c, c->payload_kg) != PAPER_DOUBLE_ACTING_STATUS_OK) {
         (void)paper_double_acting_set_payload(c, PAPER_DOUBLE_ACTING_K(0.0));
     }
-    c->s_prev = PAPER_DOUBLE_ACTING_S_PER_LOAD * p0;
+    c->s_prev = PAPER_DOUBLE_ACTING_S_PER_LOAD * position;
     c->velocity = PAPER_DOUBLE_ACTING_K(0.0);
-    c->theta_prev = p0;
+    c->theta_prev = position;
     c->dp_ref = PAPER_DOUBLE_ACTING_K(0.0);
-    c->saturation = 0;
+    c->saturation = 0u;
     c->phase = 0u;
+    c->sync = sync;
+    c->missed = 0u;
+    c->gpc_skipped = 0u;
+}
+
+/* The plain names are defined in parentheses: paper_double_acting.h maps init and reset to their
+ * precision-tagged names for C callers. */
+uint32_t (paper_double_acting_reset)(paper_double_acting_t *c, paper_double_acting_real_t position)
+{
+    if (position >= -PAPER_DOUBLE_ACTING_POS_LIM && position <= PAPER_DOUBLE_ACTING_POS_LIM) {
+        /* at rest at `position`; dp_ref starts from the first measured y */
+        paper_double_acting_clear(c, position, PAPER_DOUBLE_ACTING_SYNC_REF);
+        return PAPER_DOUBLE_ACTING_STATUS_OK;
+    }
+    /* a NaN, Inf or implausible position: as init (but the payload is kept), the first
+     * plausible sample gives the position */
+    paper_double_acting_clear(c, PAPER_DOUBLE_ACTING_K(0.0), PAPER_DOUBLE_ACTING_SYNC_REF | PAPER_DOUBLE_ACTING_SYNC_POSITION);
+    return PAPER_DOUBLE_ACTING_STATUS_BAD_INPUT;
 }
 
 void (paper_double_acting_init)(paper_double_acting_t *c)
 {
     c->payload_kg = PAPER_DOUBLE_ACTING_K(0.0);
-    (paper_double_acting_reset)(c, PAPER_DOUBLE_ACTING_K(0.0));
+    /* not synchronised: the first plausible sample gives the position (at rest there) and dp_ref */
+    paper_double_acting_clear(c, PAPER_DOUBLE_ACTING_K(0.0), PAPER_DOUBLE_ACTING_SYNC_REF | PAPER_DOUBLE_ACTING_SYNC_POSITION);
 }
 
 #if PAPER_DOUBLE_ACTING_USE_DOUBLE
@@ -450,9 +488,9 @@ void paper_double_acting_init_double(paper_double_acting_t *c)
     (paper_double_acting_init)(c);
 }
 
-void paper_double_acting_reset_double(paper_double_acting_t *c, paper_double_acting_real_t position)
+uint32_t paper_double_acting_reset_double(paper_double_acting_t *c, paper_double_acting_real_t position)
 {
-    (paper_double_acting_reset)(c, position);
+    return (paper_double_acting_reset)(c, position);
 }
 #else
 void paper_double_acting_init_float(paper_double_acting_t *c)
@@ -460,9 +498,9 @@ void paper_double_acting_init_float(paper_double_acting_t *c)
     (paper_double_acting_init)(c);
 }
 
-void paper_double_acting_reset_float(paper_double_acting_t *c, paper_double_acting_real_t position)
+uint32_t paper_double_acting_reset_float(paper_double_acting_t *c, paper_double_acting_real_t position)
 {
-    (paper_double_acting_reset)(c, position);
+    return (paper_double_acting_reset)(c, position);
 }
 #endif
 
@@ -496,24 +534,154 @@ uint32_t paper_double_acting_set_payload(paper_double_acting_t *c, paper_double_
     return PAPER_DOUBLE_ACTING_STATUS_OK;
 }
 
+/* Friction feedforward [N] along the reference velocity of in->ref; a NaN reference
+ * increment counts as zero velocity. */
+static paper_double_acting_real_t paper_double_acting_feedforward(const paper_double_acting_in_t *in)
+{
+    paper_double_acting_real_t vr = PAPER_DOUBLE_ACTING_FF_GAIN * (in->ref[1] - in->ref[0]);
+    if (vr > PAPER_DOUBLE_ACTING_K(1.0)) {
+        vr = PAPER_DOUBLE_ACTING_K(1.0);
+    } else if (vr < PAPER_DOUBLE_ACTING_K(-1.0)) {
+        vr = PAPER_DOUBLE_ACTING_K(-1.0);
+    } else if (vr != vr) {
+        vr = PAPER_DOUBLE_ACTING_K(0.0);
+    }
+    return PAPER_DOUBLE_ACTING_FF_FORCE * vr;
+}
+
+/* x clamped to the reachable y, [REF_MIN, REF_MAX] [N]. */
+static paper_double_acting_real_t paper_double_acting_clamp_ref(paper_double_acting_real_t x)
+{
+    return x > PAPER_DOUBLE_ACTING_REF_MAX ? PAPER_DOUBLE_ACTING_REF_MAX : x < PAPER_DOUBLE_ACTING_REF_MIN ? PAPER_DOUBLE_ACTING_REF_MIN : x;
+}
+
+/* The first plausible sample after init, reset or rejected samples (c->sync != 0): re-synchronise
+ * the differences so that the stale state cannot kick.
+ *  - no earlier measurement (init, reset with a bad position): at rest at this position;
+ *  - after `missed` rejected calls: the position moved by s - s_prev over missed + 1 calls, so
+ *    the velocity filter starts at its steady state for that mean increment, and s_prev is put
+ *    one mean increment back (this call's update then keeps that velocity);
+ *  - dp_ref not seeded (init, reset): the inner reference starts at the measured y (minus the
+ *    feedforward), so that the first command does not release the force the axis holds. */
+static void paper_double_acting_resync(paper_double_acting_t *c, paper_double_acting_real_t theta, paper_double_acting_real_t s, paper_double_acting_real_t y_seed)
+{
+    if ((c->sync & PAPER_DOUBLE_ACTING_SYNC_POSITION) != 0u) {
+        c->s_prev = s;
+        c->theta_prev = theta;
+        c->velocity = PAPER_DOUBLE_ACTING_K(0.0);
+        c->gpc_skipped = 0u;
+    } else if ((c->sync & PAPER_DOUBLE_ACTING_SYNC_GAP) != 0u) {
+        const paper_double_acting_real_t d = (s - c->s_prev) / (paper_double_acting_real_t)(c->missed + 1u);
+        c->velocity = paper_double_acting_flush(PAPER_DOUBLE_ACTING_VEL_SS * d);
+        c->s_prev = s - d;
+    }
+    if ((c->sync & PAPER_DOUBLE_ACTING_SYNC_REF) != 0u) {
+        c->dp_ref = paper_double_acting_clamp_ref(y_seed);
+    }
+    c->missed = 0u;
+    c->sync = 0u;
+}
+
+/* A GPC call after skipped GPC samples (c->gpc_skipped != 0: BAD_INPUT on a GPC call, or a
+ * NaN/Inf reference). The position increments over the gap are unknown, and the GPC's gains on
+ * them are large (N per rad of increment, alternating in sign):
+ *  - after at most GPC_INTERP_MAX skipped samples, the motion theta - theta_prev over the
+ *    gap is split into equal increments d, one per GPC period; the skipped ones enter the history
+ *    as if the GPC had seen them (filtered by 1/T), with no move of dp_ref (it was held), and
+ *    theta_prev is put one d back, so that this call's increment is d too: the history from
+ *    before the gap is kept;
+ *  - after a longer gap, whose mean increment can be far from the present one (the axis braked or
+ *    coasted), this call takes theta_prev and skips its sample (dp_ref held, GPC_FILL), and the
+ *    next GPC call gives the history the steady motion of the one increment d it measured
+ *    (d / T(1) filtered, no move of dp_ref).
+ * Returns whether the GPC runs on this call. */
+static bool paper_double_acting_gpc_resync(paper_double_acting_t *c, paper_double_acting_real_t theta)
+{
+    paper_double_acting_real_t d;
+    unsigned i;
+    uint32_t k;
+    if (c->gpc_skipped > PAPER_DOUBLE_ACTING_GPC_INTERP_MAX && c->gpc_skipped != PAPER_DOUBLE_ACTING_GPC_FILL) {
+        c->theta_prev = theta;
+        c->gpc_skipped = PAPER_DOUBLE_ACTING_GPC_FILL;
+        return false;
+    }
+    if (c->gpc_skipped == PAPER_DOUBLE_ACTING_GPC_FILL) {
+        d = theta - c->theta_prev;
+        {
+            const paper_double_acting_real_t d_f = paper_double_acting_flush(PAPER_DOUBLE_ACTING_GPC_INV_T1 * d);
+            for (i = 0u; i < 3u; ++i) {
+                c->dtheta[i] = d_f;
+            }
+        }
+        for (i = 0u; i < 3u; ++i) {
+            c->ddp[i] = PAPER_DOUBLE_ACTING_K(0.0);
+        }
+        c->gpc_skipped = 0u;
+        return true;
+    }
+    d = (theta - c->theta_prev) / (paper_double_acting_real_t)(c->gpc_skipped + 1u);
+    for (k = 0u; k < c->gpc_skipped; ++k) {
+        paper_double_acting_real_t f = d;
+        f -= paper_double_acting_gpc_t[0] * c->dtheta[0];
+        f -= paper_double_acting_gpc_t[1] * c->dtheta[1];
+        c->dtheta[2] = c->dtheta[1];
+        c->dtheta[1] = c->dtheta[0];
+        c->dtheta[0] = paper_double_acting_flush(f);
+        {
+            paper_double_acting_real_t g = PAPER_DOUBLE_ACTING_K(0.0);
+            g -= paper_double_acting_gpc_t[0] * c->ddp[0];
+            g -= paper_double_acting_gpc_t[1] * c->ddp[1];
+            c->ddp[2] = c->ddp[1];
+            c->ddp[1] = c->ddp[0];
+            c->ddp[0] = paper_double_acting_flush(g);
+        }
+    }
+    c->theta_prev = theta - d;
+    c->gpc_skipped = 0u;
+    return true;
+}
+
+/* One more skipped GPC sample (a GPC call that was BAD_INPUT or had a NaN/Inf reference). */
+static void paper_double_acting_gpc_skip(paper_double_acting_t *c)
+{
+    c->gpc_skipped = c->gpc_skipped >= PAPER_DOUBLE_ACTING_GPC_INTERP_MAX ? PAPER_DOUBLE_ACTING_GPC_INTERP_MAX + 1u : c->gpc_skipped + 1u;
+}
+
+/* A rejected call (BAD_INPUT): remember the gap for the resync. */
+static void paper_double_acting_miss(paper_double_acting_t *c)
+{
+    c->sync |= PAPER_DOUBLE_ACTING_SYNC_GAP;
+    if (c->missed < PAPER_DOUBLE_ACTING_MISSED_MAX) {
+        c->missed += 1u;
+    }
+    if (c->phase == 0u) {
+        paper_double_acting_gpc_skip(c);
+    }
+}
+
 /* One call with plausible sensor inputs (steps 2 to 6 above). */
 static void paper_double_acting_step_valid(paper_double_acting_t *c, const paper_double_acting_in_t *in, paper_double_acting_out_t *out)
 {
     const paper_double_acting_real_t theta = in->position;
     const paper_double_acting_real_t p1 = in->p1;
     const paper_double_acting_real_t p2 = in->p2;
-    paper_double_acting_real_t s, f2 = PAPER_DOUBLE_ACTING_K(0.0), dp, dp_in, y, e, u_aux, v, u, u_sat, dx_u, volts;
+    paper_double_acting_real_t s, f2 = PAPER_DOUBLE_ACTING_K(0.0), dp, dp_in, ff, y, e, u_aux, v, u, u_sat, dx_u, volts;
     paper_double_acting_real_t x_new[1];
     bool hold_x = false;
-    int32_t saturation = 0;
+    uint32_t saturation = 0u;
     uint32_t status = PAPER_DOUBLE_ACTING_STATUS_OK;
     unsigned i;
     /* a GPC call whose reference is usable: it updates the GPC state */
     bool gpc_run = c->phase == 0u;
     paper_double_acting_real_t ddp = PAPER_DOUBLE_ACTING_K(0.0), dtheta0 = PAPER_DOUBLE_ACTING_K(0.0), preview = PAPER_DOUBLE_ACTING_K(0.0);
 
-    /* 2. cylinder position [m] */
+    /* 2. cylinder position [m], linearized output y [N], friction feedforward */
     s = PAPER_DOUBLE_ACTING_S_PER_LOAD * theta;
+    y = PAPER_DOUBLE_ACTING_Y_C1 * p1 - PAPER_DOUBLE_ACTING_Y_C2 * p2;
+    ff = paper_double_acting_feedforward(in);
+    if (c->sync != 0u) {
+        paper_double_acting_resync(c, theta, s, y - ff);
+    }
 
     /* 3. GPC (outer loop) */
     dp = c->dp_ref;
@@ -523,7 +691,6 @@ static void paper_double_acting_step_valid(paper_double_acting_t *c, const paper
          * the same order, so the double build matches it exactly */
         paper_double_acting_real_t a0 = PAPER_DOUBLE_ACTING_K(0.0), a1 = PAPER_DOUBLE_ACTING_K(0.0), a2 = PAPER_DOUBLE_ACTING_K(0.0), a3 = PAPER_DOUBLE_ACTING_K(0.0);
         paper_double_acting_real_t pv_max, pv_min;
-        dtheta0 = theta - c->theta_prev;
 #if defined(__GNUC__)
 #pragma GCC unroll 4
 #endif
@@ -546,6 +713,7 @@ static void paper_double_acting_step_valid(paper_double_acting_t *c, const paper
             status |= PAPER_DOUBLE_ACTING_STATUS_REF_LIMITED;
             if (!(preview - preview == PAPER_DOUBLE_ACTING_K(0.0))) {
                 gpc_run = false;
+                paper_double_acting_gpc_skip(c);
             } else if (preview > pv_max) {
                 preview = pv_max;
             } else {
@@ -553,8 +721,12 @@ static void paper_double_acting_step_valid(paper_double_acting_t *c, const paper
             }
         }
     }
+    if (gpc_run && c->gpc_skipped != 0u) {
+        gpc_run = paper_double_acting_gpc_resync(c, theta);
+    }
     if (gpc_run) {
         paper_double_acting_real_t past;
+        dtheta0 = theta - c->theta_prev;
         /* observer polynomial T: dtheta0 becomes the filtered increment dtheta / T */
         dtheta0 -= paper_double_acting_gpc_t[0] * c->dtheta[0];
         dtheta0 -= paper_double_acting_gpc_t[1] * c->dtheta[1];
@@ -568,33 +740,18 @@ static void paper_double_acting_step_valid(paper_double_acting_t *c, const paper
         past += c->gpc_r[1] * c->ddp[1];
         past += c->gpc_r[2] * c->ddp[2];
         ddp -= past;
-        /* anti-windup: no move that drives the last valve saturation further */
-        if ((c->saturation > 0 && ddp > PAPER_DOUBLE_ACTING_K(0.0)) || (c->saturation < 0 && ddp < PAPER_DOUBLE_ACTING_K(0.0))) {
+        /* anti-windup: no move that drives a valve saturation of this GPC period further
+         * (c->saturation: the directions seen since the last GPC sample) */
+        if (((c->saturation & PAPER_DOUBLE_ACTING_SAT_UP) != 0u && ddp > PAPER_DOUBLE_ACTING_K(0.0)) ||
+            ((c->saturation & PAPER_DOUBLE_ACTING_SAT_DOWN) != 0u && ddp < PAPER_DOUBLE_ACTING_K(0.0))) {
             ddp = PAPER_DOUBLE_ACTING_K(0.0);
         }
-        dp = c->dp_ref + ddp;
-        if (dp > PAPER_DOUBLE_ACTING_REF_MAX) {
-            dp = PAPER_DOUBLE_ACTING_REF_MAX;
-        } else if (dp < PAPER_DOUBLE_ACTING_REF_MIN) {
-            dp = PAPER_DOUBLE_ACTING_REF_MIN;
-        }
+        dp = paper_double_acting_clamp_ref(c->dp_ref + ddp);
         ddp = dp - c->dp_ref;
     }
 
-    /* 4. H-infinity (inner loop) */
-    y = PAPER_DOUBLE_ACTING_Y_C1 * p1 - PAPER_DOUBLE_ACTING_Y_C2 * p2;
-    {
-        /* friction feedforward; a NaN reference increment counts as zero velocity */
-        paper_double_acting_real_t vr = PAPER_DOUBLE_ACTING_FF_GAIN * (in->ref[1] - in->ref[0]);
-        if (vr > PAPER_DOUBLE_ACTING_K(1.0)) {
-            vr = PAPER_DOUBLE_ACTING_K(1.0);
-        } else if (vr < PAPER_DOUBLE_ACTING_K(-1.0)) {
-            vr = PAPER_DOUBLE_ACTING_K(-1.0);
-        } else if (vr != vr) {
-            vr = PAPER_DOUBLE_ACTING_K(0.0);
-        }
-        dp_in = dp + PAPER_DOUBLE_ACTING_FF_FORCE * vr;
-    }
+    /* 4. H-infinity (inner loop) on the inner reference dp + ff, within the reachable y */
+    dp_in = paper_double_acting_clamp_ref(dp + ff);
     e = y - dp_in;
     u_aux = PAPER_DOUBLE_ACTING_HINF_DD * e;
     for (i = 0u; i < 1u; ++i) {
@@ -624,7 +781,7 @@ static void paper_double_acting_step_valid(paper_double_acting_t *c, const paper
         status |= PAPER_DOUBLE_ACTING_STATUS_SINGULAR;
         hold_x = true;
         dp = c->dp_ref;
-        dp_in = dp;
+        dp_in = paper_double_acting_clamp_ref(dp + ff);
         ddp = PAPER_DOUBLE_ACTING_K(0.0);
     } else if (u > PAPER_DOUBLE_ACTING_U_MAX || u < PAPER_DOUBLE_ACTING_U_MIN) {
         /* dx_u: change of the next u_aux due to the state update */
@@ -634,18 +791,16 @@ static void paper_double_acting_step_valid(paper_double_acting_t *c, const paper
         }
         if (u > PAPER_DOUBLE_ACTING_U_MAX) {
             u_sat = PAPER_DOUBLE_ACTING_U_MAX;
-            saturation = 1;
+            saturation = PAPER_DOUBLE_ACTING_SAT_UP;
             hold_x = dx_u * f2 > PAPER_DOUBLE_ACTING_K(0.0);
         } else {
             u_sat = PAPER_DOUBLE_ACTING_U_MIN;
-            saturation = -1;
+            saturation = PAPER_DOUBLE_ACTING_SAT_DOWN;
             hold_x = dx_u * f2 < PAPER_DOUBLE_ACTING_K(0.0);
         }
+        status |= PAPER_DOUBLE_ACTING_STATUS_SATURATED;
     } else {
         u_sat = u;
-    }
-    if (saturation != 0) {
-        status |= PAPER_DOUBLE_ACTING_STATUS_SATURATED;
     }
 
     /* commit the new state */
@@ -656,7 +811,6 @@ static void paper_double_acting_step_valid(paper_double_acting_t *c, const paper
     }
     c->velocity = v;
     c->s_prev = s;
-    c->saturation = saturation;
     if (gpc_run) {
         c->dtheta[2] = c->dtheta[1];
         c->dtheta[1] = c->dtheta[0];
@@ -669,6 +823,11 @@ static void paper_double_acting_step_valid(paper_double_acting_t *c, const paper
         c->ddp[0] = paper_double_acting_flush(ddp);
         c->theta_prev = theta;
         c->dp_ref = dp;
+        /* a new GPC period: its saturations accumulate from this call on */
+        c->saturation = saturation;
+        status |= PAPER_DOUBLE_ACTING_STATUS_GPC_RAN;
+    } else {
+        c->saturation |= saturation;
     }
     /* clip the absolute voltage too: neutral and the relative limits are rounded separately in
      * the float build, so neutral + u_sat could sit one ulp outside [VALVE_MIN_V, VALVE_MAX_V] */
@@ -692,9 +851,10 @@ void paper_double_acting_step(paper_double_acting_t *c, const paper_double_actin
         (p2 >= PAPER_DOUBLE_ACTING_P_MIN && p2 <= PAPER_DOUBLE_ACTING_P_MAX)) {
         paper_double_acting_step_valid(c, in, out);
     } else {
-        /* BAD_INPUT: nothing of the state changes but the phase */
+        /* BAD_INPUT: nothing of the state changes but the phase and the gap counts */
+        paper_double_acting_miss(c);
         out->valve_voltage = PAPER_DOUBLE_ACTING_VALVE_NEUTRAL_V;
-        out->dp_ref = c->dp_ref;
+        out->dp_ref = paper_double_acting_clamp_ref(c->dp_ref + paper_double_acting_feedforward(in));
         out->u_aux = PAPER_DOUBLE_ACTING_K(0.0);
         out->status = PAPER_DOUBLE_ACTING_STATUS_BAD_INPUT;
     }

@@ -5,14 +5,17 @@
  *
  * One call of paper_published_step:
  *   1. validate the sensor inputs (BAD_INPUT: neutral output, state unchanged but the phase, which
- *      counts calls); the GPC gains in NAME_t are those that paper_published_set_payload interpolated;
- *   2. s = S_PER_LOAD * position [m];
+ *      counts calls, and the gap, NAME_miss); the GPC gains in NAME_t are those that
+ *      paper_published_set_payload interpolated;
+ *   2. s = S_PER_LOAD * position [m], y, the friction feedforward ff; on the first plausible
+ *      sample after init, reset or a gap, re-synchronise the differences and seed dp_ref
+ *      (NAME_resync; NAME_gpc_resync on the next GPC call after skipped GPC samples);
  *   3. on a GPC call: the ke-weighted mean of the refs clamped to +-REF_LIMIT (REF_LIMITED); a
  *      NaN/Inf ref skips this GPC sample (REF_LIMITED, dp_ref held, the inner loop runs); else
- *      dp_ref += ddp, the GPC law
- *      in its safe fixed-coefficient form, held against the last valve saturation (anti-windup)
- *      and clamped to the reachable y;
- *   4. H-infinity: e = y - (dp_ref + ff), u_aux = Cd x + Dd e, x+ = Ad x + Bd e, where ff is
+ *      dp_ref += ddp (GPC_RAN), the GPC law in its safe fixed-coefficient form, held against
+ *      every valve saturation since the last GPC sample (anti-windup) and clamped to the
+ *      reachable y;
+ *   4. H-infinity: e = y - clamp(dp_ref + ff), u_aux = Cd x + Dd e, x+ = Ad x + Bd e, where ff is
  *      the friction feedforward along the reference velocity (0 when disabled);
  *   5. filtered differentiator for the velocity; (u, f2) = law_and_gain(s, v, p1, p2, u_aux),
  *      CasADi's body of paper_published_law_and_gain (see below), inlined;
@@ -55,9 +58,27 @@
 #define PAPER_PUBLISHED_U_MAX PAPER_PUBLISHED_K(5.0f)
 /* Singular-gain guard, one-sided: f2 below it (a negative f2 included) is SINGULAR [Pa/(s V)]. */
 #define PAPER_PUBLISHED_F2_GUARD PAPER_PUBLISHED_K(257903.375f)
-/* Velocity: v(k) = VEL_A v(k-1) + VEL_B (s(k) - s(k-1)), Tustin of wc s/(s + wc) at TS. */
+/* Velocity: v(k) = VEL_A v(k-1) + VEL_B (s(k) - s(k-1)), Tustin of wc s/(s + wc) at TS;
+ * VEL_SS = VEL_B / (1 - VEL_A) [1/s], its steady state per position increment per call. */
 #define PAPER_PUBLISHED_VEL_A PAPER_PUBLISHED_K(0.359398544f)
 #define PAPER_PUBLISHED_VEL_B PAPER_PUBLISHED_K(128.1203f)
+#define PAPER_PUBLISHED_VEL_SS PAPER_PUBLISHED_K(200.0f)
+/* 1 / T(1) (dimensionless): the T filter's steady state per unit of constant increment. */
+#define PAPER_PUBLISHED_GPC_INV_T1 PAPER_PUBLISHED_K(1.0f)
+/* NAME_t.sync bits: what the next plausible sample must re-synchronise. */
+#define PAPER_PUBLISHED_SYNC_POSITION 1u  /* no measurement in s_prev/theta_prev (init, reset(bad)) */
+#define PAPER_PUBLISHED_SYNC_REF 2u       /* dp_ref not seeded yet (init, reset) */
+#define PAPER_PUBLISHED_SYNC_GAP 4u       /* calls were rejected since the last plausible sample */
+/* NAME_t.gpc_skipped: GPC samples skipped since the last one taken, up to GPC_INTERP_MAX + 1
+ * (more: the next GPC call anchors theta_prev and skips, GPC_FILL), or GPC_FILL: the next GPC call
+ * fills the history from its one measured increment (see NAME_gpc_resync). */
+#define PAPER_PUBLISHED_GPC_INTERP_MAX 3u
+#define PAPER_PUBLISHED_GPC_FILL 0xFFFFFFFFu
+/* The gap counter saturates here (calls; about 49 days at 1 kHz). */
+#define PAPER_PUBLISHED_MISSED_MAX 0xFFFFFFFFu
+/* NAME_t.saturation bits: the valve saturated upwards / downwards on a call of this GPC period. */
+#define PAPER_PUBLISHED_SAT_UP 1u
+#define PAPER_PUBLISHED_SAT_DOWN 2u
 
 /* H-infinity controller at TS (discretised tustin), input e = y - dp_ref [Pa],
  * output u_aux [Pa/s] (paper sign convention): x+ = Ad x + Bd e, u_aux = Cd x + Dd e.
@@ -273,24 +294,24 @@ static int paper_published_law_and_gain_sx(const casadi_real** arg, casadi_real*
   a05=(a02+a04);
   a05=(a01/a05);
   a06=((casadi_real)8.4148707500000004e+04);
-  a07=-((casadi_real)7.6112625170436030e-02);
+  a07=-((casadi_real)7.6112625170414089e-02);
   a08=arg[2]? arg[2][0] : 0;
   a09=((casadi_real)700000.);
   a10=(a08/a09);
   a11=(a07*a10);
-  a12=((casadi_real)2.0779539176588557e-01);
+  a12=((casadi_real)2.0779539176582212e-01);
   a11=(a11+a12);
   a11=(a11*a10);
-  a13=-((casadi_real)2.1924796994503895e-01);
+  a13=-((casadi_real)2.1924796994497089e-01);
   a11=(a11+a13);
   a11=(a11*a10);
-  a14=((casadi_real)1.0843106433365249e-01);
+  a14=((casadi_real)1.0843106433361922e-01);
   a11=(a11+a14);
   a11=(a11*a10);
-  a15=-((casadi_real)2.7798700104969074e-02);
+  a15=-((casadi_real)2.7798700104961809e-02);
   a11=(a11+a15);
   a11=(a11*a10);
-  a16=((casadi_real)4.7077911227489007e-03);
+  a16=((casadi_real)4.7077911227483404e-03);
   a11=(a11+a16);
   a11=(a06*a11);
   a17=arg[1]? arg[1][0] : 0;
@@ -320,21 +341,21 @@ static int paper_published_law_and_gain_sx(const casadi_real** arg, casadi_real*
   a07=(a01*a07);
   a11=(a11-a07);
   a00=(a00-a11);
-  a11=-((casadi_real)3.6450495031140742e-02);
+  a11=-((casadi_real)3.6450495031140229e-02);
   a07=(a11*a10);
-  a02=((casadi_real)8.3248696212915849e-02);
+  a02=((casadi_real)8.3248696212914794e-02);
   a07=(a07+a02);
   a07=(a07*a10);
-  a16=-((casadi_real)6.8115738507021364e-02);
+  a16=-((casadi_real)6.8115738507020920e-02);
   a07=(a07+a16);
   a07=(a07*a10);
-  a17=((casadi_real)2.0320588655422835e-02);
+  a17=((casadi_real)2.0320588655423098e-02);
   a07=(a07+a17);
   a07=(a07*a10);
-  a15=((casadi_real)1.5811271423424710e-03);
+  a15=((casadi_real)1.5811271423421477e-03);
   a07=(a07+a15);
   a07=(a07*a10);
-  a10=((casadi_real)1.9023772477927746e-03);
+  a10=((casadi_real)1.9023772477928678e-03);
   a07=(a07+a10);
   a07=(a06*a07);
   a05=(a05*a07);
@@ -394,13 +415,11 @@ static paper_published_real_t paper_published_flush(paper_published_real_t x)
     return PAPER_PUBLISHED_ABS(x) < PAPER_PUBLISHED_FLUSH_TINY ? PAPER_PUBLISHED_K(0.0) : x;
 }
 
-/* The plain names are defined in parentheses: paper_published.h maps init and reset to their
- * precision-tagged names for C callers. */
-void (paper_published_reset)(paper_published_t *c, paper_published_real_t position)
+/* Clear the state for the payload told before: at rest at `position` [rad] with the sync
+ * bits `sync` (what the first plausible sample must seed). */
+static void paper_published_clear(paper_published_t *c, paper_published_real_t position, uint32_t sync)
 {
     unsigned i;
-    const paper_published_real_t p0 = (position >= -PAPER_PUBLISHED_POS_LIM && position <= PAPER_PUBLISHED_POS_LIM)
-                           ? position : PAPER_PUBLISHED_K(0.0);
     for (i = 0u; i < 1u; ++i) {
         c->hinf_x[i] = PAPER_PUBLISHED_K(0.0);
     }
@@ -415,18 +434,37 @@ void (paper_published_reset)(paper_published_t *c, paper_published_real_t positi
     if (paper_published_set_payload(c, c->payload_kg) != PAPER_PUBLISHED_STATUS_OK) {
         (void)paper_published_set_payload(c, PAPER_PUBLISHED_K(0.0));
     }
-    c->s_prev = PAPER_PUBLISHED_S_PER_LOAD * p0;
+    c->s_prev = PAPER_PUBLISHED_S_PER_LOAD * position;
     c->velocity = PAPER_PUBLISHED_K(0.0);
-    c->theta_prev = p0;
+    c->theta_prev = position;
     c->dp_ref = PAPER_PUBLISHED_K(0.0);
-    c->saturation = 0;
+    c->saturation = 0u;
     c->phase = 0u;
+    c->sync = sync;
+    c->missed = 0u;
+    c->gpc_skipped = 0u;
+}
+
+/* The plain names are defined in parentheses: paper_published.h maps init and reset to their
+ * precision-tagged names for C callers. */
+uint32_t (paper_published_reset)(paper_published_t *c, paper_published_real_t position)
+{
+    if (position >= -PAPER_PUBLISHED_POS_LIM && position <= PAPER_PUBLISHED_POS_LIM) {
+        /* at rest at `position`; dp_ref starts from the first measured y */
+        paper_published_clear(c, position, PAPER_PUBLISHED_SYNC_REF);
+        return PAPER_PUBLISHED_STATUS_OK;
+    }
+    /* a NaN, Inf or implausible position: as init (but the payload is kept), the first
+     * plausible sample gives the position */
+    paper_published_clear(c, PAPER_PUBLISHED_K(0.0), PAPER_PUBLISHED_SYNC_REF | PAPER_PUBLISHED_SYNC_POSITION);
+    return PAPER_PUBLISHED_STATUS_BAD_INPUT;
 }
 
 void (paper_published_init)(paper_published_t *c)
 {
     c->payload_kg = PAPER_PUBLISHED_K(0.0);
-    (paper_published_reset)(c, PAPER_PUBLISHED_K(0.0));
+    /* not synchronised: the first plausible sample gives the position (at rest there) and dp_ref */
+    paper_published_clear(c, PAPER_PUBLISHED_K(0.0), PAPER_PUBLISHED_SYNC_REF | PAPER_PUBLISHED_SYNC_POSITION);
 }
 
 #if PAPER_PUBLISHED_USE_DOUBLE
@@ -435,9 +473,9 @@ void paper_published_init_double(paper_published_t *c)
     (paper_published_init)(c);
 }
 
-void paper_published_reset_double(paper_published_t *c, paper_published_real_t position)
+uint32_t paper_published_reset_double(paper_published_t *c, paper_published_real_t position)
 {
-    (paper_published_reset)(c, position);
+    return (paper_published_reset)(c, position);
 }
 #else
 void paper_published_init_float(paper_published_t *c)
@@ -445,9 +483,9 @@ void paper_published_init_float(paper_published_t *c)
     (paper_published_init)(c);
 }
 
-void paper_published_reset_float(paper_published_t *c, paper_published_real_t position)
+uint32_t paper_published_reset_float(paper_published_t *c, paper_published_real_t position)
 {
-    (paper_published_reset)(c, position);
+    return (paper_published_reset)(c, position);
 }
 #endif
 
@@ -481,24 +519,135 @@ uint32_t paper_published_set_payload(paper_published_t *c, paper_published_real_
     return PAPER_PUBLISHED_STATUS_OK;
 }
 
+/* x clamped to the reachable y, [REF_MIN, REF_MAX] [Pa]. */
+static paper_published_real_t paper_published_clamp_ref(paper_published_real_t x)
+{
+    return x > PAPER_PUBLISHED_REF_MAX ? PAPER_PUBLISHED_REF_MAX : x < PAPER_PUBLISHED_REF_MIN ? PAPER_PUBLISHED_REF_MIN : x;
+}
+
+/* The first plausible sample after init, reset or rejected samples (c->sync != 0): re-synchronise
+ * the differences so that the stale state cannot kick.
+ *  - no earlier measurement (init, reset with a bad position): at rest at this position;
+ *  - after `missed` rejected calls: the position moved by s - s_prev over missed + 1 calls, so
+ *    the velocity filter starts at its steady state for that mean increment, and s_prev is put
+ *    one mean increment back (this call's update then keeps that velocity);
+ *  - dp_ref not seeded (init, reset): the inner reference starts at the measured y (minus the
+ *    feedforward), so that the first command does not release the force the axis holds. */
+static void paper_published_resync(paper_published_t *c, paper_published_real_t theta, paper_published_real_t s, paper_published_real_t y_seed)
+{
+    if ((c->sync & PAPER_PUBLISHED_SYNC_POSITION) != 0u) {
+        c->s_prev = s;
+        c->theta_prev = theta;
+        c->velocity = PAPER_PUBLISHED_K(0.0);
+        c->gpc_skipped = 0u;
+    } else if ((c->sync & PAPER_PUBLISHED_SYNC_GAP) != 0u) {
+        const paper_published_real_t d = (s - c->s_prev) / (paper_published_real_t)(c->missed + 1u);
+        c->velocity = paper_published_flush(PAPER_PUBLISHED_VEL_SS * d);
+        c->s_prev = s - d;
+    }
+    if ((c->sync & PAPER_PUBLISHED_SYNC_REF) != 0u) {
+        c->dp_ref = paper_published_clamp_ref(y_seed);
+    }
+    c->missed = 0u;
+    c->sync = 0u;
+}
+
+/* A GPC call after skipped GPC samples (c->gpc_skipped != 0: BAD_INPUT on a GPC call, or a
+ * NaN/Inf reference). The position increments over the gap are unknown, and the GPC's gains on
+ * them are large (Pa per rad of increment, alternating in sign):
+ *  - after at most GPC_INTERP_MAX skipped samples, the motion theta - theta_prev over the
+ *    gap is split into equal increments d, one per GPC period; the skipped ones enter the history
+ *    as if the GPC had seen them, with no move of dp_ref (it was held), and
+ *    theta_prev is put one d back, so that this call's increment is d too: the history from
+ *    before the gap is kept;
+ *  - after a longer gap, whose mean increment can be far from the present one (the axis braked or
+ *    coasted), this call takes theta_prev and skips its sample (dp_ref held, GPC_FILL), and the
+ *    next GPC call gives the history the steady motion of the one increment d it measured
+ *    (no move of dp_ref).
+ * Returns whether the GPC runs on this call. */
+static bool paper_published_gpc_resync(paper_published_t *c, paper_published_real_t theta)
+{
+    paper_published_real_t d;
+    unsigned i;
+    uint32_t k;
+    if (c->gpc_skipped > PAPER_PUBLISHED_GPC_INTERP_MAX && c->gpc_skipped != PAPER_PUBLISHED_GPC_FILL) {
+        c->theta_prev = theta;
+        c->gpc_skipped = PAPER_PUBLISHED_GPC_FILL;
+        return false;
+    }
+    if (c->gpc_skipped == PAPER_PUBLISHED_GPC_FILL) {
+        d = theta - c->theta_prev;
+        {
+            const paper_published_real_t d_f = paper_published_flush(PAPER_PUBLISHED_GPC_INV_T1 * d);
+            for (i = 0u; i < 3u; ++i) {
+                c->dtheta[i] = d_f;
+            }
+        }
+        for (i = 0u; i < 3u; ++i) {
+            c->ddp[i] = PAPER_PUBLISHED_K(0.0);
+        }
+        c->gpc_skipped = 0u;
+        return true;
+    }
+    d = (theta - c->theta_prev) / (paper_published_real_t)(c->gpc_skipped + 1u);
+    for (k = 0u; k < c->gpc_skipped; ++k) {
+        paper_published_real_t f = d;
+        c->dtheta[2] = c->dtheta[1];
+        c->dtheta[1] = c->dtheta[0];
+        c->dtheta[0] = paper_published_flush(f);
+        {
+            paper_published_real_t g = PAPER_PUBLISHED_K(0.0);
+            c->ddp[2] = c->ddp[1];
+            c->ddp[1] = c->ddp[0];
+            c->ddp[0] = paper_published_flush(g);
+        }
+    }
+    c->theta_prev = theta - d;
+    c->gpc_skipped = 0u;
+    return true;
+}
+
+/* One more skipped GPC sample (a GPC call that was BAD_INPUT or had a NaN/Inf reference). */
+static void paper_published_gpc_skip(paper_published_t *c)
+{
+    c->gpc_skipped = c->gpc_skipped >= PAPER_PUBLISHED_GPC_INTERP_MAX ? PAPER_PUBLISHED_GPC_INTERP_MAX + 1u : c->gpc_skipped + 1u;
+}
+
+/* A rejected call (BAD_INPUT): remember the gap for the resync. */
+static void paper_published_miss(paper_published_t *c)
+{
+    c->sync |= PAPER_PUBLISHED_SYNC_GAP;
+    if (c->missed < PAPER_PUBLISHED_MISSED_MAX) {
+        c->missed += 1u;
+    }
+    if (c->phase == 0u) {
+        paper_published_gpc_skip(c);
+    }
+}
+
 /* One call with plausible sensor inputs (steps 2 to 6 above). */
 static void paper_published_step_valid(paper_published_t *c, const paper_published_in_t *in, paper_published_out_t *out)
 {
     const paper_published_real_t theta = in->position;
     const paper_published_real_t p1 = in->p1;
     const paper_published_real_t p2 = in->p2;
-    paper_published_real_t s, f2 = PAPER_PUBLISHED_K(0.0), dp, dp_in, y, e, u_aux, v, u, u_sat, dx_u, volts;
+    paper_published_real_t s, f2 = PAPER_PUBLISHED_K(0.0), dp, dp_in, ff, y, e, u_aux, v, u, u_sat, dx_u, volts;
     paper_published_real_t x_new[1];
     bool hold_x = false;
-    int32_t saturation = 0;
+    uint32_t saturation = 0u;
     uint32_t status = PAPER_PUBLISHED_STATUS_OK;
     unsigned i;
     /* a GPC call whose reference is usable: it updates the GPC state */
     bool gpc_run = c->phase == 0u;
     paper_published_real_t ddp = PAPER_PUBLISHED_K(0.0), dtheta0 = PAPER_PUBLISHED_K(0.0), preview = PAPER_PUBLISHED_K(0.0);
 
-    /* 2. cylinder position [m] */
+    /* 2. cylinder position [m], linearized output y [Pa], friction feedforward */
     s = PAPER_PUBLISHED_S_PER_LOAD * theta;
+    y = p1 - p2;
+    ff = PAPER_PUBLISHED_K(0.0);
+    if (c->sync != 0u) {
+        paper_published_resync(c, theta, s, y - ff);
+    }
 
     /* 3. GPC (outer loop) */
     dp = c->dp_ref;
@@ -508,7 +657,6 @@ static void paper_published_step_valid(paper_published_t *c, const paper_publish
          * the same order, so the double build matches it exactly */
         paper_published_real_t a0 = PAPER_PUBLISHED_K(0.0), a1 = PAPER_PUBLISHED_K(0.0), a2 = PAPER_PUBLISHED_K(0.0), a3 = PAPER_PUBLISHED_K(0.0);
         paper_published_real_t pv_max, pv_min;
-        dtheta0 = theta - c->theta_prev;
 #if defined(__GNUC__)
 #pragma GCC unroll 4
 #endif
@@ -531,6 +679,7 @@ static void paper_published_step_valid(paper_published_t *c, const paper_publish
             status |= PAPER_PUBLISHED_STATUS_REF_LIMITED;
             if (!(preview - preview == PAPER_PUBLISHED_K(0.0))) {
                 gpc_run = false;
+                paper_published_gpc_skip(c);
             } else if (preview > pv_max) {
                 preview = pv_max;
             } else {
@@ -538,8 +687,12 @@ static void paper_published_step_valid(paper_published_t *c, const paper_publish
             }
         }
     }
+    if (gpc_run && c->gpc_skipped != 0u) {
+        gpc_run = paper_published_gpc_resync(c, theta);
+    }
     if (gpc_run) {
         paper_published_real_t past;
+        dtheta0 = theta - c->theta_prev;
         past = c->gpc_c[0] * dtheta0;
         past += c->gpc_c[1] * c->dtheta[0];
         past += c->gpc_c[2] * c->dtheta[1];
@@ -550,21 +703,17 @@ static void paper_published_step_valid(paper_published_t *c, const paper_publish
         past += c->gpc_r[1] * c->ddp[1];
         past += c->gpc_r[2] * c->ddp[2];
         ddp -= past;
-        /* anti-windup: no move that drives the last valve saturation further */
-        if ((c->saturation > 0 && ddp > PAPER_PUBLISHED_K(0.0)) || (c->saturation < 0 && ddp < PAPER_PUBLISHED_K(0.0))) {
+        /* anti-windup: no move that drives a valve saturation of this GPC period further
+         * (c->saturation: the directions seen since the last GPC sample) */
+        if (((c->saturation & PAPER_PUBLISHED_SAT_UP) != 0u && ddp > PAPER_PUBLISHED_K(0.0)) ||
+            ((c->saturation & PAPER_PUBLISHED_SAT_DOWN) != 0u && ddp < PAPER_PUBLISHED_K(0.0))) {
             ddp = PAPER_PUBLISHED_K(0.0);
         }
-        dp = c->dp_ref + ddp;
-        if (dp > PAPER_PUBLISHED_REF_MAX) {
-            dp = PAPER_PUBLISHED_REF_MAX;
-        } else if (dp < PAPER_PUBLISHED_REF_MIN) {
-            dp = PAPER_PUBLISHED_REF_MIN;
-        }
+        dp = paper_published_clamp_ref(c->dp_ref + ddp);
         ddp = dp - c->dp_ref;
     }
 
-    /* 4. H-infinity (inner loop) */
-    y = p1 - p2;
+    /* 4. H-infinity (inner loop) on the inner reference dp + ff, within the reachable y */
     dp_in = dp;
     e = y - dp_in;
     u_aux = PAPER_PUBLISHED_HINF_DD * e;
@@ -605,18 +754,16 @@ static void paper_published_step_valid(paper_published_t *c, const paper_publish
         }
         if (u > PAPER_PUBLISHED_U_MAX) {
             u_sat = PAPER_PUBLISHED_U_MAX;
-            saturation = 1;
+            saturation = PAPER_PUBLISHED_SAT_UP;
             hold_x = dx_u * f2 > PAPER_PUBLISHED_K(0.0);
         } else {
             u_sat = PAPER_PUBLISHED_U_MIN;
-            saturation = -1;
+            saturation = PAPER_PUBLISHED_SAT_DOWN;
             hold_x = dx_u * f2 < PAPER_PUBLISHED_K(0.0);
         }
+        status |= PAPER_PUBLISHED_STATUS_SATURATED;
     } else {
         u_sat = u;
-    }
-    if (saturation != 0) {
-        status |= PAPER_PUBLISHED_STATUS_SATURATED;
     }
 
     /* commit the new state */
@@ -627,7 +774,6 @@ static void paper_published_step_valid(paper_published_t *c, const paper_publish
     }
     c->velocity = v;
     c->s_prev = s;
-    c->saturation = saturation;
     if (gpc_run) {
         c->dtheta[2] = c->dtheta[1];
         c->dtheta[1] = c->dtheta[0];
@@ -637,6 +783,11 @@ static void paper_published_step_valid(paper_published_t *c, const paper_publish
         c->ddp[0] = paper_published_flush(ddp);
         c->theta_prev = theta;
         c->dp_ref = dp;
+        /* a new GPC period: its saturations accumulate from this call on */
+        c->saturation = saturation;
+        status |= PAPER_PUBLISHED_STATUS_GPC_RAN;
+    } else {
+        c->saturation |= saturation;
     }
     /* clip the absolute voltage too: neutral and the relative limits are rounded separately in
      * the float build, so neutral + u_sat could sit one ulp outside [VALVE_MIN_V, VALVE_MAX_V] */
@@ -660,7 +811,8 @@ void paper_published_step(paper_published_t *c, const paper_published_in_t *in, 
         (p2 >= PAPER_PUBLISHED_P_MIN && p2 <= PAPER_PUBLISHED_P_MAX)) {
         paper_published_step_valid(c, in, out);
     } else {
-        /* BAD_INPUT: nothing of the state changes but the phase */
+        /* BAD_INPUT: nothing of the state changes but the phase and the gap counts */
+        paper_published_miss(c);
         out->valve_voltage = PAPER_PUBLISHED_VALVE_NEUTRAL_V;
         out->dp_ref = c->dp_ref;
         out->u_aux = PAPER_PUBLISHED_K(0.0);

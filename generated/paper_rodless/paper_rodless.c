@@ -5,14 +5,17 @@
  *
  * One call of paper_rodless_step:
  *   1. validate the sensor inputs (BAD_INPUT: neutral output, state unchanged but the phase, which
- *      counts calls); the GPC gains in NAME_t are those that paper_rodless_set_payload interpolated;
- *   2. s = S_PER_LOAD * position [m];
+ *      counts calls, and the gap, NAME_miss); the GPC gains in NAME_t are those that
+ *      paper_rodless_set_payload interpolated;
+ *   2. s = S_PER_LOAD * position [m], y, the friction feedforward ff; on the first plausible
+ *      sample after init, reset or a gap, re-synchronise the differences and seed dp_ref
+ *      (NAME_resync; NAME_gpc_resync on the next GPC call after skipped GPC samples);
  *   3. on a GPC call: the ke-weighted mean of the refs clamped to +-REF_LIMIT (REF_LIMITED); a
  *      NaN/Inf ref skips this GPC sample (REF_LIMITED, dp_ref held, the inner loop runs); else
- *      dp_ref += ddp, the GPC law
- *      in its safe fixed-coefficient form, held against the last valve saturation (anti-windup)
- *      and clamped to the reachable y;
- *   4. H-infinity: e = y - (dp_ref + ff), u_aux = Cd x + Dd e, x+ = Ad x + Bd e, where ff is
+ *      dp_ref += ddp (GPC_RAN), the GPC law in its safe fixed-coefficient form, held against
+ *      every valve saturation since the last GPC sample (anti-windup) and clamped to the
+ *      reachable y;
+ *   4. H-infinity: e = y - clamp(dp_ref + ff), u_aux = Cd x + Dd e, x+ = Ad x + Bd e, where ff is
  *      the friction feedforward along the reference velocity (0 when disabled);
  *   5. filtered differentiator for the velocity; (u, f2) = law_and_gain(s, v, p1, p2, u_aux),
  *      CasADi's body of paper_rodless_law_and_gain (see below), inlined;
@@ -55,9 +58,27 @@
 #define PAPER_RODLESS_U_MAX PAPER_RODLESS_K(5.0f)
 /* Singular-gain guard, one-sided: f2 below it (a negative f2 included) is SINGULAR [Pa/(s V)]. */
 #define PAPER_RODLESS_F2_GUARD PAPER_RODLESS_K(257903.375f)
-/* Velocity: v(k) = VEL_A v(k-1) + VEL_B (s(k) - s(k-1)), Tustin of wc s/(s + wc) at TS. */
+/* Velocity: v(k) = VEL_A v(k-1) + VEL_B (s(k) - s(k-1)), Tustin of wc s/(s + wc) at TS;
+ * VEL_SS = VEL_B / (1 - VEL_A) [1/s], its steady state per position increment per call. */
 #define PAPER_RODLESS_VEL_A PAPER_RODLESS_K(0.827739596f)
 #define PAPER_RODLESS_VEL_B PAPER_RODLESS_K(172.260406f)
+#define PAPER_RODLESS_VEL_SS PAPER_RODLESS_K(1000.0f)
+/* 1 / T(1) (dimensionless): the T filter's steady state per unit of constant increment. */
+#define PAPER_RODLESS_GPC_INV_T1 PAPER_RODLESS_K(6.25f)
+/* NAME_t.sync bits: what the next plausible sample must re-synchronise. */
+#define PAPER_RODLESS_SYNC_POSITION 1u  /* no measurement in s_prev/theta_prev (init, reset(bad)) */
+#define PAPER_RODLESS_SYNC_REF 2u       /* dp_ref not seeded yet (init, reset) */
+#define PAPER_RODLESS_SYNC_GAP 4u       /* calls were rejected since the last plausible sample */
+/* NAME_t.gpc_skipped: GPC samples skipped since the last one taken, up to GPC_INTERP_MAX + 1
+ * (more: the next GPC call anchors theta_prev and skips, GPC_FILL), or GPC_FILL: the next GPC call
+ * fills the history from its one measured increment (see NAME_gpc_resync). */
+#define PAPER_RODLESS_GPC_INTERP_MAX 3u
+#define PAPER_RODLESS_GPC_FILL 0xFFFFFFFFu
+/* The gap counter saturates here (calls; about 49 days at 1 kHz). */
+#define PAPER_RODLESS_MISSED_MAX 0xFFFFFFFFu
+/* NAME_t.saturation bits: the valve saturated upwards / downwards on a call of this GPC period. */
+#define PAPER_RODLESS_SAT_UP 1u
+#define PAPER_RODLESS_SAT_DOWN 2u
 
 /* Friction feedforward [Pa]: ff = FF_FORCE * clip(FF_GAIN * (ref[1] - ref[0]), -1, 1),
  * a Coulomb estimate along the sign of the reference velocity, ramped near zero velocity. */
@@ -68,10 +89,10 @@
  * output u_aux [Pa/s] (paper sign convention): x+ = Ad x + Bd e, u_aux = Cd x + Dd e.
  * Ad is row-major. */
 static const paper_rodless_real_t paper_rodless_hinf_ad[1] = {
-PAPER_RODLESS_K(0.859158933f)
+PAPER_RODLESS_K(0.859158993f)
 };
-static const paper_rodless_real_t paper_rodless_hinf_bd[1] = { PAPER_RODLESS_K(-0.0144983316f) };
-static const paper_rodless_real_t paper_rodless_hinf_cd[1] = { PAPER_RODLESS_K(13.1555986f) };
+static const paper_rodless_real_t paper_rodless_hinf_bd[1] = { PAPER_RODLESS_K(-0.0144983307f) };
+static const paper_rodless_real_t paper_rodless_hinf_cd[1] = { PAPER_RODLESS_K(13.1555967f) };
 #define PAPER_RODLESS_HINF_DD PAPER_RODLESS_K(-145.728058f)
 
 /* GPC, safe fixed-coefficient form (synthesis/gpc.py), in load units and Pa:
@@ -99,7 +120,7 @@ static const paper_rodless_real_t paper_rodless_gpc_ke_tab[3][PAPER_RODLESS_HORI
         PAPER_RODLESS_K(124004.805f),
         PAPER_RODLESS_K(107883.391f),
         PAPER_RODLESS_K(90044.2812f),
-        PAPER_RODLESS_K(71670.7969f),
+        PAPER_RODLESS_K(71670.7891f),
         PAPER_RODLESS_K(53828.0742f),
         PAPER_RODLESS_K(37387.7109f),
         PAPER_RODLESS_K(22986.2266f),
@@ -115,7 +136,7 @@ static const paper_rodless_real_t paper_rodless_gpc_ke_tab[3][PAPER_RODLESS_HORI
         PAPER_RODLESS_K(-6737.26025f),
         PAPER_RODLESS_K(-4533.12842f),
         PAPER_RODLESS_K(-2508.64062f),
-        PAPER_RODLESS_K(-782.214233f),
+        PAPER_RODLESS_K(-782.214172f),
         PAPER_RODLESS_K(581.448059f),
         PAPER_RODLESS_K(1562.58386f),
         PAPER_RODLESS_K(2176.49194f),
@@ -172,14 +193,14 @@ static const paper_rodless_real_t paper_rodless_gpc_ke_tab[3][PAPER_RODLESS_HORI
         PAPER_RODLESS_K(-5033.47803f),
         PAPER_RODLESS_K(-3121.81665f),
         PAPER_RODLESS_K(-1426.14355f),
-        PAPER_RODLESS_K(-0.680801392f),
+        PAPER_RODLESS_K(-0.68079859f),
         PAPER_RODLESS_K(1126.64966f),
         PAPER_RODLESS_K(1949.73315f),
         PAPER_RODLESS_K(2479.79492f),
         PAPER_RODLESS_K(2741.29321f),
         PAPER_RODLESS_K(2768.42212f),
         PAPER_RODLESS_K(2602.30298f),
-        PAPER_RODLESS_K(2288.74072f),
+        PAPER_RODLESS_K(2288.74048f),
         PAPER_RODLESS_K(1876.21045f),
         PAPER_RODLESS_K(1413.65308f),
         PAPER_RODLESS_K(947.716675f),
@@ -213,7 +234,7 @@ static const paper_rodless_real_t paper_rodless_gpc_ke_tab[3][PAPER_RODLESS_HORI
         PAPER_RODLESS_K(22159.3691f),
         PAPER_RODLESS_K(12404.0127f),
         PAPER_RODLESS_K(4240.39551f),
-        PAPER_RODLESS_K(-2311.56006f),
+        PAPER_RODLESS_K(-2311.5603f),
         PAPER_RODLESS_K(-7300.91113f),
         PAPER_RODLESS_K(-10831.5723f),
         PAPER_RODLESS_K(-13048.0967f),
@@ -227,7 +248,7 @@ static const paper_rodless_real_t paper_rodless_gpc_ke_tab[3][PAPER_RODLESS_HORI
         PAPER_RODLESS_K(-4915.29004f),
         PAPER_RODLESS_K(-3060.39697f),
         PAPER_RODLESS_K(-1394.07129f),
-        PAPER_RODLESS_K(26.4832478f),
+        PAPER_RODLESS_K(26.4832516f),
         PAPER_RODLESS_K(1162.94421f),
         PAPER_RODLESS_K(1995.17871f),
         PAPER_RODLESS_K(2520.93188f),
@@ -245,12 +266,12 @@ static const paper_rodless_real_t paper_rodless_gpc_ke_tab[3][PAPER_RODLESS_HORI
  * increments are filtered, dtheta_f = dtheta / T and ddp_f = ddp / T, and c_dy, r act on those. */
 static const paper_rodless_real_t paper_rodless_gpc_t[2] = { PAPER_RODLESS_K(-1.20000005f), PAPER_RODLESS_K(0.360000014f) };
 static const paper_rodless_real_t paper_rodless_gpc_c_tab[3][4] = {
-    { PAPER_RODLESS_K(54541020.0f), PAPER_RODLESS_K(-97851120.0f), PAPER_RODLESS_K(55975184.0f), PAPER_RODLESS_K(-10367595.0f) },
+    { PAPER_RODLESS_K(54541024.0f), PAPER_RODLESS_K(-97851120.0f), PAPER_RODLESS_K(55975184.0f), PAPER_RODLESS_K(-10367595.0f) },
     { PAPER_RODLESS_K(71695632.0f), PAPER_RODLESS_K(-129587984.0f), PAPER_RODLESS_K(74525824.0f), PAPER_RODLESS_K(-13865147.0f) },
     { PAPER_RODLESS_K(86140888.0f), PAPER_RODLESS_K(-156448864.0f), PAPER_RODLESS_K(90277608.0f), PAPER_RODLESS_K(-16842054.0f) }
 };
 static const paper_rodless_real_t paper_rodless_gpc_r_tab[3][3] = {
-    { PAPER_RODLESS_K(0.532159269f), PAPER_RODLESS_K(-0.222900704f), PAPER_RODLESS_K(-0.0172810759f) },
+    { PAPER_RODLESS_K(0.532159269f), PAPER_RODLESS_K(-0.222900704f), PAPER_RODLESS_K(-0.0172810778f) },
     { PAPER_RODLESS_K(0.457446128f), PAPER_RODLESS_K(-0.193816274f), PAPER_RODLESS_K(-0.0141299935f) },
     { PAPER_RODLESS_K(0.412974179f), PAPER_RODLESS_K(-0.176198259f), PAPER_RODLESS_K(-0.0123604722f) }
 };
@@ -281,24 +302,24 @@ static int paper_rodless_law_and_gain_sx(const casadi_real** arg, casadi_real** 
   a05=(a02+a04);
   a05=(a01/a05);
   a06=((casadi_real)8.4148707500000004e+04);
-  a07=-((casadi_real)7.6112625170436030e-02);
+  a07=-((casadi_real)7.6112625170414089e-02);
   a08=arg[2]? arg[2][0] : 0;
   a09=((casadi_real)700000.);
   a10=(a08/a09);
   a11=(a07*a10);
-  a12=((casadi_real)2.0779539176588557e-01);
+  a12=((casadi_real)2.0779539176582212e-01);
   a11=(a11+a12);
   a11=(a11*a10);
-  a13=-((casadi_real)2.1924796994503895e-01);
+  a13=-((casadi_real)2.1924796994497089e-01);
   a11=(a11+a13);
   a11=(a11*a10);
-  a14=((casadi_real)1.0843106433365249e-01);
+  a14=((casadi_real)1.0843106433361922e-01);
   a11=(a11+a14);
   a11=(a11*a10);
-  a15=-((casadi_real)2.7798700104969074e-02);
+  a15=-((casadi_real)2.7798700104961809e-02);
   a11=(a11+a15);
   a11=(a11*a10);
-  a16=((casadi_real)4.7077911227489007e-03);
+  a16=((casadi_real)4.7077911227483404e-03);
   a11=(a11+a16);
   a11=(a06*a11);
   a17=arg[1]? arg[1][0] : 0;
@@ -328,21 +349,21 @@ static int paper_rodless_law_and_gain_sx(const casadi_real** arg, casadi_real** 
   a07=(a01*a07);
   a11=(a11-a07);
   a00=(a00-a11);
-  a11=-((casadi_real)3.6450495031140742e-02);
+  a11=-((casadi_real)3.6450495031140229e-02);
   a07=(a11*a10);
-  a02=((casadi_real)8.3248696212915849e-02);
+  a02=((casadi_real)8.3248696212914794e-02);
   a07=(a07+a02);
   a07=(a07*a10);
-  a16=-((casadi_real)6.8115738507021364e-02);
+  a16=-((casadi_real)6.8115738507020920e-02);
   a07=(a07+a16);
   a07=(a07*a10);
-  a17=((casadi_real)2.0320588655422835e-02);
+  a17=((casadi_real)2.0320588655423098e-02);
   a07=(a07+a17);
   a07=(a07*a10);
-  a15=((casadi_real)1.5811271423424710e-03);
+  a15=((casadi_real)1.5811271423421477e-03);
   a07=(a07+a15);
   a07=(a07*a10);
-  a10=((casadi_real)1.9023772477927746e-03);
+  a10=((casadi_real)1.9023772477928678e-03);
   a07=(a07+a10);
   a07=(a06*a07);
   a05=(a05*a07);
@@ -402,13 +423,11 @@ static paper_rodless_real_t paper_rodless_flush(paper_rodless_real_t x)
     return PAPER_RODLESS_ABS(x) < PAPER_RODLESS_FLUSH_TINY ? PAPER_RODLESS_K(0.0) : x;
 }
 
-/* The plain names are defined in parentheses: paper_rodless.h maps init and reset to their
- * precision-tagged names for C callers. */
-void (paper_rodless_reset)(paper_rodless_t *c, paper_rodless_real_t position)
+/* Clear the state for the payload told before: at rest at `position` [rad] with the sync
+ * bits `sync` (what the first plausible sample must seed). */
+static void paper_rodless_clear(paper_rodless_t *c, paper_rodless_real_t position, uint32_t sync)
 {
     unsigned i;
-    const paper_rodless_real_t p0 = (position >= -PAPER_RODLESS_POS_LIM && position <= PAPER_RODLESS_POS_LIM)
-                           ? position : PAPER_RODLESS_K(0.0);
     for (i = 0u; i < 1u; ++i) {
         c->hinf_x[i] = PAPER_RODLESS_K(0.0);
     }
@@ -423,18 +442,37 @@ void (paper_rodless_reset)(paper_rodless_t *c, paper_rodless_real_t position)
     if (paper_rodless_set_payload(c, c->payload_kg) != PAPER_RODLESS_STATUS_OK) {
         (void)paper_rodless_set_payload(c, PAPER_RODLESS_K(0.0));
     }
-    c->s_prev = PAPER_RODLESS_S_PER_LOAD * p0;
+    c->s_prev = PAPER_RODLESS_S_PER_LOAD * position;
     c->velocity = PAPER_RODLESS_K(0.0);
-    c->theta_prev = p0;
+    c->theta_prev = position;
     c->dp_ref = PAPER_RODLESS_K(0.0);
-    c->saturation = 0;
+    c->saturation = 0u;
     c->phase = 0u;
+    c->sync = sync;
+    c->missed = 0u;
+    c->gpc_skipped = 0u;
+}
+
+/* The plain names are defined in parentheses: paper_rodless.h maps init and reset to their
+ * precision-tagged names for C callers. */
+uint32_t (paper_rodless_reset)(paper_rodless_t *c, paper_rodless_real_t position)
+{
+    if (position >= -PAPER_RODLESS_POS_LIM && position <= PAPER_RODLESS_POS_LIM) {
+        /* at rest at `position`; dp_ref starts from the first measured y */
+        paper_rodless_clear(c, position, PAPER_RODLESS_SYNC_REF);
+        return PAPER_RODLESS_STATUS_OK;
+    }
+    /* a NaN, Inf or implausible position: as init (but the payload is kept), the first
+     * plausible sample gives the position */
+    paper_rodless_clear(c, PAPER_RODLESS_K(0.0), PAPER_RODLESS_SYNC_REF | PAPER_RODLESS_SYNC_POSITION);
+    return PAPER_RODLESS_STATUS_BAD_INPUT;
 }
 
 void (paper_rodless_init)(paper_rodless_t *c)
 {
     c->payload_kg = PAPER_RODLESS_K(0.0);
-    (paper_rodless_reset)(c, PAPER_RODLESS_K(0.0));
+    /* not synchronised: the first plausible sample gives the position (at rest there) and dp_ref */
+    paper_rodless_clear(c, PAPER_RODLESS_K(0.0), PAPER_RODLESS_SYNC_REF | PAPER_RODLESS_SYNC_POSITION);
 }
 
 #if PAPER_RODLESS_USE_DOUBLE
@@ -443,9 +481,9 @@ void paper_rodless_init_double(paper_rodless_t *c)
     (paper_rodless_init)(c);
 }
 
-void paper_rodless_reset_double(paper_rodless_t *c, paper_rodless_real_t position)
+uint32_t paper_rodless_reset_double(paper_rodless_t *c, paper_rodless_real_t position)
 {
-    (paper_rodless_reset)(c, position);
+    return (paper_rodless_reset)(c, position);
 }
 #else
 void paper_rodless_init_float(paper_rodless_t *c)
@@ -453,9 +491,9 @@ void paper_rodless_init_float(paper_rodless_t *c)
     (paper_rodless_init)(c);
 }
 
-void paper_rodless_reset_float(paper_rodless_t *c, paper_rodless_real_t position)
+uint32_t paper_rodless_reset_float(paper_rodless_t *c, paper_rodless_real_t position)
 {
-    (paper_rodless_reset)(c, position);
+    return (paper_rodless_reset)(c, position);
 }
 #endif
 
@@ -489,24 +527,154 @@ uint32_t paper_rodless_set_payload(paper_rodless_t *c, paper_rodless_real_t kg)
     return PAPER_RODLESS_STATUS_OK;
 }
 
+/* Friction feedforward [Pa] along the reference velocity of in->ref; a NaN reference
+ * increment counts as zero velocity. */
+static paper_rodless_real_t paper_rodless_feedforward(const paper_rodless_in_t *in)
+{
+    paper_rodless_real_t vr = PAPER_RODLESS_FF_GAIN * (in->ref[1] - in->ref[0]);
+    if (vr > PAPER_RODLESS_K(1.0)) {
+        vr = PAPER_RODLESS_K(1.0);
+    } else if (vr < PAPER_RODLESS_K(-1.0)) {
+        vr = PAPER_RODLESS_K(-1.0);
+    } else if (vr != vr) {
+        vr = PAPER_RODLESS_K(0.0);
+    }
+    return PAPER_RODLESS_FF_FORCE * vr;
+}
+
+/* x clamped to the reachable y, [REF_MIN, REF_MAX] [Pa]. */
+static paper_rodless_real_t paper_rodless_clamp_ref(paper_rodless_real_t x)
+{
+    return x > PAPER_RODLESS_REF_MAX ? PAPER_RODLESS_REF_MAX : x < PAPER_RODLESS_REF_MIN ? PAPER_RODLESS_REF_MIN : x;
+}
+
+/* The first plausible sample after init, reset or rejected samples (c->sync != 0): re-synchronise
+ * the differences so that the stale state cannot kick.
+ *  - no earlier measurement (init, reset with a bad position): at rest at this position;
+ *  - after `missed` rejected calls: the position moved by s - s_prev over missed + 1 calls, so
+ *    the velocity filter starts at its steady state for that mean increment, and s_prev is put
+ *    one mean increment back (this call's update then keeps that velocity);
+ *  - dp_ref not seeded (init, reset): the inner reference starts at the measured y (minus the
+ *    feedforward), so that the first command does not release the force the axis holds. */
+static void paper_rodless_resync(paper_rodless_t *c, paper_rodless_real_t theta, paper_rodless_real_t s, paper_rodless_real_t y_seed)
+{
+    if ((c->sync & PAPER_RODLESS_SYNC_POSITION) != 0u) {
+        c->s_prev = s;
+        c->theta_prev = theta;
+        c->velocity = PAPER_RODLESS_K(0.0);
+        c->gpc_skipped = 0u;
+    } else if ((c->sync & PAPER_RODLESS_SYNC_GAP) != 0u) {
+        const paper_rodless_real_t d = (s - c->s_prev) / (paper_rodless_real_t)(c->missed + 1u);
+        c->velocity = paper_rodless_flush(PAPER_RODLESS_VEL_SS * d);
+        c->s_prev = s - d;
+    }
+    if ((c->sync & PAPER_RODLESS_SYNC_REF) != 0u) {
+        c->dp_ref = paper_rodless_clamp_ref(y_seed);
+    }
+    c->missed = 0u;
+    c->sync = 0u;
+}
+
+/* A GPC call after skipped GPC samples (c->gpc_skipped != 0: BAD_INPUT on a GPC call, or a
+ * NaN/Inf reference). The position increments over the gap are unknown, and the GPC's gains on
+ * them are large (Pa per rad of increment, alternating in sign):
+ *  - after at most GPC_INTERP_MAX skipped samples, the motion theta - theta_prev over the
+ *    gap is split into equal increments d, one per GPC period; the skipped ones enter the history
+ *    as if the GPC had seen them (filtered by 1/T), with no move of dp_ref (it was held), and
+ *    theta_prev is put one d back, so that this call's increment is d too: the history from
+ *    before the gap is kept;
+ *  - after a longer gap, whose mean increment can be far from the present one (the axis braked or
+ *    coasted), this call takes theta_prev and skips its sample (dp_ref held, GPC_FILL), and the
+ *    next GPC call gives the history the steady motion of the one increment d it measured
+ *    (d / T(1) filtered, no move of dp_ref).
+ * Returns whether the GPC runs on this call. */
+static bool paper_rodless_gpc_resync(paper_rodless_t *c, paper_rodless_real_t theta)
+{
+    paper_rodless_real_t d;
+    unsigned i;
+    uint32_t k;
+    if (c->gpc_skipped > PAPER_RODLESS_GPC_INTERP_MAX && c->gpc_skipped != PAPER_RODLESS_GPC_FILL) {
+        c->theta_prev = theta;
+        c->gpc_skipped = PAPER_RODLESS_GPC_FILL;
+        return false;
+    }
+    if (c->gpc_skipped == PAPER_RODLESS_GPC_FILL) {
+        d = theta - c->theta_prev;
+        {
+            const paper_rodless_real_t d_f = paper_rodless_flush(PAPER_RODLESS_GPC_INV_T1 * d);
+            for (i = 0u; i < 3u; ++i) {
+                c->dtheta[i] = d_f;
+            }
+        }
+        for (i = 0u; i < 3u; ++i) {
+            c->ddp[i] = PAPER_RODLESS_K(0.0);
+        }
+        c->gpc_skipped = 0u;
+        return true;
+    }
+    d = (theta - c->theta_prev) / (paper_rodless_real_t)(c->gpc_skipped + 1u);
+    for (k = 0u; k < c->gpc_skipped; ++k) {
+        paper_rodless_real_t f = d;
+        f -= paper_rodless_gpc_t[0] * c->dtheta[0];
+        f -= paper_rodless_gpc_t[1] * c->dtheta[1];
+        c->dtheta[2] = c->dtheta[1];
+        c->dtheta[1] = c->dtheta[0];
+        c->dtheta[0] = paper_rodless_flush(f);
+        {
+            paper_rodless_real_t g = PAPER_RODLESS_K(0.0);
+            g -= paper_rodless_gpc_t[0] * c->ddp[0];
+            g -= paper_rodless_gpc_t[1] * c->ddp[1];
+            c->ddp[2] = c->ddp[1];
+            c->ddp[1] = c->ddp[0];
+            c->ddp[0] = paper_rodless_flush(g);
+        }
+    }
+    c->theta_prev = theta - d;
+    c->gpc_skipped = 0u;
+    return true;
+}
+
+/* One more skipped GPC sample (a GPC call that was BAD_INPUT or had a NaN/Inf reference). */
+static void paper_rodless_gpc_skip(paper_rodless_t *c)
+{
+    c->gpc_skipped = c->gpc_skipped >= PAPER_RODLESS_GPC_INTERP_MAX ? PAPER_RODLESS_GPC_INTERP_MAX + 1u : c->gpc_skipped + 1u;
+}
+
+/* A rejected call (BAD_INPUT): remember the gap for the resync. */
+static void paper_rodless_miss(paper_rodless_t *c)
+{
+    c->sync |= PAPER_RODLESS_SYNC_GAP;
+    if (c->missed < PAPER_RODLESS_MISSED_MAX) {
+        c->missed += 1u;
+    }
+    if (c->phase == 0u) {
+        paper_rodless_gpc_skip(c);
+    }
+}
+
 /* One call with plausible sensor inputs (steps 2 to 6 above). */
 static void paper_rodless_step_valid(paper_rodless_t *c, const paper_rodless_in_t *in, paper_rodless_out_t *out)
 {
     const paper_rodless_real_t theta = in->position;
     const paper_rodless_real_t p1 = in->p1;
     const paper_rodless_real_t p2 = in->p2;
-    paper_rodless_real_t s, f2 = PAPER_RODLESS_K(0.0), dp, dp_in, y, e, u_aux, v, u, u_sat, dx_u, volts;
+    paper_rodless_real_t s, f2 = PAPER_RODLESS_K(0.0), dp, dp_in, ff, y, e, u_aux, v, u, u_sat, dx_u, volts;
     paper_rodless_real_t x_new[1];
     bool hold_x = false;
-    int32_t saturation = 0;
+    uint32_t saturation = 0u;
     uint32_t status = PAPER_RODLESS_STATUS_OK;
     unsigned i;
     /* a GPC call whose reference is usable: it updates the GPC state */
     bool gpc_run = c->phase == 0u;
     paper_rodless_real_t ddp = PAPER_RODLESS_K(0.0), dtheta0 = PAPER_RODLESS_K(0.0), preview = PAPER_RODLESS_K(0.0);
 
-    /* 2. cylinder position [m] */
+    /* 2. cylinder position [m], linearized output y [Pa], friction feedforward */
     s = PAPER_RODLESS_S_PER_LOAD * theta;
+    y = p1 - p2;
+    ff = paper_rodless_feedforward(in);
+    if (c->sync != 0u) {
+        paper_rodless_resync(c, theta, s, y - ff);
+    }
 
     /* 3. GPC (outer loop) */
     dp = c->dp_ref;
@@ -516,7 +684,6 @@ static void paper_rodless_step_valid(paper_rodless_t *c, const paper_rodless_in_
          * the same order, so the double build matches it exactly */
         paper_rodless_real_t a0 = PAPER_RODLESS_K(0.0), a1 = PAPER_RODLESS_K(0.0), a2 = PAPER_RODLESS_K(0.0), a3 = PAPER_RODLESS_K(0.0);
         paper_rodless_real_t pv_max, pv_min;
-        dtheta0 = theta - c->theta_prev;
 #if defined(__GNUC__)
 #pragma GCC unroll 4
 #endif
@@ -539,6 +706,7 @@ static void paper_rodless_step_valid(paper_rodless_t *c, const paper_rodless_in_
             status |= PAPER_RODLESS_STATUS_REF_LIMITED;
             if (!(preview - preview == PAPER_RODLESS_K(0.0))) {
                 gpc_run = false;
+                paper_rodless_gpc_skip(c);
             } else if (preview > pv_max) {
                 preview = pv_max;
             } else {
@@ -546,8 +714,12 @@ static void paper_rodless_step_valid(paper_rodless_t *c, const paper_rodless_in_
             }
         }
     }
+    if (gpc_run && c->gpc_skipped != 0u) {
+        gpc_run = paper_rodless_gpc_resync(c, theta);
+    }
     if (gpc_run) {
         paper_rodless_real_t past;
+        dtheta0 = theta - c->theta_prev;
         /* observer polynomial T: dtheta0 becomes the filtered increment dtheta / T */
         dtheta0 -= paper_rodless_gpc_t[0] * c->dtheta[0];
         dtheta0 -= paper_rodless_gpc_t[1] * c->dtheta[1];
@@ -561,33 +733,18 @@ static void paper_rodless_step_valid(paper_rodless_t *c, const paper_rodless_in_
         past += c->gpc_r[1] * c->ddp[1];
         past += c->gpc_r[2] * c->ddp[2];
         ddp -= past;
-        /* anti-windup: no move that drives the last valve saturation further */
-        if ((c->saturation > 0 && ddp > PAPER_RODLESS_K(0.0)) || (c->saturation < 0 && ddp < PAPER_RODLESS_K(0.0))) {
+        /* anti-windup: no move that drives a valve saturation of this GPC period further
+         * (c->saturation: the directions seen since the last GPC sample) */
+        if (((c->saturation & PAPER_RODLESS_SAT_UP) != 0u && ddp > PAPER_RODLESS_K(0.0)) ||
+            ((c->saturation & PAPER_RODLESS_SAT_DOWN) != 0u && ddp < PAPER_RODLESS_K(0.0))) {
             ddp = PAPER_RODLESS_K(0.0);
         }
-        dp = c->dp_ref + ddp;
-        if (dp > PAPER_RODLESS_REF_MAX) {
-            dp = PAPER_RODLESS_REF_MAX;
-        } else if (dp < PAPER_RODLESS_REF_MIN) {
-            dp = PAPER_RODLESS_REF_MIN;
-        }
+        dp = paper_rodless_clamp_ref(c->dp_ref + ddp);
         ddp = dp - c->dp_ref;
     }
 
-    /* 4. H-infinity (inner loop) */
-    y = p1 - p2;
-    {
-        /* friction feedforward; a NaN reference increment counts as zero velocity */
-        paper_rodless_real_t vr = PAPER_RODLESS_FF_GAIN * (in->ref[1] - in->ref[0]);
-        if (vr > PAPER_RODLESS_K(1.0)) {
-            vr = PAPER_RODLESS_K(1.0);
-        } else if (vr < PAPER_RODLESS_K(-1.0)) {
-            vr = PAPER_RODLESS_K(-1.0);
-        } else if (vr != vr) {
-            vr = PAPER_RODLESS_K(0.0);
-        }
-        dp_in = dp + PAPER_RODLESS_FF_FORCE * vr;
-    }
+    /* 4. H-infinity (inner loop) on the inner reference dp + ff, within the reachable y */
+    dp_in = paper_rodless_clamp_ref(dp + ff);
     e = y - dp_in;
     u_aux = PAPER_RODLESS_HINF_DD * e;
     for (i = 0u; i < 1u; ++i) {
@@ -617,7 +774,7 @@ static void paper_rodless_step_valid(paper_rodless_t *c, const paper_rodless_in_
         status |= PAPER_RODLESS_STATUS_SINGULAR;
         hold_x = true;
         dp = c->dp_ref;
-        dp_in = dp;
+        dp_in = paper_rodless_clamp_ref(dp + ff);
         ddp = PAPER_RODLESS_K(0.0);
     } else if (u > PAPER_RODLESS_U_MAX || u < PAPER_RODLESS_U_MIN) {
         /* dx_u: change of the next u_aux due to the state update */
@@ -627,18 +784,16 @@ static void paper_rodless_step_valid(paper_rodless_t *c, const paper_rodless_in_
         }
         if (u > PAPER_RODLESS_U_MAX) {
             u_sat = PAPER_RODLESS_U_MAX;
-            saturation = 1;
+            saturation = PAPER_RODLESS_SAT_UP;
             hold_x = dx_u * f2 > PAPER_RODLESS_K(0.0);
         } else {
             u_sat = PAPER_RODLESS_U_MIN;
-            saturation = -1;
+            saturation = PAPER_RODLESS_SAT_DOWN;
             hold_x = dx_u * f2 < PAPER_RODLESS_K(0.0);
         }
+        status |= PAPER_RODLESS_STATUS_SATURATED;
     } else {
         u_sat = u;
-    }
-    if (saturation != 0) {
-        status |= PAPER_RODLESS_STATUS_SATURATED;
     }
 
     /* commit the new state */
@@ -649,7 +804,6 @@ static void paper_rodless_step_valid(paper_rodless_t *c, const paper_rodless_in_
     }
     c->velocity = v;
     c->s_prev = s;
-    c->saturation = saturation;
     if (gpc_run) {
         c->dtheta[2] = c->dtheta[1];
         c->dtheta[1] = c->dtheta[0];
@@ -662,6 +816,11 @@ static void paper_rodless_step_valid(paper_rodless_t *c, const paper_rodless_in_
         c->ddp[0] = paper_rodless_flush(ddp);
         c->theta_prev = theta;
         c->dp_ref = dp;
+        /* a new GPC period: its saturations accumulate from this call on */
+        c->saturation = saturation;
+        status |= PAPER_RODLESS_STATUS_GPC_RAN;
+    } else {
+        c->saturation |= saturation;
     }
     /* clip the absolute voltage too: neutral and the relative limits are rounded separately in
      * the float build, so neutral + u_sat could sit one ulp outside [VALVE_MIN_V, VALVE_MAX_V] */
@@ -685,9 +844,10 @@ void paper_rodless_step(paper_rodless_t *c, const paper_rodless_in_t *in, paper_
         (p2 >= PAPER_RODLESS_P_MIN && p2 <= PAPER_RODLESS_P_MAX)) {
         paper_rodless_step_valid(c, in, out);
     } else {
-        /* BAD_INPUT: nothing of the state changes but the phase */
+        /* BAD_INPUT: nothing of the state changes but the phase and the gap counts */
+        paper_rodless_miss(c);
         out->valve_voltage = PAPER_RODLESS_VALVE_NEUTRAL_V;
-        out->dp_ref = c->dp_ref;
+        out->dp_ref = paper_rodless_clamp_ref(c->dp_ref + paper_rodless_feedforward(in));
         out->u_aux = PAPER_RODLESS_K(0.0);
         out->status = PAPER_RODLESS_STATUS_BAD_INPUT;
     }

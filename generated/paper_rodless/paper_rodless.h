@@ -8,8 +8,10 @@
  * Usage (no heap, no stdio; all state in a paper_rodless_t that you own; C99; SI units):
  *
  *     static paper_rodless_t ctl;
- *     paper_rodless_init(&ctl);                          once: state at rest at position 0, payload 0 kg
- *     paper_rodless_reset(&ctl, position);               optional: at rest at `position` [rad]
+ *     paper_rodless_init(&ctl);                          once: payload 0 kg, the first plausible sample gives
+ *                                                     the position and the inner reference
+ *     paper_rodless_reset(&ctl, position);               optional: at rest at `position` [rad];
+ *                                                     returns PAPER_RODLESS_STATUS_BAD_INPUT for a bad one
  *     (void)paper_rodless_set_payload(&ctl, kg);         optional: payload at the tip [kg], after a pick
  *     every PAPER_RODLESS_TS_US microseconds (PAPER_RODLESS_TS seconds), from one context:
  *         in.position = ...;  [rad], zero at mid-stroke
@@ -72,6 +74,8 @@ typedef float paper_rodless_real_t;
 #define PAPER_RODLESS_STATUS_REF_LIMITED 8u  /* GPC call: the reference reached beyond the usable stroke and
                                         was clamped to +-REF_LIMIT, or a ref[i] was NaN/Inf and this GPC
                                         sample was skipped (dp_ref held); the inner loop ran normally */
+#define PAPER_RODLESS_STATUS_GPC_RAN 16u  /* the GPC took its sample on this call (its state and dp_ref
+                                        advanced; the move itself may be 0 after anti-windup or SINGULAR) */
 /* Usable reference range [rad]: the GPC clamps the ke-weighted mean of in->ref (for a
  * constant preview, every ref[i]) to [-REF_LIMIT, REF_LIMIT]. */
 #define PAPER_RODLESS_REF_LIMIT ((paper_rodless_real_t)0.712499976f)
@@ -90,8 +94,14 @@ typedef struct {
     paper_rodless_real_t gpc_r[3];     /* GPC gains of the past moves, for the payload */
     paper_rodless_real_t gpc_ke_sum; /* sum of gpc_ke: the preview weight of a constant reference */
     paper_rodless_real_t payload_kg; /* kg, payload at the tip told by set_payload */
-    int32_t saturation;           /* -1, 0, +1: direction of the last valve saturation */
+    uint32_t saturation;          /* bit 0 (1): the valve saturated upwards, bit 1 (2): downwards, on a
+                                     call since the last GPC sample (the outer anti-windup) */
     uint32_t phase;               /* calls since the last GPC call, modulo the multiple (every call counts) */
+    uint32_t sync;                /* what the next plausible sample re-synchronises: 1 position (none
+                                     measured yet), 2 dp_ref (seed from y), 4 a gap of rejected calls */
+    uint32_t missed;              /* calls rejected (BAD_INPUT) since the last plausible one */
+    uint32_t gpc_skipped;         /* GPC samples skipped since the last one taken (capped), or
+                                     0xFFFFFFFF: fill the GPC history from the next one's increment */
 } paper_rodless_t;
 
 /* Inputs of one call, SI units. */
@@ -110,7 +120,8 @@ typedef struct {
     uint32_t status;                  /* PAPER_RODLESS_STATUS_* bit flags */
 } paper_rodless_out_t;
 
-/* Clear the state, at rest at position 0, payload 0 kg. */
+/* Clear the state, payload 0 kg, not synchronised: the first plausible sample gives the position
+ * (at rest there) and the inner reference (the measured y), so that no first step can kick. */
 void paper_rodless_init(paper_rodless_t *c);
 /* Largest payload [kg] that paper_rodless_set_payload accepts. */
 #define PAPER_RODLESS_MAX_PAYLOAD_KG ((paper_rodless_real_t)5.0f)
@@ -120,8 +131,11 @@ void paper_rodless_init(paper_rodless_t *c);
  * update on. Returns PAPER_RODLESS_STATUS_OK, or PAPER_RODLESS_STATUS_BAD_INPUT for a non-finite value or one
  * outside [0, PAPER_RODLESS_MAX_PAYLOAD_KG] (state unchanged). init() sets 0; reset() keeps it. */
 uint32_t paper_rodless_set_payload(paper_rodless_t *c, paper_rodless_real_t kg);
-/* Clear the state, at rest at `position` [rad] (a bad position counts as 0); keeps the payload. */
-void paper_rodless_reset(paper_rodless_t *c, paper_rodless_real_t position);
+/* Clear the state, at rest at `position` [rad]; keeps the payload. The inner reference
+ * starts from the first measured y (bumpless). Returns PAPER_RODLESS_STATUS_OK, or
+ * PAPER_RODLESS_STATUS_BAD_INPUT for a NaN, Inf or implausible position: then the state is that of
+ * init() with the payload kept (the first plausible sample gives the position). */
+uint32_t paper_rodless_reset(paper_rodless_t *c, paper_rodless_real_t position);
 /* One call every PAPER_RODLESS_TS seconds. */
 void paper_rodless_step(paper_rodless_t *c, const paper_rodless_in_t *in, paper_rodless_out_t *out);
 
@@ -132,12 +146,12 @@ void paper_rodless_step(paper_rodless_t *c, const paper_rodless_in_t *in, paper_
  * Other languages (ctypes, ...) call the plain names. */
 #if PAPER_RODLESS_USE_DOUBLE
 void paper_rodless_init_double(paper_rodless_t *c);
-void paper_rodless_reset_double(paper_rodless_t *c, paper_rodless_real_t position);
+uint32_t paper_rodless_reset_double(paper_rodless_t *c, paper_rodless_real_t position);
 #define paper_rodless_init(c) paper_rodless_init_double(c)
 #define paper_rodless_reset(c, position) paper_rodless_reset_double((c), (position))
 #else
 void paper_rodless_init_float(paper_rodless_t *c);
-void paper_rodless_reset_float(paper_rodless_t *c, paper_rodless_real_t position);
+uint32_t paper_rodless_reset_float(paper_rodless_t *c, paper_rodless_real_t position);
 #define paper_rodless_init(c) paper_rodless_init_float(c)
 #define paper_rodless_reset(c, position) paper_rodless_reset_float((c), (position))
 #endif

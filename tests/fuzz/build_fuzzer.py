@@ -64,8 +64,10 @@ def seed_corpus(corpus: Path, precision: Precision) -> list[Path]:
         with np.errstate(over="ignore"):
             return np.array(v, dtype="<f4").tobytes()
 
-    # every part plausible: position ~0, p1 ~4.0e5 Pa, p2 ~3.5e5 Pa (below the 7e5 Pa supply), ref ~0
-    plausible_all = bytes([0b00_00_00_00, 0x00, 0x80, 0x00, 0x43, 0x00, 0x3A, 0x00, 0x80])
+    # every part plausible: position ~0, p1 ~4.0e5 Pa, p2 ~3.5e5 Pa (below the 7e5 Pa supply), ref a
+    # quarter of the position limit away (a move: the valve leaves neutral, since the start itself
+    # is bumpless, dp_ref seeded from the measured y)
+    plausible_all = bytes([0b00_00_00_00, 0x00, 0x80, 0x00, 0x43, 0x00, 0x3A, 0x00, 0xA0])
     nominal = bytes([0b11_11_11_00, 0x00, 0x80])  # plausible position, nominal pressures, ref = position
     seeds = {
         "garbage_burst": plausible_all * 20 + b"".join(bytes([0b01_01_01_01, i, i, i, i]) for i in range(48))

@@ -7,7 +7,8 @@
  * under test. NAME_fl.c is compiled separately.
  *
  * Input bytes -> a sequence of calls. Each call starts with one opcode byte:
- *   0xFF            NAME_reset(position): position from the next value (may be NaN);
+ *   0xFF            NAME_reset(position): position from the next value (may be NaN); it returns
+ *                   OK for a plausible position, else BAD_INPUT and leaves init's state (payload kept);
  *   0xFE            NAME_set_payload(kg): kg from the next value (plausible in [0, MAX_PAYLOAD_KG],
  *                   special or raw, may be NaN or out of range);
  *   otherwise       NAME_step; bits 0-1 pick how position is made, bits 2-3 p1, bits 4-5 p2,
@@ -21,10 +22,12 @@
  *   P1 valve_voltage is finite and within [VALVE_MIN_V, VALVE_MAX_V];
  *   P2 a non-finite or out-of-limit position, p1 or p2 (a sensor fault) gives status ==
  *      BAD_INPUT, the neutral voltage, and leaves the state bytes unchanged but the phase, which
- *      advances by one call (the GPC keeps the caller's schedule);
+ *      advances by one call (the GPC keeps the caller's schedule), and the gap it took (sync,
+ *      missed, gpc_skipped; advance_phase);
  *   P7 a non-finite ref on a GPC call with valid sensors (a reference fault, issue 18) is not
  *      BAD_INPUT: it gives REF_LIMITED and leaves the GPC state (theta_prev, dtheta, ddp,
- *      dp_ref) unchanged, while the inner loop runs (P1, P4 still hold); a ref equal to a
+ *      dp_ref, but for the first sample's seeding of theta_prev and dp_ref) unchanged, while the
+ *      inner loop runs (P1, P4 still hold); a ref equal to a
  *      position within +-REF_LIMIT is never REF_LIMITED;
  *   P3 SINGULAR gives the neutral voltage; SATURATED gives exactly VALVE_MIN_V or VALVE_MAX_V;
  *   P4 the state stays finite (no NaN/Inf is ever stored);
@@ -33,7 +36,7 @@
  *      non-finite or outside [0, MAX_PAYLOAD_KG]; otherwise OK (the shadow gets the same call).
  * After the sequence, recovery: NOMINAL_TAIL valid samples are fed; none may report BAD_INPUT,
  * and each output must equal bit for bit that of a shadow controller which received only the
- * calls that were not BAD_INPUT, its phase advanced for each rejected one (the garbage left no
+ * calls that were not BAD_INPUT, and for each rejected one the gap it took (the garbage left no
  * trace but the time it took).
  */
 #include <float.h>
@@ -71,9 +74,18 @@ typedef F(_out_t) out_t;
 #define ST_REF U(_STATUS_REF_LIMITED)
 #define REF_LIMIT U(_REF_LIMIT)
 
-/* one call of time: the phase as NAME_step advances it */
+/* one rejected call, as docs/firmware.md specifies it: the gap it took is remembered (sync bit 4,
+ * missed + 1 up to UINT32_MAX, on a GPC call one more skipped GPC sample capped at 4, a pending
+ * fill included) and the phase advances */
 static void advance_phase(ctl_t *x)
 {
+    x->sync |= 4u;
+    if (x->missed < 0xFFFFFFFFu) {
+        x->missed += 1u;
+    }
+    if (x->phase == 0u) {
+        x->gpc_skipped = x->gpc_skipped >= 3u ? 4u : x->gpc_skipped + 1u;
+    }
     x->phase = x->phase + 1u >= MULTIPLE ? 0u : x->phase + 1u;
 }
 #define ST_OK U(_STATUS_OK)
@@ -205,17 +217,26 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     while (b.n > 0u && call_index < FZ_MAX_CALLS) {
         const uint8_t op = take_u8(&b);
         int bad_expected, gpc_call, ref_finite = 1, ref_is_position;
+        uint32_t seeds;
         ++call_index;
         if (op == 0xFFu) {
             const real_t pos = make_value(&b, take_u8(&b) & 3u, -POS_LIM, POS_LIM, (real_t)0.0);
             ctl_t zero;
+            const int good = in_limits(pos, -POS_LIM, POS_LIM);
+            uint32_t st;
             memset(&zero, 0, sizeof zero);
             (void)F(_set_payload)(&zero, c.payload_kg);   /* reset keeps the payload told */
-            F(_reset)(&c, pos);
-            F(_reset)(&shadow, pos);
-            last_pos = in_limits(pos, -POS_LIM, POS_LIM) ? pos : (real_t)0.0;
-            F(_reset)(&zero, last_pos);
-            CHECK(memcmp(&c, &zero, sizeof c) == 0, "reset with a bad position is reset(0)");
+            st = F(_reset)(&c, pos);
+            (void)F(_reset)(&shadow, pos);
+            CHECK(st == (good ? ST_OK : ST_BAD), "reset returns BAD_INPUT exactly for a bad position");
+            if (good) {
+                last_pos = pos;
+                (void)F(_reset)(&zero, pos);
+            } else {
+                F(_init)(&zero);                          /* init's state, the payload told kept */
+                (void)F(_set_payload)(&zero, c.payload_kg);
+            }
+            CHECK(memcmp(&c, &zero, sizeof c) == 0, "reset with a bad position leaves init's state");
             continue;
         }
         if (op == 0xFEu) {
@@ -265,6 +286,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             ref_is_position &= memcmp(&in.ref[i], &in.position, sizeof(real_t)) == 0;
         }
         gpc_call = c.phase == 0u;
+        seeds = c.sync & 3u;   /* the first plausible sample seeds theta_prev (1) and dp_ref (2) */
         bad_expected = !in_limits(in.position, -POS_LIM, POS_LIM) || !in_limits(in.p1, P_MIN, P_MAX) ||
                        !in_limits(in.p2, P_MIN, P_MAX);
         before = c;
@@ -291,8 +313,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         }
         if (!bad_expected && gpc_call && !ref_finite) {
             CHECK(out.status & ST_REF, "P7 a non-finite ref on a GPC call is REF_LIMITED");
-            CHECK(memcmp(&before.theta_prev, &c.theta_prev, sizeof c.theta_prev) == 0 &&
-                      memcmp(&before.dp_ref, &c.dp_ref, sizeof c.dp_ref) == 0,
+            CHECK(((seeds & 1u) != 0u || memcmp(&before.theta_prev, &c.theta_prev, sizeof c.theta_prev) == 0) &&
+                      ((seeds & 2u) != 0u || memcmp(&before.dp_ref, &c.dp_ref, sizeof c.dp_ref) == 0),
                   "P7 a non-finite ref leaves the GPC state unchanged");
             CHECK(memcmp(&before.dtheta, &c.dtheta, sizeof c.dtheta) == 0 && memcmp(&before.ddp, &c.ddp, sizeof c.ddp) == 0,
                   "P7 a non-finite ref leaves the GPC increments unchanged");
