@@ -97,6 +97,7 @@ def bench_config(config: Path, tmp: Path) -> dict:
     main = tmp / "bench_main.c"
     main.write_text(render("bench_main.c.j2", spec.precision, **ctx))
     sf_ctx = {k: getattr(spec, k) for k in spec.__dataclass_fields__}
+    sf_ctx.update(gpc_ref_min=spec.gpc_ref_range[0], gpc_ref_max=spec.gpc_ref_range[1])
     from pneucascade.synthesis.gpc import filtered_prediction
 
     _, fs, gs = filtered_prediction(g.A, g.B, g.d, g.t_filter, g.N1, g.N2, g.Nu)

@@ -43,7 +43,8 @@ def template_context(spec: ControllerSpec, hinf_method: str) -> dict[str, Any]:
                n_payload=len(spec.payload_grid_kg), ts_us=spec.ts_us, flush_tiny=FLUSH_TINY,
                hinf_method=hinf_method, vel_ss=spec.vel_ss, gpc_inv_t1=spec.gpc_inv_t1,
                sync_position=SYNC_POSITION, sync_ref=SYNC_REF, sync_gap=SYNC_GAP, status_gpc_ran=STATUS_GPC_RAN,
-               gpc_interp_max=GPC_INTERP_MAX)
+               gpc_interp_max=GPC_INTERP_MAX, gpc_ref_min=spec.gpc_ref_range[0],
+               gpc_ref_max=spec.gpc_ref_range[1], valve_sum_exact=spec.valve_sum_exact)
     return ctx
 
 

@@ -57,6 +57,7 @@ class ReferenceController:
         self._ad = np.array(spec.hinf_ad, dtype=float)
         self._bd = np.array(spec.hinf_bd, dtype=float)
         self._cd = np.array(spec.hinf_cd, dtype=float)
+        self._gpc_range = spec.gpc_ref_range
         self.init()
 
     def init(self) -> None:
@@ -120,7 +121,7 @@ class ReferenceController:
         self.missed = min(self.missed + 1, MISSED_MAX)
         if self.phase == 0:
             self._gpc_skip()
-        dp_out = self._clamp_ref(self.dp_ref + self._feedforward(ref)) if sp.ff_force != 0.0 else self.dp_ref
+        dp_out = self.dp_ref + self._feedforward(ref)
         if sp.inner_rate_multiple > 1:   # the phase counts calls, BAD_INPUT ones included, as the C
             self.phase = 0 if self.phase + 1 >= sp.inner_rate_multiple else self.phase + 1
         return StepOutput(sp.neutral_V, dp_out, 0.0, STATUS_BAD_INPUT)
@@ -137,8 +138,9 @@ class ReferenceController:
         return sp.ff_force * float(vr)
 
     def _clamp_ref(self, x: float) -> float:
-        sp = self.spec
-        return sp.ref_max if x > sp.ref_max else sp.ref_min if x < sp.ref_min else x
+        """NAME_clamp_ref: the GPC's range, the reachable y with room for the feedforward."""
+        lo, hi = self._gpc_range
+        return hi if x > hi else lo if x < lo else x
 
     def _resync(self, theta: float, s: float, y_seed: float) -> None:
         """NAME_resync: the first plausible sample after init, reset or rejected calls."""
@@ -206,14 +208,11 @@ class ReferenceController:
         dp, ddp, dtheta0 = self.dp_ref, 0.0, 0.0
         if gpc_run:
             refs = np.broadcast_to(np.asarray(ref, dtype=float), (sp.horizon,))
-            acc = [0.0, 0.0, 0.0, 0.0]  # four partial sums, as the C (it vectorises them)
-            n4 = sp.horizon - sp.horizon % 4
+            acc = [0.0, 0.0, 0.0, 0.0]  # four partial sums of ke[i] ref[i] over i mod 4, as the C
             with np.errstate(invalid="ignore", over="ignore"):
-                for i in range(n4):
-                    acc[i % 4] += self.gpc_ke[i] * (refs[i] - theta)
-                for i in range(n4, sp.horizon):
-                    acc[0] += self.gpc_ke[i] * (refs[i] - theta)
-                preview = float((acc[0] + acc[1]) + (acc[2] + acc[3]))
+                for i in range(sp.horizon):
+                    acc[i % 4] += self.gpc_ke[i] * float(refs[i])
+                preview = float(((acc[0] + acc[1]) + (acc[2] + acc[3])) - theta * self.gpc_ke_sum)
             # the ke-weighted mean of the refs clamped to +-ref_limit; a non-finite sum (NaN/Inf
             # ref) skips this GPC sample while the inner loop runs on, as the C
             pv_max = self.gpc_ke_sum * (sp.ref_limit - theta)
@@ -246,7 +245,7 @@ class ReferenceController:
                 ddp = 0.0
             dp = self._clamp_ref(self.dp_ref + ddp)
             ddp = dp - self.dp_ref
-        dp_in = self._clamp_ref(dp + ff) if sp.ff_force != 0.0 else dp
+        dp_in = dp + ff
         e = y - dp_in
         u_aux = sp.hinf_dd * e + float(self._cd @ self.hinf_x)
         x_new = np.array([flush(float(x)) for x in self._bd * e + self._ad @ self.hinf_x])
@@ -260,7 +259,7 @@ class ReferenceController:
             u_sat, hold_x, u_aux = 0.0, True, 0.0
             status |= STATUS_SINGULAR
             dp, ddp = self.dp_ref, 0.0
-            dp_in = self._clamp_ref(dp + ff) if sp.ff_force != 0.0 else dp
+            dp_in = dp + ff
         elif u > sp.u_max_V:
             u_sat, saturation, hold_x = sp.u_max_V, SAT_UP, dx_u * f2 > 0
         elif u < sp.u_min_V:

@@ -165,6 +165,29 @@ class ControllerSpec:
         return int(round(self.step_period_s * 1e6))
 
     @property
+    def gpc_ref_range(self) -> tuple[float, float]:
+        """[min, max] of the GPC's own dp_ref [y unit]: the reachable range [ref_min, ref_max]
+        shrunk by the friction feedforward's magnitude ``ff_force``, so that the inner reference
+        dp_ref + ff stays within the reachable range without a clamp on every call. Checked with
+        the literals rounded to float and to double and the sum in float and double (every build
+        the header allows), stepped inward by one ulp where rounding needs it."""
+        lo, hi = self.ref_min + self.ff_force, self.ref_max - self.ff_force
+        for _ in range(8):
+            if _sum_within(hi, self.ff_force, self.ref_max, +1) and _sum_within(lo, -self.ff_force, self.ref_min, -1):
+                return lo, hi
+            hi, lo = float(np.nextafter(np.float32(hi), np.float32(lo))), float(np.nextafter(np.float32(lo), np.float32(hi)))
+        raise ConfigError(f"{self.name} [controller]", "controller.friction_feedforward_N",
+                          "leaves no room for dp_ref within the reachable output range")
+
+    @property
+    def valve_sum_exact(self) -> bool:
+        """Whether neutral + u stays within [neutral + u_min, neutral + u_max] for every u in
+        [u_min, u_max] in every build (float and double literals and sums): then the C needs no
+        clip of the absolute voltage (rounding is monotonic)."""
+        return (_sum_within(self.neutral_V, self.u_max_V, self.neutral_V + self.u_max_V, +1)
+                and _sum_within(self.neutral_V, self.u_min_V, self.neutral_V + self.u_min_V, -1))
+
+    @property
     def vel_ss(self) -> float:
         """``vel_b / (1 - vel_a)`` [1/s]: the velocity estimate's steady state per unit of
         position increment per call (about 1 / TS); a resync after a gap starts there."""
@@ -236,6 +259,18 @@ class ControllerSpec:
             "friction_feedforward": {"force": self.ff_force, "gain": self.ff_gain,
                                      "law": "ff = force * clip(gain * (ref[1] - ref[0]), -1, 1), e = y - (dp_ref + ff)"},
         }
+
+
+def _sum_within(a: float, b: float, bound: float, side: int) -> bool:
+    """Whether a + b is on the inside (side +1: <=, -1: >=) of ``bound`` when the three literals are
+    rounded to float or to double and the sum is done in float or double (a float literal in a
+    double build included): the C's constants and arithmetic in every build."""
+    for lit, arith in ((np.float32, np.float32), (np.float32, np.float64), (np.float64, np.float64)):
+        total = arith(lit(a)) + arith(lit(b))
+        limit = arith(lit(bound))
+        if (total > limit) if side > 0 else (total < limit):
+            return False
+    return True
 
 
 def law_digest(plant: Any) -> str:

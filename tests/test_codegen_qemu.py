@@ -34,3 +34,23 @@ def test_m4_matches_host_bit_for_bit(config, tmp_path):
     ref = ReferenceController(p.spec, p.plant)
     volts = np.array([ref.step(*row).valve_voltage for row in zip(rec.position, rec.p1, rec.p2, rec.setpoint)])
     assert np.abs(m4[:, 0] - volts).max() <= FLOAT_STEP_VOLT
+
+
+def test_m4_path_counter_sees_every_path(tmp_path):
+    """The per-path instruction counter of `make bench` (codegen/m4_paths.py, bench_m4_paths.py):
+    every path is reached and counted; the counts are those of the calls (independent check: one
+    count per printed call, and a GPC call costs the inner call plus its 50-term preview, at
+    least 2 instructions a term, one load of each operand; a rejected call costs less than any
+    call that runs the law)."""
+    from pneucascade.codegen import m4_paths
+
+    require_tool(build.ARM_GCC)
+    require_tool("qemu-system-arm")
+    p = harness.prepare(CONFIGS / "paper_rodless.toml", tmp_path)
+    c = m4_paths.count_paths(p.spec, p.plant, p.gen_dir, tmp_path / "m4", n_steps=60)
+    for name in m4_paths.PATHS:
+        assert len(c.path(name)) > 0, name
+    inner, gpc = c.path("inner"), c.path("gpc")
+    assert gpc.min() >= inner.min() + 2 * p.spec.horizon
+    assert c.path("bad_input").max() < inner.min()          # the rejected call skips the law
+    assert len(c.closed_loop) == 60 and np.all(c.per_call > 0)

@@ -117,14 +117,20 @@ def test_dp_ref_means_the_same_on_every_path(built):
         assert dp == pytest.approx(held + ff, rel=1e-12), label
     if plain is not None:
         assert plain == pytest.approx(held + ff, rel=1e-12)
-    # at the top of the reachable range the reported (and tracked) reference is clamped there
+    # at the top: a measured y beyond the reachable range seeds dp_ref at the top of the GPC's
+    # range, which leaves room for the full feedforward: dp_ref + ff is the reachable maximum, not
+    # beyond it, on every path (float rounding included: checked at generation)
+    steep = 0.1 + 0.01 * np.arange(sp.horizon)          # ff at its full force
     for label, row in (("plain", (0.1, 3.2e5, 3.0e5)), ("bad", (math.nan, 3.2e5, 3.0e5)),
                        ("singular", (0.1, 1.40e6, 1.38e6))):
         d = make()
-        _copy(d, c)
-        d.state.phase, d.state.dp_ref = 1, reach - 0.5 * ff
-        dp = d.step(*row, ramp)[1]
-        assert dp == pytest.approx(reach, rel=1e-12) and dp <= sp.ref_max, (label, dp)
+        assert d.reset(0.1) == 0
+        d.state.phase = 1                               # not a GPC call: dp_ref stays as seeded
+        d.step(0.1, 1.2e6, 1.0e5, steep)                # y = 1.1 MPa, beyond the supply's reach
+        assert d.state.dp_ref == pytest.approx(reach - sp.ff_force, rel=1e-6)   # stepped in by ulps
+        d.state.phase = 1
+        dp = d.step(*row, steep)[1]
+        assert dp <= sp.ref_max and dp == pytest.approx(reach, rel=1e-6), (label, dp)
 
 
 EXAMPLE_STUBS = r"""

@@ -50,9 +50,13 @@
 /* Linearized output y = Y_C1 p1 - Y_C2 p2 [Pa]. */
 #define PAPER_RODLESS_Y_C1 PAPER_RODLESS_K(1.0f)
 #define PAPER_RODLESS_Y_C2 PAPER_RODLESS_K(1.0f)
-/* Reachable y: the clamp of dp_ref [Pa]. */
+/* Reachable y [Pa], and the clamp of the GPC's dp_ref inside it: shrunk by the feedforward's
+ * magnitude so that the inner reference dp_ref + ff stays within [REF_MIN, REF_MAX] in every build
+ * (checked at generation, codegen/spec.py gpc_ref_range). */
 #define PAPER_RODLESS_REF_MIN PAPER_RODLESS_K(-598675.0f)
 #define PAPER_RODLESS_REF_MAX PAPER_RODLESS_K(598675.0f)
+#define PAPER_RODLESS_GPC_REF_MIN PAPER_RODLESS_K(-573807.0f)
+#define PAPER_RODLESS_GPC_REF_MAX PAPER_RODLESS_K(573807.0f)
 /* Valve command relative to neutral [V]. */
 #define PAPER_RODLESS_U_MIN PAPER_RODLESS_K(-5.0f)
 #define PAPER_RODLESS_U_MAX PAPER_RODLESS_K(5.0f)
@@ -542,10 +546,11 @@ static paper_rodless_real_t paper_rodless_feedforward(const paper_rodless_in_t *
     return PAPER_RODLESS_FF_FORCE * vr;
 }
 
-/* x clamped to the reachable y, [REF_MIN, REF_MAX] [Pa]. */
+/* x clamped to the GPC's range [GPC_REF_MIN, GPC_REF_MAX] [Pa]: the reachable y with room
+ * for the friction feedforward, so that dp_ref + ff needs no clamp of its own. */
 static paper_rodless_real_t paper_rodless_clamp_ref(paper_rodless_real_t x)
 {
-    return x > PAPER_RODLESS_REF_MAX ? PAPER_RODLESS_REF_MAX : x < PAPER_RODLESS_REF_MIN ? PAPER_RODLESS_REF_MIN : x;
+    return x > PAPER_RODLESS_GPC_REF_MAX ? PAPER_RODLESS_GPC_REF_MAX : x < PAPER_RODLESS_GPC_REF_MIN ? PAPER_RODLESS_GPC_REF_MIN : x;
 }
 
 /* The first plausible sample after init, reset or rejected samples (c->sync != 0): re-synchronise
@@ -679,23 +684,78 @@ static void paper_rodless_step_valid(paper_rodless_t *c, const paper_rodless_in_
     /* 3. GPC (outer loop) */
     dp = c->dp_ref;
     if (gpc_run) {
-        /* preview in four partial sums (a0 .. a3 over i mod 4; the rest into a0), which gcc and
-         * clang vectorise (unrolled: one loop test per 16 terms); the Python reference adds in
-         * the same order, so the double build matches it exactly */
+        /* preview sum_i ke[i] (ref[i] - theta) = sum_i ke[i] ref[i] - theta KE_SUM, the first in
+         * four partial sums (a0 .. a3 over i mod 4). On Arm it is unrolled: one load of each
+         * operand and one multiply-add per term (3 Cortex-M4 instructions); elsewhere a loop that
+         * gcc and clang vectorise (x86). Both add in the same order, as the Python reference does,
+         * so every build gives the same bits (the M4 and the host float builds are compared). */
         paper_rodless_real_t a0 = PAPER_RODLESS_K(0.0), a1 = PAPER_RODLESS_K(0.0), a2 = PAPER_RODLESS_K(0.0), a3 = PAPER_RODLESS_K(0.0);
         paper_rodless_real_t pv_max, pv_min;
+#if defined(__arm__) || defined(__thumb__)
+        a0 += c->gpc_ke[0] * in->ref[0];
+        a1 += c->gpc_ke[1] * in->ref[1];
+        a2 += c->gpc_ke[2] * in->ref[2];
+        a3 += c->gpc_ke[3] * in->ref[3];
+        a0 += c->gpc_ke[4] * in->ref[4];
+        a1 += c->gpc_ke[5] * in->ref[5];
+        a2 += c->gpc_ke[6] * in->ref[6];
+        a3 += c->gpc_ke[7] * in->ref[7];
+        a0 += c->gpc_ke[8] * in->ref[8];
+        a1 += c->gpc_ke[9] * in->ref[9];
+        a2 += c->gpc_ke[10] * in->ref[10];
+        a3 += c->gpc_ke[11] * in->ref[11];
+        a0 += c->gpc_ke[12] * in->ref[12];
+        a1 += c->gpc_ke[13] * in->ref[13];
+        a2 += c->gpc_ke[14] * in->ref[14];
+        a3 += c->gpc_ke[15] * in->ref[15];
+        a0 += c->gpc_ke[16] * in->ref[16];
+        a1 += c->gpc_ke[17] * in->ref[17];
+        a2 += c->gpc_ke[18] * in->ref[18];
+        a3 += c->gpc_ke[19] * in->ref[19];
+        a0 += c->gpc_ke[20] * in->ref[20];
+        a1 += c->gpc_ke[21] * in->ref[21];
+        a2 += c->gpc_ke[22] * in->ref[22];
+        a3 += c->gpc_ke[23] * in->ref[23];
+        a0 += c->gpc_ke[24] * in->ref[24];
+        a1 += c->gpc_ke[25] * in->ref[25];
+        a2 += c->gpc_ke[26] * in->ref[26];
+        a3 += c->gpc_ke[27] * in->ref[27];
+        a0 += c->gpc_ke[28] * in->ref[28];
+        a1 += c->gpc_ke[29] * in->ref[29];
+        a2 += c->gpc_ke[30] * in->ref[30];
+        a3 += c->gpc_ke[31] * in->ref[31];
+        a0 += c->gpc_ke[32] * in->ref[32];
+        a1 += c->gpc_ke[33] * in->ref[33];
+        a2 += c->gpc_ke[34] * in->ref[34];
+        a3 += c->gpc_ke[35] * in->ref[35];
+        a0 += c->gpc_ke[36] * in->ref[36];
+        a1 += c->gpc_ke[37] * in->ref[37];
+        a2 += c->gpc_ke[38] * in->ref[38];
+        a3 += c->gpc_ke[39] * in->ref[39];
+        a0 += c->gpc_ke[40] * in->ref[40];
+        a1 += c->gpc_ke[41] * in->ref[41];
+        a2 += c->gpc_ke[42] * in->ref[42];
+        a3 += c->gpc_ke[43] * in->ref[43];
+        a0 += c->gpc_ke[44] * in->ref[44];
+        a1 += c->gpc_ke[45] * in->ref[45];
+        a2 += c->gpc_ke[46] * in->ref[46];
+        a3 += c->gpc_ke[47] * in->ref[47];
+        a0 += c->gpc_ke[48] * in->ref[48];
+        a1 += c->gpc_ke[49] * in->ref[49];
+#else
 #if defined(__GNUC__)
 #pragma GCC unroll 4
 #endif
         for (i = 0u; i + 4u <= PAPER_RODLESS_HORIZON; i += 4u) {
-            a0 += c->gpc_ke[i] * (in->ref[i] - theta);
-            a1 += c->gpc_ke[i + 1u] * (in->ref[i + 1u] - theta);
-            a2 += c->gpc_ke[i + 2u] * (in->ref[i + 2u] - theta);
-            a3 += c->gpc_ke[i + 3u] * (in->ref[i + 3u] - theta);
+            a0 += c->gpc_ke[i] * in->ref[i];
+            a1 += c->gpc_ke[i + 1u] * in->ref[i + 1u];
+            a2 += c->gpc_ke[i + 2u] * in->ref[i + 2u];
+            a3 += c->gpc_ke[i + 3u] * in->ref[i + 3u];
         }
-        a0 += c->gpc_ke[48] * (in->ref[48] - theta);
-        a0 += c->gpc_ke[49] * (in->ref[49] - theta);
-        preview = (a0 + a1) + (a2 + a3);
+        a0 += c->gpc_ke[48] * in->ref[48];
+        a1 += c->gpc_ke[49] * in->ref[49];
+#endif
+        preview = ((a0 + a1) + (a2 + a3)) - theta * c->gpc_ke_sum;
         /* reference limit: the ke-weighted mean of the refs, theta + preview / KE_SUM, clamped to
          * +-REF_LIMIT (KE_SUM > 0, checked at generation): O(1), and for a constant preview the
          * same as clamping every ref[i]. A NaN/Inf ref (or one so large that the sum overflows)
@@ -744,7 +804,7 @@ static void paper_rodless_step_valid(paper_rodless_t *c, const paper_rodless_in_
     }
 
     /* 4. H-infinity (inner loop) on the inner reference dp + ff, within the reachable y */
-    dp_in = paper_rodless_clamp_ref(dp + ff);
+    dp_in = dp + ff;
     e = y - dp_in;
     u_aux = PAPER_RODLESS_HINF_DD * e;
     for (i = 0u; i < 1u; ++i) {
@@ -774,7 +834,7 @@ static void paper_rodless_step_valid(paper_rodless_t *c, const paper_rodless_in_
         status |= PAPER_RODLESS_STATUS_SINGULAR;
         hold_x = true;
         dp = c->dp_ref;
-        dp_in = paper_rodless_clamp_ref(dp + ff);
+        dp_in = dp + ff;
         ddp = PAPER_RODLESS_K(0.0);
     } else if (u > PAPER_RODLESS_U_MAX || u < PAPER_RODLESS_U_MIN) {
         /* dx_u: change of the next u_aux due to the state update */
@@ -822,11 +882,10 @@ static void paper_rodless_step_valid(paper_rodless_t *c, const paper_rodless_in_
     } else {
         c->saturation |= saturation;
     }
-    /* clip the absolute voltage too: neutral and the relative limits are rounded separately in
-     * the float build, so neutral + u_sat could sit one ulp outside [VALVE_MIN_V, VALVE_MAX_V] */
+    /* neutral + u_sat is within [VALVE_MIN_V, VALVE_MAX_V] in every build: checked at generation
+     * with the literals and the sum in float and double (rounding is monotonic) */
     volts = PAPER_RODLESS_VALVE_NEUTRAL_V + u_sat;
-    out->valve_voltage = volts > PAPER_RODLESS_VALVE_MAX_V ? PAPER_RODLESS_VALVE_MAX_V
-                       : volts < PAPER_RODLESS_VALVE_MIN_V ? PAPER_RODLESS_VALVE_MIN_V : volts;
+    out->valve_voltage = volts;
     out->dp_ref = dp_in;
     out->u_aux = u_aux;
     out->status = status;
@@ -847,7 +906,7 @@ void paper_rodless_step(paper_rodless_t *c, const paper_rodless_in_t *in, paper_
         /* BAD_INPUT: nothing of the state changes but the phase and the gap counts */
         paper_rodless_miss(c);
         out->valve_voltage = PAPER_RODLESS_VALVE_NEUTRAL_V;
-        out->dp_ref = paper_rodless_clamp_ref(c->dp_ref + paper_rodless_feedforward(in));
+        out->dp_ref = c->dp_ref + paper_rodless_feedforward(in);
         out->u_aux = PAPER_RODLESS_K(0.0);
         out->status = PAPER_RODLESS_STATUS_BAD_INPUT;
     }
