@@ -208,11 +208,11 @@ class ReferenceController:
         dp, ddp, dtheta0 = self.dp_ref, 0.0, 0.0
         if gpc_run:
             refs = np.broadcast_to(np.asarray(ref, dtype=float), (sp.horizon,))
-            acc = [0.0, 0.0, 0.0, 0.0]  # four partial sums of ke[i] ref[i] over i mod 4, as the C
+            acc = [0.0, 0.0, 0.0, 0.0]  # four partial sums over i mod 4, as the C
             with np.errstate(invalid="ignore", over="ignore"):
                 for i in range(sp.horizon):
-                    acc[i % 4] += self.gpc_ke[i] * float(refs[i])
-                preview = float(((acc[0] + acc[1]) + (acc[2] + acc[3])) - theta * self.gpc_ke_sum)
+                    acc[i % 4] += self.gpc_ke[i] * (float(refs[i]) - theta)
+                preview = float((acc[0] + acc[1]) + (acc[2] + acc[3]))
             # the ke-weighted mean of the refs clamped to +-ref_limit; a non-finite sum (NaN/Inf
             # ref) skips this GPC sample while the inner loop runs on, as the C
             pv_max = self.gpc_ke_sum * (sp.ref_limit - theta)

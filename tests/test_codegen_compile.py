@@ -95,7 +95,7 @@ def test_header_in_cplusplus(tmp_path):
     main.write_text('#include "paper_rodless.h"\n'
                     "int main() { paper_rodless_t c; paper_rodless_in_t in = {}; paper_rodless_out_t out;\n"
                     "  paper_rodless_init(&c); in.p1 = in.p2 = 4e5f; paper_rodless_step(&c, &in, &out);\n"
-                    "  return out.status == PAPER_RODLESS_STATUS_OK ? 0 : 1; }\n")
+                    "  return out.status == PAPER_RODLESS_STATUS_GPC_RAN ? 0 : 1; }\n")  # the first call runs the GPC
     exe = tmp_path / "cxx"
     subprocess.run([gxx, "-std=c++11", "-Wall", "-Wextra", "-Werror", "-I", str(gen), str(main),
                     *map(str, objs), "-o", str(exe)], check=True, cwd=tmp_path)

@@ -596,7 +596,6 @@ static void paper_rodless_resync(paper_rodless_t *c, paper_rodless_real_t theta,
 static bool paper_rodless_gpc_resync(paper_rodless_t *c, paper_rodless_real_t theta)
 {
     paper_rodless_real_t d;
-    unsigned i;
     uint32_t k;
     if (c->gpc_skipped > PAPER_RODLESS_GPC_INTERP_MAX && c->gpc_skipped != PAPER_RODLESS_GPC_FILL) {
         c->theta_prev = theta;
@@ -604,6 +603,7 @@ static bool paper_rodless_gpc_resync(paper_rodless_t *c, paper_rodless_real_t th
         return false;
     }
     if (c->gpc_skipped == PAPER_RODLESS_GPC_FILL) {
+        unsigned i;
         d = theta - c->theta_prev;
         {
             const paper_rodless_real_t d_f = paper_rodless_flush(PAPER_RODLESS_GPC_INV_T1 * d);
@@ -684,78 +684,80 @@ static void paper_rodless_step_valid(paper_rodless_t *c, const paper_rodless_in_
     /* 3. GPC (outer loop) */
     dp = c->dp_ref;
     if (gpc_run) {
-        /* preview sum_i ke[i] (ref[i] - theta) = sum_i ke[i] ref[i] - theta KE_SUM, the first in
-         * four partial sums (a0 .. a3 over i mod 4). On Arm it is unrolled: one load of each
-         * operand and one multiply-add per term (3 Cortex-M4 instructions); elsewhere a loop that
-         * gcc and clang vectorise (x86). Both add in the same order, as the Python reference does,
-         * so every build gives the same bits (the M4 and the host float builds are compared). */
+        /* preview sum_i ke[i] (ref[i] - theta) in four partial sums (a0 .. a3 over i mod 4). On
+         * Arm it is unrolled: two loads, a subtraction and a multiply-add per term (4 Cortex-M4
+         * instructions, no loop overhead); elsewhere a loop that gcc and clang vectorise (x86). Both
+         * add in the same order, as the Python reference does, so every build gives the same bits
+         * (the M4 and the host float builds are compared). The form sum ke[i] ref[i] - theta KE_SUM
+         * saves the subtraction (50 M4 instructions) but moves the rounding, and the high-gain-step
+         * scenario's limit cycle then saturated 7.6 % of the time instead of 4.7 % (goal 5 %). */
         paper_rodless_real_t a0 = PAPER_RODLESS_K(0.0), a1 = PAPER_RODLESS_K(0.0), a2 = PAPER_RODLESS_K(0.0), a3 = PAPER_RODLESS_K(0.0);
         paper_rodless_real_t pv_max, pv_min;
 #if defined(__arm__) || defined(__thumb__)
-        a0 += c->gpc_ke[0] * in->ref[0];
-        a1 += c->gpc_ke[1] * in->ref[1];
-        a2 += c->gpc_ke[2] * in->ref[2];
-        a3 += c->gpc_ke[3] * in->ref[3];
-        a0 += c->gpc_ke[4] * in->ref[4];
-        a1 += c->gpc_ke[5] * in->ref[5];
-        a2 += c->gpc_ke[6] * in->ref[6];
-        a3 += c->gpc_ke[7] * in->ref[7];
-        a0 += c->gpc_ke[8] * in->ref[8];
-        a1 += c->gpc_ke[9] * in->ref[9];
-        a2 += c->gpc_ke[10] * in->ref[10];
-        a3 += c->gpc_ke[11] * in->ref[11];
-        a0 += c->gpc_ke[12] * in->ref[12];
-        a1 += c->gpc_ke[13] * in->ref[13];
-        a2 += c->gpc_ke[14] * in->ref[14];
-        a3 += c->gpc_ke[15] * in->ref[15];
-        a0 += c->gpc_ke[16] * in->ref[16];
-        a1 += c->gpc_ke[17] * in->ref[17];
-        a2 += c->gpc_ke[18] * in->ref[18];
-        a3 += c->gpc_ke[19] * in->ref[19];
-        a0 += c->gpc_ke[20] * in->ref[20];
-        a1 += c->gpc_ke[21] * in->ref[21];
-        a2 += c->gpc_ke[22] * in->ref[22];
-        a3 += c->gpc_ke[23] * in->ref[23];
-        a0 += c->gpc_ke[24] * in->ref[24];
-        a1 += c->gpc_ke[25] * in->ref[25];
-        a2 += c->gpc_ke[26] * in->ref[26];
-        a3 += c->gpc_ke[27] * in->ref[27];
-        a0 += c->gpc_ke[28] * in->ref[28];
-        a1 += c->gpc_ke[29] * in->ref[29];
-        a2 += c->gpc_ke[30] * in->ref[30];
-        a3 += c->gpc_ke[31] * in->ref[31];
-        a0 += c->gpc_ke[32] * in->ref[32];
-        a1 += c->gpc_ke[33] * in->ref[33];
-        a2 += c->gpc_ke[34] * in->ref[34];
-        a3 += c->gpc_ke[35] * in->ref[35];
-        a0 += c->gpc_ke[36] * in->ref[36];
-        a1 += c->gpc_ke[37] * in->ref[37];
-        a2 += c->gpc_ke[38] * in->ref[38];
-        a3 += c->gpc_ke[39] * in->ref[39];
-        a0 += c->gpc_ke[40] * in->ref[40];
-        a1 += c->gpc_ke[41] * in->ref[41];
-        a2 += c->gpc_ke[42] * in->ref[42];
-        a3 += c->gpc_ke[43] * in->ref[43];
-        a0 += c->gpc_ke[44] * in->ref[44];
-        a1 += c->gpc_ke[45] * in->ref[45];
-        a2 += c->gpc_ke[46] * in->ref[46];
-        a3 += c->gpc_ke[47] * in->ref[47];
-        a0 += c->gpc_ke[48] * in->ref[48];
-        a1 += c->gpc_ke[49] * in->ref[49];
+        a0 += c->gpc_ke[0] * (in->ref[0] - theta);
+        a1 += c->gpc_ke[1] * (in->ref[1] - theta);
+        a2 += c->gpc_ke[2] * (in->ref[2] - theta);
+        a3 += c->gpc_ke[3] * (in->ref[3] - theta);
+        a0 += c->gpc_ke[4] * (in->ref[4] - theta);
+        a1 += c->gpc_ke[5] * (in->ref[5] - theta);
+        a2 += c->gpc_ke[6] * (in->ref[6] - theta);
+        a3 += c->gpc_ke[7] * (in->ref[7] - theta);
+        a0 += c->gpc_ke[8] * (in->ref[8] - theta);
+        a1 += c->gpc_ke[9] * (in->ref[9] - theta);
+        a2 += c->gpc_ke[10] * (in->ref[10] - theta);
+        a3 += c->gpc_ke[11] * (in->ref[11] - theta);
+        a0 += c->gpc_ke[12] * (in->ref[12] - theta);
+        a1 += c->gpc_ke[13] * (in->ref[13] - theta);
+        a2 += c->gpc_ke[14] * (in->ref[14] - theta);
+        a3 += c->gpc_ke[15] * (in->ref[15] - theta);
+        a0 += c->gpc_ke[16] * (in->ref[16] - theta);
+        a1 += c->gpc_ke[17] * (in->ref[17] - theta);
+        a2 += c->gpc_ke[18] * (in->ref[18] - theta);
+        a3 += c->gpc_ke[19] * (in->ref[19] - theta);
+        a0 += c->gpc_ke[20] * (in->ref[20] - theta);
+        a1 += c->gpc_ke[21] * (in->ref[21] - theta);
+        a2 += c->gpc_ke[22] * (in->ref[22] - theta);
+        a3 += c->gpc_ke[23] * (in->ref[23] - theta);
+        a0 += c->gpc_ke[24] * (in->ref[24] - theta);
+        a1 += c->gpc_ke[25] * (in->ref[25] - theta);
+        a2 += c->gpc_ke[26] * (in->ref[26] - theta);
+        a3 += c->gpc_ke[27] * (in->ref[27] - theta);
+        a0 += c->gpc_ke[28] * (in->ref[28] - theta);
+        a1 += c->gpc_ke[29] * (in->ref[29] - theta);
+        a2 += c->gpc_ke[30] * (in->ref[30] - theta);
+        a3 += c->gpc_ke[31] * (in->ref[31] - theta);
+        a0 += c->gpc_ke[32] * (in->ref[32] - theta);
+        a1 += c->gpc_ke[33] * (in->ref[33] - theta);
+        a2 += c->gpc_ke[34] * (in->ref[34] - theta);
+        a3 += c->gpc_ke[35] * (in->ref[35] - theta);
+        a0 += c->gpc_ke[36] * (in->ref[36] - theta);
+        a1 += c->gpc_ke[37] * (in->ref[37] - theta);
+        a2 += c->gpc_ke[38] * (in->ref[38] - theta);
+        a3 += c->gpc_ke[39] * (in->ref[39] - theta);
+        a0 += c->gpc_ke[40] * (in->ref[40] - theta);
+        a1 += c->gpc_ke[41] * (in->ref[41] - theta);
+        a2 += c->gpc_ke[42] * (in->ref[42] - theta);
+        a3 += c->gpc_ke[43] * (in->ref[43] - theta);
+        a0 += c->gpc_ke[44] * (in->ref[44] - theta);
+        a1 += c->gpc_ke[45] * (in->ref[45] - theta);
+        a2 += c->gpc_ke[46] * (in->ref[46] - theta);
+        a3 += c->gpc_ke[47] * (in->ref[47] - theta);
+        a0 += c->gpc_ke[48] * (in->ref[48] - theta);
+        a1 += c->gpc_ke[49] * (in->ref[49] - theta);
 #else
 #if defined(__GNUC__)
 #pragma GCC unroll 4
 #endif
         for (i = 0u; i + 4u <= PAPER_RODLESS_HORIZON; i += 4u) {
-            a0 += c->gpc_ke[i] * in->ref[i];
-            a1 += c->gpc_ke[i + 1u] * in->ref[i + 1u];
-            a2 += c->gpc_ke[i + 2u] * in->ref[i + 2u];
-            a3 += c->gpc_ke[i + 3u] * in->ref[i + 3u];
+            a0 += c->gpc_ke[i] * (in->ref[i] - theta);
+            a1 += c->gpc_ke[i + 1u] * (in->ref[i + 1u] - theta);
+            a2 += c->gpc_ke[i + 2u] * (in->ref[i + 2u] - theta);
+            a3 += c->gpc_ke[i + 3u] * (in->ref[i + 3u] - theta);
         }
-        a0 += c->gpc_ke[48] * in->ref[48];
-        a1 += c->gpc_ke[49] * in->ref[49];
+        a0 += c->gpc_ke[48] * (in->ref[48] - theta);
+        a1 += c->gpc_ke[49] * (in->ref[49] - theta);
 #endif
-        preview = ((a0 + a1) + (a2 + a3)) - theta * c->gpc_ke_sum;
+        preview = (a0 + a1) + (a2 + a3);
         /* reference limit: the ke-weighted mean of the refs, theta + preview / KE_SUM, clamped to
          * +-REF_LIMIT (KE_SUM > 0, checked at generation): O(1), and for a constant preview the
          * same as clamping every ref[i]. A NaN/Inf ref (or one so large that the sum overflows)
