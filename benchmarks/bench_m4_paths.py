@@ -1,9 +1,9 @@
 """Cortex-M4 instructions per path of NAME_step (issue 18 item 7: the M4 is the timing reference).
 
 Each shipped config's float build is linked into a bare-metal image (arm-none-eabi-gcc -Os, the
-M4 flags, codegen/build.py build_qemu_image) with the main of codegen/templates/m4_paths_main.c.j2
+M4 flags, codegen/build.py build_qemu_image) with the main of tests/support/templates/m4_paths_main.c.j2
 and run on qemu-system-arm -M mps2-an386 with ``-singlestep -d exec,nochain``: one trace line per
-executed instruction, counted from the entry of NAME_step to its return (codegen/m4_paths.py).
+executed instruction, counted from the entry of NAME_step to its return (tests/support/m4_paths.py).
 Per path: the worst call (and the mean); "mean" is over the recorded closed loop (the normal
 cycle, one GPC call in INNER_RATE_MULTIPLE); the worst/mean ratio is the closed loop's worst call
 over that mean. Targets (issue 18): worst <= 400 on every path, mean <= 250, N = 50.
@@ -20,7 +20,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from pneucascade.codegen import harness, m4_paths  # noqa: E402
+from tests.support import harness, m4_paths  # noqa: E402
 
 CONFIGS = ("paper_rodless", "paper_double_acting")
 WORST_TARGET = 400

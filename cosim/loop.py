@@ -39,7 +39,7 @@ from .plant import CompiledPlant
 from .scenarios import Scenario
 from .sensors import SensorModel
 
-Impl = Literal["generated-c", "python"]
+Impl = Literal["generated-c", "python", "pil"]   # pil: the M4 image in qemu (cosim/pil.py)
 # columns of the per-sample log, the same in the compiled loop (csrc/loop.c, cloop.py)
 LOG_NAMES = ("theta", "theta_measured", "p1", "p2", "y_ref", "volts", "volts_applied", "p1_measured",
              "p2_measured", "status")
@@ -154,7 +154,9 @@ def run_loop(cfg: Config, plant: CompiledPlant, sim_ode: ca.Function, x0: np.nda
     coord = angle_to_load(cfg)
     reference = scenario.reference(t)
     # plant parameters per sample: the scenario's tip mass on top of [plant].added_tip_mass_kg
-    tip = np.array([scenario.tip_mass(tk) for tk in t])
+    tip = np.zeros(n)      # scenario.tip_mass(t) on the grid, summed in the same order (same floats)
+    for t0, m in scenario.tip_mass_events:
+        tip = tip + np.where(t >= t0 - 1e-12, m, 0.0)
     params = np.repeat(p_nominal[None, :].astype(float), n, axis=0)
     params[:, 0] += tip + payload_kg
     faulty = faults is not None and faults.active

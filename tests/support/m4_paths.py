@@ -1,6 +1,6 @@
 """Instructions per path of NAME_step on the emulated Cortex-M4 (qemu-system-arm, mps2-an386).
 
-:func:`count_paths` renders ``templates/m4_paths_main.c.j2`` (a recorded closed loop, then a
+:func:`count_paths` renders ``tests/support/templates/m4_paths_main.c.j2`` (a recorded closed loop, then a
 saturated GPC call, BAD_INPUT, SINGULAR and the GPC calls after gaps), links it with the float
 controller into the qemu image of :func:`codegen.build.build_qemu_image` (arm-none-eabi-gcc -Os,
 the M4 flags), runs it with ``-singlestep -d exec,nochain`` (one trace line per executed
@@ -19,10 +19,12 @@ from typing import Any
 
 import numpy as np
 
-from . import build, replay
-from .render import render
-from .spec import (STATUS_BAD_INPUT, STATUS_GPC_RAN, STATUS_REF_LIMITED, STATUS_SATURATED, STATUS_SINGULAR,
-                   ControllerSpec)
+from pneucascade.codegen import build
+from pneucascade.codegen.render import render
+from pneucascade.codegen.spec import (STATUS_BAD_INPUT, STATUS_GPC_RAN, STATUS_REF_LIMITED, STATUS_SATURATED,
+                                      STATUS_SINGULAR, ControllerSpec)
+
+from . import TEMPLATES, replay
 
 # path name -> what it is (the classification of :func:`classify`)
 PATHS = {
@@ -108,7 +110,7 @@ def count_paths(spec: ControllerSpec, plant: Any, gen_dir: Path, out_dir: Path, 
     out_dir.mkdir(parents=True, exist_ok=True)
     rec = replay.as_float32(replay.record_closed_loop(spec, plant, n_steps=n_steps))
     main = out_dir / "m4_paths_main.c"
-    main.write_text(render("m4_paths_main.c.j2", "float", name=spec.name, uname=spec.uname,
+    main.write_text(render("m4_paths_main.c.j2", "float", template_dir=TEMPLATES, name=spec.name, uname=spec.uname,
                            positions=list(rec.position), p1=list(rec.p1), p2=list(rec.p2),
                            setpoints=list(rec.setpoint), p_mid=0.5 * (plant.p_supply + plant.p_atm),
                            far_setpoint=0.5 * spec.ref_limit, p_singular=1.4e6))
