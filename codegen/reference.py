@@ -14,8 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from .spec import (FLUSH_TINY, STATUS_BAD_INPUT, STATUS_REF_LIMITED, STATUS_SATURATED, STATUS_SINGULAR,
-                   ControllerSpec)
+from .spec import (FLUSH_TINY, STATUS_BAD_INPUT, STATUS_REF_LIMITED, STATUS_SATURATED, STATUS_SENSOR_FAULT,
+                   STATUS_SINGULAR, ControllerSpec)
 
 
 def flush(x: float) -> float:
@@ -96,23 +96,59 @@ class ReferenceController:
         self.dp_ref = 0.0
         self.saturation = 0
         self.phase = 0
+        # plausibility (NAME_plausibility*): last accepted y and s, the predicted dy/dt z and the
+        # achieved u_aux of the last call q, the run of implausible samples, sync and latch
+        self.res_y = self.res_s = self.res_z = self.res_q = 0.0
+        self.res_count, self.res_skip, self.res_latched = 0, sp.plaus_settle + 1, False
 
-    def _bad(self) -> StepOutput:
+    def _skip_plausibility(self) -> None:
+        """NAME_plausibility_skip: a call with the valve at neutral (BAD_INPUT, rejected or latched)."""
         sp = self.spec
+        self.res_z = flush(sp.plaus_lag * self.res_z + (1.0 - sp.plaus_lag) * self.res_q)
+        self.res_q, self.res_skip = 0.0, sp.plaus_settle + 1
+
+    def _plausibility(self, s: float, y: float) -> int:
+        """NAME_plausibility: 0 plausible or unchecked, 1 a position step (reject this sample),
+        2 the K-th implausible sample in a row (latched)."""
+        sp = self.spec
+        if self.res_skip > sp.plaus_settle:
+            return 0
+        ds = (s - self.res_s) - self.velocity * sp.step_period_s
+        bad_pos = not abs(ds) <= sp.plaus_pos_thr
+        bad = bad_pos
+        if self.res_skip == 0:
+            r = (y - self.res_y) - sp.step_period_s * self.res_z
+            lim = sp.plaus_dy_abs + sp.plaus_dy_rel * sp.step_period_s * abs(self.res_z)
+            bad = bad or not abs(r) <= lim
+        self.res_count = self.res_count + 1 if bad else 0
+        if self.res_count >= sp.plaus_samples:
+            self.res_latched = True
+            return 2
+        return 1 if bad_pos else 0
+
+    def _bad(self, status: int = STATUS_BAD_INPUT) -> StepOutput:
+        sp = self.spec
+        if sp.plaus_samples > 0:
+            self._skip_plausibility()
         if sp.inner_rate_multiple > 1:   # the phase counts calls, BAD_INPUT ones included, as the C
             self.phase = 0 if self.phase + 1 >= sp.inner_rate_multiple else self.phase + 1
-        return StepOutput(sp.neutral_V, self.dp_ref, 0.0, STATUS_BAD_INPUT)
+        return StepOutput(sp.neutral_V, self.dp_ref, 0.0, status)
 
     def step(self, position: float, p1: float, p2: float, ref: Any) -> StepOutput:
         """One call: ``position`` [load unit], ``p1``, ``p2`` [Pa abs], ``ref`` [load unit],
         ``ref[i]`` = reference at t + (i+1) outer periods (a scalar fills every entry)."""
         sp = self.spec
         theta = float(position)
+        if self.res_latched:
+            return self._bad(STATUS_SENSOR_FAULT)
         if not (-sp.position_limit <= theta <= sp.position_limit
                 and sp.pressure_min_Pa <= p1 <= sp.pressure_max_Pa
                 and sp.pressure_min_Pa <= p2 <= sp.pressure_max_Pa):
             return self._bad()
         s = sp.s_per_load * theta
+        y = p1 - p2 if sp.linearized_output == "pressure_difference" else sp.y_c1 * p1 - sp.y_c2 * p2
+        if sp.plaus_samples > 0 and self._plausibility(s, y) != 0:
+            return self._bad(STATUS_SENSOR_FAULT)
         gpc_run = self.phase == 0
         status = 0
         dp, ddp, dtheta0 = self.dp_ref, 0.0, 0.0
@@ -153,7 +189,6 @@ class ReferenceController:
                 ddp = 0.0
             dp = min(max(self.dp_ref + ddp, sp.ref_min), sp.ref_max)
             ddp = dp - self.dp_ref
-        y = p1 - p2 if sp.linearized_output == "pressure_difference" else sp.y_c1 * p1 - sp.y_c2 * p2
         dp_in = dp
         if sp.ff_force != 0.0:  # friction feedforward, as the C
             refs_ff = np.broadcast_to(np.asarray(ref, dtype=float), (sp.horizon,))
@@ -168,6 +203,7 @@ class ReferenceController:
         u_dm, f2_dm = self._law_and_gain(s, v, p1, p2, u_aux)
         u, f2 = float(u_dm), float(f2_dm)
         saturation, hold_x = 0, False
+        u_aux_in = u_aux
         if not (f2 >= sp.f2_guard) or math.isnan(u):  # one-sided: f2 > 0 in the model
             # singular: neutral output, H-inf state held, GPC move dropped, u_aux reported 0
             u_sat, hold_x, u_aux = 0.0, True, 0.0
@@ -182,6 +218,18 @@ class ReferenceController:
             u_sat = u
         if saturation:
             status |= STATUS_SATURATED
+        if sp.plaus_samples > 0:
+            if status & STATUS_SINGULAR:
+                self.res_z = flush(sp.plaus_lag * self.res_z + (1.0 - sp.plaus_lag) * self.res_q)
+                self.res_q, self.res_skip = 0.0, sp.plaus_settle
+            else:   # the dy/dt the sent command achieves in the model: f1 + f2 u_sat
+                self.res_z = flush(sp.plaus_lag * self.res_z + (1.0 - sp.plaus_lag) * self.res_q)
+                self.res_q = (u_aux_in - f2 * u) + f2 * u_sat
+                if not -sp.plaus_span_V <= u_sat <= sp.plaus_span_V:   # beyond the fit: no prediction
+                    self.res_skip = sp.plaus_settle
+                elif self.res_skip != 0:
+                    self.res_skip -= 1
+            self.res_s, self.res_y = s, y
         if not hold_x:
             self.hinf_x = x_new
         self.velocity, self.s_prev, self.saturation = v, s, saturation

@@ -89,6 +89,7 @@ class SampleResult:
     saturation_fraction: float
     meets_goal: bool
     error: str | None = None
+    status_or: int = 0      # OR of the controller's status words over the run (SENSOR_FAULT: a false alarm)
 
     def to_json(self) -> dict:
         d = dataclasses.asdict(self)
@@ -227,7 +228,8 @@ def run_sample(ctx: Context, s: Sample) -> SampleResult:
     prec = precision_deg(res.t, res.reference, res.theta, sc.plateau_starts(), ctx.preview_s)
     return SampleResult(sample=s, precision_deg=prec, steady_state_error_deg=float(m.steady_state_error_deg),
                         limit_cycle_deg=float(m.limit_cycle_deg), rms_error_deg=m.rms_error_deg,
-                        saturation_fraction=m.saturation_fraction, meets_goal=prec < GOAL_DEG)
+                        saturation_fraction=m.saturation_fraction, meets_goal=prec < GOAL_DEG,
+                        status_or=int(np.bitwise_or.reduce(res.status)) if res.status is not None else 0)
 
 
 _CTX: Context | None = None  # the workers' shared context (inherited through fork)

@@ -9,6 +9,7 @@ the loop (compiled, :mod:`cosim.cloop`, for the generated C; Python otherwise) -
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Literal
@@ -120,7 +121,8 @@ def preview_seconds(cfg: Config) -> float:
 
 def simulate(cfg: Config, scenario_name: str, controller: ControllerName = "cascade",
              impl: Impl | None = None, precision: Literal["float", "double"] | None = None,
-             engine: Engine = "auto", payload_kg: float = 0.0, faults: tuple[str, ...] = ()) -> Run:
+             engine: Engine = "auto", payload_kg: float = 0.0, faults: tuple[str, ...] = (),
+             duration_s: float | None = None) -> Run:
     """Run one scenario in closed loop.
 
     ``cfg`` is the testbed as configured (its ``[plant]`` deviations affect only the simulated
@@ -137,11 +139,17 @@ def simulate(cfg: Config, scenario_name: str, controller: ControllerName = "casc
 
     ``faults``: ``--fault`` specs (:mod:`cosim.faults`), injected into the testbed and the sensors;
     a bad spec raises :class:`cosim.faults.FaultSpecError` before any work.
+
+    ``duration_s`` [s] cuts the scenario short (tests that need only its start); None: as defined.
     """
     from .faults import parse_fault, schedule
 
     payload_kg = check_payload(cfg, payload_kg)
     scenario = get_scenario(scenario_name)
+    if duration_s is not None:
+        if not 0.0 < duration_s <= scenario.duration_s:
+            raise ConfigError("duration_s", str(duration_s), f"must be in (0, {scenario.duration_s:g}] s")
+        scenario = dataclasses.replace(scenario, duration_s=float(duration_s))
     ts = with_overrides(cfg, scenario.design_overrides).controller.inner_sample_time_s
     parsed = tuple(parse_fault(f, scenario.duration_s, ts, cfg.supply.atmospheric_Pa,
                                cfg.supply.pressure_Pa + cfg.plant.supply_pressure_offset_Pa) for f in faults)

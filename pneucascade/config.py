@@ -362,6 +362,19 @@ class Codegen:
         "+-(1 - margin) * stroke/2 from mid-stroke (UNAME_REF_LIMIT, UNAME_STATUS_REF_LIMITED)")))
     pressure_min_Pa: float = field(default=1.0e4, metadata=positive("Pa", doc="absolute; a lower reading is a sensor fault"))
     pressure_max_Pa: float = field(default=1.5e6, metadata=positive("Pa", doc="absolute; a higher reading is a sensor fault"))
+    # Model-based plausibility (UNAME_STATUS_SENSOR_FAULT, docs/firmware.md "Faults"): the residual
+    # r = (y(k) - y(k-1)) - TS * z(k), z the predicted dy/dt (the u_aux the sent command achieves in
+    # the model, one call of computation delay and a first-order lag for the spool), is implausible
+    # when |r| > dy_threshold + dy_relative * TS |z|; plausibility_samples of them in a row latch
+    # the fault. A position step |ds - v TS| beyond position_threshold rejects that sample at once.
+    plausibility_samples: int = field(default=0, metadata=between(0, 1000, doc=(
+        "K: consecutive implausible samples that latch SENSOR_FAULT; 0 turns the check off")))
+    plausibility_dy_threshold: float = field(default=1.0e4, metadata=positive("y", doc=(
+        "absolute part of the y-residual threshold, in y units (Pa for the pressure difference, N for the force)")))
+    plausibility_dy_relative: float = field(default=1.0, metadata=nonnegative(doc=(
+        "relative part of the y-residual threshold, a fraction of the predicted change TS |z|")))
+    plausibility_position_threshold: float = field(default=1.0e-2, metadata=positive(doc=(
+        "|s(k) - s(k-1) - v TS| above it [rad for an arm, m for a linear axis, load units] rejects the sample")))
 
     def validate(self) -> tuple[str, str] | None:
         if self.pressure_max_Pa <= self.pressure_min_Pa:

@@ -1,7 +1,7 @@
 /*
  * paper_double_acting_fl.c - the feedback-linearization law of config "paper_double_acting", emitted by the CasADi
  * 3.8.2 CodeGenerator (SX, no with_mem, so no heap) and wrapped by pneucascade 0.1.0
- * (config sha256 98c6d06e89b3951bd0094ca0a6bb20c3739b66e671e1d7fb7ed4e69060d14ba2). Do not edit.
+ * (config sha256 ee4e0afc544b4ab0831d8e3a12f987c94beb766543529558327c66507e21ce73). Do not edit.
  *
  * Every floating literal CasADi wrote is cast to casadi_real (= paper_double_acting_real_t) by
  * pneucascade (codegen/casadi_law.py): a compile-time conversion, so a float build computes in
@@ -74,24 +74,24 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a03=(a03+a05);
   a03=(a02/a03);
   a05=((casadi_real)8.4148707500000004e+04);
-  a06=-((casadi_real)7.6112625170436030e-02);
+  a06=-((casadi_real)7.6112625170414089e-02);
   a07=arg[2]? arg[2][0] : 0;
   a08=((casadi_real)700000.);
   a09=(a07/a08);
   a10=(a06*a09);
-  a11=((casadi_real)2.0779539176588557e-01);
+  a11=((casadi_real)2.0779539176582212e-01);
   a10=(a10+a11);
   a10=(a10*a09);
-  a12=-((casadi_real)2.1924796994503895e-01);
+  a12=-((casadi_real)2.1924796994497089e-01);
   a10=(a10+a12);
   a10=(a10*a09);
-  a13=((casadi_real)1.0843106433365249e-01);
+  a13=((casadi_real)1.0843106433361922e-01);
   a10=(a10+a13);
   a10=(a10*a09);
-  a14=-((casadi_real)2.7798700104969074e-02);
+  a14=-((casadi_real)2.7798700104961809e-02);
   a10=(a10+a14);
   a10=(a10*a09);
-  a15=((casadi_real)4.7077911227489007e-03);
+  a15=((casadi_real)4.7077911227483404e-03);
   a10=(a10+a15);
   a10=(a05*a10);
   a16=arg[1]? arg[1][0] : 0;
@@ -126,21 +126,21 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a06=(a07*a06);
   a10=(a10+a06);
   a00=(a00-a10);
-  a10=-((casadi_real)3.6450495031140742e-02);
+  a10=-((casadi_real)3.6450495031140229e-02);
   a06=(a10*a09);
-  a17=((casadi_real)8.3248696212915849e-02);
+  a17=((casadi_real)8.3248696212914794e-02);
   a06=(a06+a17);
   a06=(a06*a09);
-  a16=-((casadi_real)6.8115738507021364e-02);
+  a16=-((casadi_real)6.8115738507020920e-02);
   a06=(a06+a16);
   a06=(a06*a09);
-  a15=((casadi_real)2.0320588655422835e-02);
+  a15=((casadi_real)2.0320588655423098e-02);
   a06=(a06+a15);
   a06=(a06*a09);
-  a14=((casadi_real)1.5811271423424710e-03);
+  a14=((casadi_real)1.5811271423421477e-03);
   a06=(a06+a14);
   a06=(a06*a09);
-  a09=((casadi_real)1.9023772477927746e-03);
+  a09=((casadi_real)1.9023772477928678e-03);
   a06=(a06+a09);
   a06=(a05*a06);
   a03=(a03*a06);
@@ -256,24 +256,24 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a03=(a03+a05);
   a03=(a02/a03);
   a05=((casadi_real)8.4148707500000004e+04);
-  a06=-((casadi_real)7.6112625170436030e-02);
+  a06=-((casadi_real)7.6112625170414089e-02);
   a07=arg[2]? arg[2][0] : 0;
   a08=((casadi_real)700000.);
   a09=(a07/a08);
   a10=(a06*a09);
-  a11=((casadi_real)2.0779539176588557e-01);
+  a11=((casadi_real)2.0779539176582212e-01);
   a10=(a10+a11);
   a10=(a10*a09);
-  a12=-((casadi_real)2.1924796994503895e-01);
+  a12=-((casadi_real)2.1924796994497089e-01);
   a10=(a10+a12);
   a10=(a10*a09);
-  a13=((casadi_real)1.0843106433365249e-01);
+  a13=((casadi_real)1.0843106433361922e-01);
   a10=(a10+a13);
   a10=(a10*a09);
-  a14=-((casadi_real)2.7798700104969074e-02);
+  a14=-((casadi_real)2.7798700104961809e-02);
   a10=(a10+a14);
   a10=(a10*a09);
-  a15=((casadi_real)4.7077911227489007e-03);
+  a15=((casadi_real)4.7077911227483404e-03);
   a10=(a10+a15);
   a10=(a05*a10);
   a16=arg[1]? arg[1][0] : 0;
@@ -308,21 +308,21 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a06=(a07*a06);
   a10=(a10+a06);
   a00=(a00-a10);
-  a10=-((casadi_real)3.6450495031140742e-02);
+  a10=-((casadi_real)3.6450495031140229e-02);
   a06=(a10*a09);
-  a17=((casadi_real)8.3248696212915849e-02);
+  a17=((casadi_real)8.3248696212914794e-02);
   a06=(a06+a17);
   a06=(a06*a09);
-  a16=-((casadi_real)6.8115738507021364e-02);
+  a16=-((casadi_real)6.8115738507020920e-02);
   a06=(a06+a16);
   a06=(a06*a09);
-  a15=((casadi_real)2.0320588655422835e-02);
+  a15=((casadi_real)2.0320588655423098e-02);
   a06=(a06+a15);
   a06=(a06*a09);
-  a14=((casadi_real)1.5811271423424710e-03);
+  a14=((casadi_real)1.5811271423421477e-03);
   a06=(a06+a14);
   a06=(a06*a09);
-  a09=((casadi_real)1.9023772477927746e-03);
+  a09=((casadi_real)1.9023772477928678e-03);
   a06=(a06+a09);
   a06=(a05*a06);
   a03=(a03*a06);

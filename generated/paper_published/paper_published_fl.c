@@ -1,7 +1,7 @@
 /*
  * paper_published_fl.c - the feedback-linearization law of config "paper_published", emitted by the CasADi
  * 3.8.2 CodeGenerator (SX, no with_mem, so no heap) and wrapped by pneucascade 0.1.0
- * (config sha256 7b5e506e4f019fe477c1ebe573e9dc46241b6a001783dcc0e2177043bdbb1452). Do not edit.
+ * (config sha256 455d65870008790e842fe4897a498e9945a4f58517d90cd3318ad374e77a8be2). Do not edit.
  *
  * Every floating literal CasADi wrote is cast to casadi_real (= paper_published_real_t) by
  * pneucascade (codegen/casadi_law.py): a compile-time conversion, so a float build computes in
@@ -74,24 +74,24 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a05=(a02+a04);
   a05=(a01/a05);
   a06=((casadi_real)8.4148707500000004e+04);
-  a07=-((casadi_real)7.6112625170436030e-02);
+  a07=-((casadi_real)7.6112625170414089e-02);
   a08=arg[2]? arg[2][0] : 0;
   a09=((casadi_real)700000.);
   a10=(a08/a09);
   a11=(a07*a10);
-  a12=((casadi_real)2.0779539176588557e-01);
+  a12=((casadi_real)2.0779539176582212e-01);
   a11=(a11+a12);
   a11=(a11*a10);
-  a13=-((casadi_real)2.1924796994503895e-01);
+  a13=-((casadi_real)2.1924796994497089e-01);
   a11=(a11+a13);
   a11=(a11*a10);
-  a14=((casadi_real)1.0843106433365249e-01);
+  a14=((casadi_real)1.0843106433361922e-01);
   a11=(a11+a14);
   a11=(a11*a10);
-  a15=-((casadi_real)2.7798700104969074e-02);
+  a15=-((casadi_real)2.7798700104961809e-02);
   a11=(a11+a15);
   a11=(a11*a10);
-  a16=((casadi_real)4.7077911227489007e-03);
+  a16=((casadi_real)4.7077911227483404e-03);
   a11=(a11+a16);
   a11=(a06*a11);
   a17=arg[1]? arg[1][0] : 0;
@@ -121,21 +121,21 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a07=(a01*a07);
   a11=(a11-a07);
   a00=(a00-a11);
-  a11=-((casadi_real)3.6450495031140742e-02);
+  a11=-((casadi_real)3.6450495031140229e-02);
   a07=(a11*a10);
-  a02=((casadi_real)8.3248696212915849e-02);
+  a02=((casadi_real)8.3248696212914794e-02);
   a07=(a07+a02);
   a07=(a07*a10);
-  a16=-((casadi_real)6.8115738507021364e-02);
+  a16=-((casadi_real)6.8115738507020920e-02);
   a07=(a07+a16);
   a07=(a07*a10);
-  a17=((casadi_real)2.0320588655422835e-02);
+  a17=((casadi_real)2.0320588655423098e-02);
   a07=(a07+a17);
   a07=(a07*a10);
-  a15=((casadi_real)1.5811271423424710e-03);
+  a15=((casadi_real)1.5811271423421477e-03);
   a07=(a07+a15);
   a07=(a07*a10);
-  a10=((casadi_real)1.9023772477927746e-03);
+  a10=((casadi_real)1.9023772477928678e-03);
   a07=(a07+a10);
   a07=(a06*a07);
   a05=(a05*a07);
@@ -249,24 +249,24 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a05=(a02+a04);
   a05=(a01/a05);
   a06=((casadi_real)8.4148707500000004e+04);
-  a07=-((casadi_real)7.6112625170436030e-02);
+  a07=-((casadi_real)7.6112625170414089e-02);
   a08=arg[2]? arg[2][0] : 0;
   a09=((casadi_real)700000.);
   a10=(a08/a09);
   a11=(a07*a10);
-  a12=((casadi_real)2.0779539176588557e-01);
+  a12=((casadi_real)2.0779539176582212e-01);
   a11=(a11+a12);
   a11=(a11*a10);
-  a13=-((casadi_real)2.1924796994503895e-01);
+  a13=-((casadi_real)2.1924796994497089e-01);
   a11=(a11+a13);
   a11=(a11*a10);
-  a14=((casadi_real)1.0843106433365249e-01);
+  a14=((casadi_real)1.0843106433361922e-01);
   a11=(a11+a14);
   a11=(a11*a10);
-  a15=-((casadi_real)2.7798700104969074e-02);
+  a15=-((casadi_real)2.7798700104961809e-02);
   a11=(a11+a15);
   a11=(a11*a10);
-  a16=((casadi_real)4.7077911227489007e-03);
+  a16=((casadi_real)4.7077911227483404e-03);
   a11=(a11+a16);
   a11=(a06*a11);
   a17=arg[1]? arg[1][0] : 0;
@@ -296,21 +296,21 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a07=(a01*a07);
   a11=(a11-a07);
   a00=(a00-a11);
-  a11=-((casadi_real)3.6450495031140742e-02);
+  a11=-((casadi_real)3.6450495031140229e-02);
   a07=(a11*a10);
-  a02=((casadi_real)8.3248696212915849e-02);
+  a02=((casadi_real)8.3248696212914794e-02);
   a07=(a07+a02);
   a07=(a07*a10);
-  a16=-((casadi_real)6.8115738507021364e-02);
+  a16=-((casadi_real)6.8115738507020920e-02);
   a07=(a07+a16);
   a07=(a07*a10);
-  a17=((casadi_real)2.0320588655422835e-02);
+  a17=((casadi_real)2.0320588655423098e-02);
   a07=(a07+a17);
   a07=(a07*a10);
-  a15=((casadi_real)1.5811271423424710e-03);
+  a15=((casadi_real)1.5811271423421477e-03);
   a07=(a07+a15);
   a07=(a07*a10);
-  a10=((casadi_real)1.9023772477927746e-03);
+  a10=((casadi_real)1.9023772477928678e-03);
   a07=(a07+a10);
   a07=(a06*a07);
   a05=(a05*a07);
