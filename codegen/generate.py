@@ -25,8 +25,8 @@ from ..jsonsafe import json_safe
 from . import build
 from .casadi_law import casadi_sources
 from .render import render
-from .spec import (FLUSH_TINY, STATUS_BAD_INPUT, STATUS_REF_LIMITED, STATUS_SATURATED, STATUS_SINGULAR,
-                   ControllerSpec, controller_spec)
+from .spec import (FLUSH_TINY, STATUS_BAD_INPUT, STATUS_REF_LIMITED, STATUS_SATURATED, STATUS_SENSOR_FAULT,
+                   STATUS_SINGULAR, ControllerSpec, controller_spec)
 
 
 def file_names(name: str) -> list[str]:
@@ -107,7 +107,7 @@ def manifest(cfg: Config, spec: ControllerSpec, plant: Any, synthesis: Any, file
         "UNAME_HORIZON": spec.horizon, "horizon": spec.horizon, "Ts": spec.step_period_s,
         "outer_Ts": spec.outer_period_s, "inner_rate_multiple": spec.inner_rate_multiple,
         "status_flags": {"SATURATED": STATUS_SATURATED, "BAD_INPUT": STATUS_BAD_INPUT, "SINGULAR": STATUS_SINGULAR,
-                         "REF_LIMITED": STATUS_REF_LIMITED},
+                         "REF_LIMITED": STATUS_REF_LIMITED, "SENSOR_FAULT": STATUS_SENSOR_FAULT},
         "sizes": {"cortex_m4_float": sizes,
                   "struct_bytes": {**structs, "note": f"{spec.precision} build, 4-byte int32 alignment: "
                                    "the same on x86-64 and the Cortex-M4"}},

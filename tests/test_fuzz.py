@@ -79,8 +79,10 @@ def test_harness_detects_a_violation(gen_dirs, tmp_path: Path) -> None:
     for seed in seeds:
         proc = subprocess.run([str(exe), str(seed)], cwd=tmp_path, capture_output=True, text=True, timeout=60)
         if proc.returncode != 0:
-            # the voltage-range property fires, in the garbage part (P1) or in the recovery tail
+            # the voltage-range property fires, in the garbage part (P1, or P8 for the instance
+            # with the plausibility check active, stepped first) or in the recovery tail
             assert ("property violated: P1 valve_voltage within [min, max]" in proc.stderr
+                    or "property violated: P8 valve_voltage finite and in range with the check active" in proc.stderr
                     or "property violated: recovery: valve_voltage valid" in proc.stderr), proc.stderr[-2000:]
             failures += 1
     assert failures == len(seeds)

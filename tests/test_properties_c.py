@@ -17,6 +17,12 @@ Properties of every call (docs: generated NAME.h, status flags):
     exactly when kg is non-finite or outside [0, load.max_payload_kg] (from the config), else OK;
   * recovery: after the sequence, valid samples are accepted (no BAD_INPUT), and every output
     equals bit for bit that of a second controller that received only the accepted calls.
+The model-based plausibility check (issue 16, SENSOR_FAULT) is suspended in these two controllers
+(``res_skip`` held above RES_SETTLE before every call: random sequences are physically implausible
+and would latch it within K calls) and "the state" is NAME_t up to the check's own bookkeeping
+(``res_*``, the last fields). A third instance, ``live``, runs every sequence with the check active:
+its voltage is always finite and in range, and SENSOR_FAULT gives the neutral voltage.
+tests/test_plausibility.py tests the check itself.
 The voltage range comes from the config (an independent source); the plausibility limits from
 manifest.json, rounded to float as the C literals are.
 """
@@ -59,6 +65,8 @@ class Pair:
 
         self.ctl = Controller.from_dir(gen_dir, lib, precision)
         self.shadow = Controller.from_dir(gen_dir, lib, precision)
+        self.live = Controller.from_dir(gen_dir, lib, precision)
+        self.FAULT = json.loads((gen_dir / "manifest.json").read_text())["status_flags"]["SENSOR_FAULT"]
         self.precision = precision
         manifest = json.loads((gen_dir / "manifest.json").read_text())
         lim = manifest["embedded"]["limits"]
@@ -107,7 +115,14 @@ def pairs(tmp_path_factory) -> dict[tuple[str, str], Pair]:
 
 
 def state_bytes(ctl) -> bytes:
-    return ctypes.string_at(ctypes.addressof(ctl.state), ctypes.sizeof(ctl.state))
+    """NAME_t up to the plausibility check's bookkeeping (res_y and after)."""
+    return ctypes.string_at(ctypes.addressof(ctl.state), type(ctl.state).res_y.offset)
+
+
+def suspend_check(*ctls) -> None:
+    """Hold the plausibility check off for the next call (res_skip above RES_SETTLE)."""
+    for c in ctls:
+        c.state.res_skip = 0xFFFFFFFF
 
 
 def gpc_state(ctl) -> tuple:
@@ -118,7 +133,7 @@ def gpc_state(ctl) -> tuple:
 
 def state_finite(ctl) -> bool:
     return all(np.all(np.isfinite(np.asarray(getattr(ctl.state, f), dtype=float)))
-               for f, _ in ctl.state._fields_ if f not in ("saturation", "phase"))
+               for f, _ in ctl.state._fields_ if f not in ("saturation", "phase") and not f.startswith("res_"))
 
 
 special = st.sampled_from(SPECIALS)
@@ -141,9 +156,10 @@ def test_step_properties(pairs, name: str, precision: str, seq, tail_frac: float
 
 
 def run_sequence(pr: Pair, seq, tail_pos: float) -> None:
-    ctl, shadow = pr.ctl, pr.shadow
+    ctl, shadow, live = pr.ctl, pr.shadow, pr.live
     ctl.init()
     shadow.init()
+    live.init()
     horizon = ctl.horizon
     for k, item in enumerate(seq):
         if item[0] == "payload":
@@ -151,6 +167,7 @@ def run_sequence(pr: Pair, seq, tail_pos: float) -> None:
             rkg = pr.as_real(kg)
             before = state_bytes(ctl)
             status = ctl.set_payload(kg)
+            live.set_payload(kg)
             where = f"call {k}: set_payload({kg!r}) -> {status}"
             if math.isfinite(rkg) and 0.0 <= rkg <= pr.max_payload:
                 assert status == 0, where
@@ -176,6 +193,11 @@ def run_sequence(pr: Pair, seq, tail_pos: float) -> None:
         phase_before = ctl.state.phase
         before = state_bytes(ctl)
         gpc_before = gpc_state(ctl)
+        lv, _, _, lstatus = live.step(pos, p1, p2, ref_vec)
+        assert math.isfinite(lv) and pr.vmin <= lv <= pr.vmax, f"call {k}: live check -> V={lv!r}"
+        if lstatus & pr.FAULT:
+            assert lv == pr.neutral, f"call {k}: SENSOR_FAULT gives the neutral voltage"
+        suspend_check(ctl, shadow)
         v, dp_ref, u_aux, status = ctl.step(pos, p1, p2, ref_vec)
         where = f"call {k}: in={pos!r},{p1!r},{p2!r} -> V={v!r} status={status}"
         assert math.isfinite(v) and pr.vmin <= v <= pr.vmax, where
@@ -207,6 +229,7 @@ def run_sequence(pr: Pair, seq, tail_pos: float) -> None:
     # recovery: valid samples at rest are accepted and match the shadow that never saw garbage
     mid = 0.5 * (1.0e5 + 7.0e5)
     for _ in range(20):
+        suspend_check(ctl, shadow)
         v, dp_ref, u_aux, status = ctl.step(tail_pos, mid, mid, tail_pos)
         assert not status & pr.BAD and math.isfinite(v) and pr.vmin <= v <= pr.vmax
         assert shadow.step(tail_pos, mid, mid, tail_pos) == (v, dp_ref, u_aux, status)

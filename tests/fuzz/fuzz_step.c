@@ -35,6 +35,11 @@
  * and each output must equal bit for bit that of a shadow controller which received only the
  * calls that were not BAD_INPUT, its phase advanced for each rejected one (the garbage left no
  * trace but the time it took).
+ * The model-based plausibility check (issue 16, SENSOR_FAULT) is held off in c and shadow (res_skip
+ * above RES_SETTLE before every call: fuzzed sequences are physically implausible and would latch
+ * it) and "the state" is ctl_t up to the check's bookkeeping (res_y and after, the last fields).
+ * A third instance, live, gets every call with the check active (ASan/UBSan see its code):
+ *   P8 its valve_voltage is finite and within range, and SENSOR_FAULT gives the neutral voltage.
  */
 #include <float.h>
 #include <math.h>
@@ -190,9 +195,10 @@ static int state_finite(const ctl_t *c)
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {
-    static ctl_t c, shadow, before;
+    static ctl_t c, shadow, before, live;
     static in_t in;
-    static out_t out, out_shadow;
+    static out_t out, out_shadow, out_live;
+    const size_t state_size = offsetof(ctl_t, res_y);   /* the controller without the check's bookkeeping */
     bytes_t b = {data, size};
     const real_t p_mid = (P_MIN + P_MAX) / (real_t)2.0;
     long call_index = 0;
@@ -201,6 +207,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 
     F(_init)(&c);
     F(_init)(&shadow);
+    F(_init)(&live);
     memset(&out, 0, sizeof out);
     while (b.n > 0u && call_index < FZ_MAX_CALLS) {
         const uint8_t op = take_u8(&b);
@@ -213,6 +220,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             (void)F(_set_payload)(&zero, c.payload_kg);   /* reset keeps the payload told */
             F(_reset)(&c, pos);
             F(_reset)(&shadow, pos);
+            F(_reset)(&live, pos);
             last_pos = in_limits(pos, -POS_LIM, POS_LIM) ? pos : (real_t)0.0;
             F(_reset)(&zero, last_pos);
             CHECK(memcmp(&c, &zero, sizeof c) == 0, "reset with a bad position is reset(0)");
@@ -224,10 +232,11 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             uint32_t st, st_shadow;
             before = c;
             st = F(_set_payload)(&c, kg);
+            (void)F(_set_payload)(&live, kg);
             if (valid) {
                 CHECK(st == ST_OK, "P6 a payload in [0, MAX] is accepted");
                 st_shadow = F(_set_payload)(&shadow, kg);
-                CHECK(st_shadow == ST_OK && memcmp(&c, &shadow, sizeof c) == 0, "P6 shadow takes the same payload");
+                CHECK(st_shadow == ST_OK && memcmp(&c, &shadow, state_size) == 0, "P6 shadow takes the same payload");
             } else {
                 CHECK(st == ST_BAD, "P6 a bad payload is BAD_INPUT");
                 CHECK(memcmp(&before, &c, sizeof c) == 0, "P6 a bad payload leaves the state unchanged");
@@ -267,6 +276,14 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         gpc_call = c.phase == 0u;
         bad_expected = !in_limits(in.position, -POS_LIM, POS_LIM) || !in_limits(in.p1, P_MIN, P_MAX) ||
                        !in_limits(in.p2, P_MIN, P_MAX);
+        F(_step)(&live, &in, &out_live);
+        CHECK(finite_real(out_live.valve_voltage) && out_live.valve_voltage >= VMIN && out_live.valve_voltage <= VMAX,
+              "P8 valve_voltage finite and in range with the check active");
+        if (out_live.status & U(_STATUS_SENSOR_FAULT)) {
+            CHECK(out_live.valve_voltage == VNEUTRAL, "P8 SENSOR_FAULT gives the neutral voltage");
+        }
+        c.res_skip = UINT32_MAX;
+        shadow.res_skip = UINT32_MAX;
         before = c;
         F(_step)(&c, &in, &out);
 
@@ -280,13 +297,13 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             CHECK(out.status == ST_BAD, "P2 BAD_INPUT comes alone");
             CHECK(out.valve_voltage == VNEUTRAL, "P2 BAD_INPUT gives the neutral voltage");
             advance_phase(&before);
-            CHECK(memcmp(&before, &c, sizeof c) == 0, "P2 BAD_INPUT leaves the state unchanged but the phase");
+            CHECK(memcmp(&before, &c, state_size) == 0, "P2 BAD_INPUT leaves the state unchanged but the phase");
             advance_phase(&shadow);
         } else {
             /* the shadow sees only the calls the controller accepted */
             F(_step)(&shadow, &in, &out_shadow);
             CHECK(same_out(&out, &out_shadow), "garbage left no trace (output = shadow's)");
-            CHECK(memcmp(&c, &shadow, sizeof c) == 0, "garbage left no trace (state = shadow's)");
+            CHECK(memcmp(&c, &shadow, state_size) == 0, "garbage left no trace (state = shadow's)");
             last_pos = in.position;
         }
         if (!bad_expected && gpc_call && !ref_finite) {
@@ -323,6 +340,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         in.p1 = p_mid;
         in.p2 = p_mid;
         for (k = 0u; k < HORIZON; ++k) in.ref[k] = in.position;
+        c.res_skip = UINT32_MAX;
+        shadow.res_skip = UINT32_MAX;
         F(_step)(&c, &in, &out);
         F(_step)(&shadow, &in, &out_shadow);
         CHECK(!(out.status & ST_BAD), "recovery: valid samples after garbage are accepted");
