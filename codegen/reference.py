@@ -99,27 +99,29 @@ class ReferenceController:
         # plausibility (NAME_plausibility*): last accepted y and s, the predicted dy/dt z and the
         # achieved u_aux of the last call q, the run of implausible samples, sync and latch
         self.res_y = self.res_s = self.res_z = self.res_q = 0.0
-        self.res_count, self.res_skip, self.res_latched = 0, sp.plaus_settle + 1, False
+        self.res_count, self.res_skip, self.res_wide, self.res_latched = 0, sp.plaus_wait, 0, False
 
     def _skip_plausibility(self) -> None:
         """NAME_plausibility_skip: a call with the valve at neutral (BAD_INPUT, rejected or latched)."""
         sp = self.spec
         self.res_z = flush(sp.plaus_lag * self.res_z + (1.0 - sp.plaus_lag) * self.res_q)
-        self.res_q, self.res_skip = 0.0, sp.plaus_settle + 1
+        self.res_q, self.res_skip = 0.0, sp.plaus_wait
 
     def _plausibility(self, s: float, y: float) -> int:
         """NAME_plausibility: 0 plausible or unchecked, 1 a position step (reject this sample),
         2 the K-th implausible sample in a row (latched)."""
         sp = self.spec
-        if self.res_skip > sp.plaus_settle:
+        if self.res_skip >= sp.plaus_wait:
             return 0
-        ds = (s - self.res_s) - self.velocity * sp.step_period_s
-        bad_pos = not abs(ds) <= sp.plaus_pos_thr
-        bad = bad_pos
+        r = (y - self.res_y) - sp.step_period_s * self.res_z
+        rel_ts = (sp.plaus_dy_rel_wide if self.res_wide != 0 else sp.plaus_dy_rel) * sp.step_period_s
+        lim = sp.plaus_dy_abs + rel_ts * abs(self.res_z)
+        bad = not abs(r) <= lim
+        bad_pos = False
         if self.res_skip == 0:
-            r = (y - self.res_y) - sp.step_period_s * self.res_z
-            lim = sp.plaus_dy_abs + sp.plaus_dy_rel * sp.step_period_s * abs(self.res_z)
-            bad = bad or not abs(r) <= lim
+            ds = (s - self.res_s) - self.velocity * sp.step_period_s
+            bad_pos = not abs(ds) <= sp.plaus_pos_thr
+            bad = bad or bad_pos
         self.res_count = self.res_count + 1 if bad else 0
         if self.res_count >= sp.plaus_samples:
             self.res_latched = True
@@ -219,16 +221,15 @@ class ReferenceController:
         if saturation:
             status |= STATUS_SATURATED
         if sp.plaus_samples > 0:
-            if status & STATUS_SINGULAR:
-                self.res_z = flush(sp.plaus_lag * self.res_z + (1.0 - sp.plaus_lag) * self.res_q)
-                self.res_q, self.res_skip = 0.0, sp.plaus_settle
-            else:   # the dy/dt the sent command achieves in the model: f1 + f2 u_sat
-                self.res_z = flush(sp.plaus_lag * self.res_z + (1.0 - sp.plaus_lag) * self.res_q)
-                self.res_q = (u_aux_in - f2 * u) + f2 * u_sat
-                if not -sp.plaus_span_V <= u_sat <= sp.plaus_span_V:   # beyond the fit: no prediction
-                    self.res_skip = sp.plaus_settle
-                elif self.res_skip != 0:
-                    self.res_skip -= 1
+            # the dy/dt the sent command achieves in the model: f1 + f2 u_sat (0 at neutral: SINGULAR)
+            self.res_z = flush(sp.plaus_lag * self.res_z + (1.0 - sp.plaus_lag) * self.res_q)
+            self.res_q = 0.0 if status & STATUS_SINGULAR else (u_aux_in - f2 * u) + f2 * u_sat
+            if self.res_skip != 0:
+                self.res_skip -= 1
+            if not -sp.plaus_span_V <= u_sat <= sp.plaus_span_V:   # beyond the fit
+                self.res_wide = sp.plaus_settle
+            elif self.res_wide != 0:
+                self.res_wide -= 1
             self.res_s, self.res_y = s, y
         if not hold_x:
             self.hinf_x = x_new

@@ -108,12 +108,14 @@ class ControllerSpec:
         plaus_lag) u_eff`` (the spool, ``plaus_lag = exp(-TS / tau)``, tau = 2 zeta / wn of the
         valve's second-order spool or 1 / wc of a first-order one). ``plaus_pos_thr`` [m]: a
         position step ``|s(k) - s(k-1) - v TS|`` beyond it rejects the sample. K = 0: off.
-        ``plaus_span_V``: the valve fit's span (``valve.fit_voltage_span_V``) [V rel. neutral]: a
-        command beyond it has no model prediction. ``plaus_settle``: after such a call (or a
-        SINGULAR one) the y check waits this many accepted calls, ``2 + ceil(2 tau / TS)``: the
-        computation delay, the sample and the lag; after a call at neutral (BAD_INPUT, rejected)
-        or init/reset one more, and the position check waits that one call (``res_skip`` counts
-        down from ``plaus_settle + 1``; position check at ``<= plaus_settle``, y check at 0).
+        ``plaus_wait``: after init/reset or a call at neutral (BAD_INPUT, rejected, latched) the
+        check waits: the y check for one accepted call (y_last is stale), the position check for
+        ``plaus_wait`` accepted calls, until a kick of the velocity estimate by a stale position
+        has decayed below 5 % (``vel_a ** plaus_wait < 0.05``; ``res_skip`` counts down from it).
+        ``plaus_dy_rel_wide`` replaces ``plaus_dy_rel`` for ``plaus_settle`` calls after a command
+        beyond ``plaus_span_V`` [V rel. neutral] (``valve.fit_voltage_span_V``: the valve fit, and
+        the prediction, are poor beyond it); ``plaus_settle = 2 + ceil(2 tau / TS)``, the delay,
+        the sample and the lag (``res_wide`` counts down from it).
     """
 
     name: str
@@ -165,6 +167,8 @@ class ControllerSpec:
     plaus_dy_rel: float = 0.0
     plaus_pos_thr: float = 0.0
     plaus_lag: float = 0.0
+    plaus_wait: int = 1
+    plaus_dy_rel_wide: float = 0.0
     plaus_span_V: float = 0.0
     plaus_settle: int = 0
 
@@ -231,7 +235,9 @@ class ControllerSpec:
                             if self.gpc_t else {})},
             "plausibility": {"samples": self.plaus_samples, "dy_threshold": self.plaus_dy_abs,
                              "dy_relative": self.plaus_dy_rel, "position_threshold_m": self.plaus_pos_thr,
-                             "lag": self.plaus_lag, "span_V": self.plaus_span_V, "settle_calls": self.plaus_settle,
+                             "lag": self.plaus_lag, "wait_calls": self.plaus_wait,
+                             "dy_relative_beyond_fit": self.plaus_dy_rel_wide, "fit_span_V": self.plaus_span_V,
+                             "beyond_fit_calls": self.plaus_settle,
                              "residual": "r = y(k) - y(k-1) - TS z(k); fault when |r| > dy_threshold + dy_relative TS |z| "
                                          "for samples calls in a row; z+ = lag z + (1 - lag) u_eff(k-1)"},
             "friction_feedforward": {"force": self.ff_force, "gain": self.ff_gain,
@@ -250,6 +256,13 @@ def _spool_tau(cfg: Config) -> float:
 def _spool_lag(cfg: Config, ts: float) -> float:
     """exp(-ts / tau): the pole at ``ts`` [s] of a first-order lag with the spool's time constant."""
     return math.exp(-ts / _spool_tau(cfg))
+
+
+def _velocity_wait(vel_a: float) -> int:
+    """Calls after which a kick of the velocity filter ``v(k) = vel_a v(k-1) + ...`` has decayed
+    below 5 %: the smallest n >= 2 with ``|vel_a| ** n < 0.05``."""
+    a = abs(vel_a)
+    return 2 if a < 0.05 ** 0.5 else math.ceil(math.log(0.05) / math.log(a) + 1e-12)
 
 
 def law_digest(plant: Any) -> str:
@@ -356,7 +369,9 @@ def controller_spec(cfg: Config, plant: Any, synthesis: Any) -> ControllerSpec:
         plaus_samples=int(cg.plausibility_samples), plaus_dy_abs=float(cg.plausibility_dy_threshold),
         plaus_dy_rel=float(cg.plausibility_dy_relative),
         plaus_pos_thr=float(cg.plausibility_position_threshold * s_per_load), plaus_lag=_spool_lag(cfg, Tsi),
-        plaus_span_V=float(cfg.valve.fit_voltage_span_V), plaus_settle=2 + math.ceil(2.0 * _spool_tau(cfg) / Tsi),
+        plaus_wait=_velocity_wait((2 - wc * Tsi) / (2 + wc * Tsi)),
+        plaus_dy_rel_wide=float(cg.plausibility_dy_relative_beyond_fit), plaus_span_V=float(cfg.valve.fit_voltage_span_V),
+        plaus_settle=2 + math.ceil(2.0 * _spool_tau(cfg) / Tsi),
     )
     for field_name in ("hinf_bd", "hinf_cd", "gpc_ke", "gpc_c_dy", "gpc_r", "gpc_t"):
         _check_finite(field_name, getattr(spec, field_name))

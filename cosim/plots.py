@@ -87,3 +87,38 @@ def plot_load_sweep(sweep: dict, path: str | Path, title: str | None = None) -> 
     fig.savefig(path, dpi=90)
     plt.close(fig)
     return path
+
+
+def plot_fault(runs: Sequence, free: Sequence, window: tuple[float, float], path: str | Path,
+               title: str | None = None) -> Path:
+    """One fault, controllers side by side: per column (one per run of ``runs``) the arm angle with
+    the fault-free run of the same controller (``free``, same order) dashed, and the valve command;
+    the fault's window ``(start_s, end_s)`` [s] shaded, the time axis around it. Writes ``path``."""
+    path = Path(path)
+    t0, t1 = window
+    fig, axes = plt.subplots(2, len(runs), figsize=(6 * len(runs), 5.5), sharex=True, squeeze=False,
+                             gridspec_kw={"height_ratios": [1.6, 1]})
+    for j, (run, base) in enumerate(zip(runs, free)):
+        r, b, c = run.result, base.result, COLORS.get(run.controller, None)
+        sel = (r.t >= t0 - 0.2) & (r.t <= t1 + 0.6)
+        ax1, ax2 = axes[0, j], axes[1, j]
+        ax1.plot(r.t[sel], r.reference[sel] * RAD2DEG, color="k", lw=0.8, ls=":", label="reference")
+        ax1.plot(b.t[sel], b.theta[sel] * RAD2DEG, color="0.5", lw=1.0, ls="--", label="fault-free")
+        ax1.plot(r.t[sel], r.theta[sel] * RAD2DEG, color=c, lw=1.3, label=f"{run.controller}, with the fault")
+        ax2.plot(r.t[sel], r.volts[sel], color=c, lw=0.9, label="command (NaN: not drawn)")
+        ax2.plot(r.t[sel], r.volts_applied[sel], color="0.3", lw=0.6, alpha=0.7, label="applied by the DAC")
+        for ax in (ax1, ax2):
+            ax.axvspan(t0, t1, color="tab:orange", alpha=0.2, lw=0)
+            ax.grid(True, alpha=0.3)
+        ax1.set_title(f"{run.controller} ({run.controller_impl})", fontsize=10)
+        ax1.set_ylabel("arm angle [deg]")
+        ax2.set_ylabel("valve [V]")
+        ax2.set_xlabel("time [s]")
+        ax1.legend(loc="best", fontsize=7)
+        ax2.legend(loc="best", fontsize=7)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+    return path

@@ -147,12 +147,14 @@ def _provenance(cfgs: Sequence[Config]) -> str:
     return f"<p class='prov'>pneucascade {html.escape(__version__)}; {hashes}; written {when}.</p>"
 
 
-def write_report(cfgs: Sequence[Config], out: Path, robustness_samples: int = 0, with_load_sweep: bool = True) -> Path:
+def write_report(cfgs: Sequence[Config], out: Path, robustness_samples: int = 0, with_load_sweep: bool = True,
+                 with_faults: bool = True) -> Path:
     """Run everything and write ``out/index.html`` with its PNGs; returns the index path.
 
     ``robustness_samples`` > 0 adds, per config, the Monte-Carlo robustness study of
     :mod:`cosim.robustness` with its histogram. ``with_load_sweep`` adds, per config, the pulse with
-    0 to 5 kg at the tip, told and untold (:func:`load_sweep_section`).
+    0 to 5 kg at the tip, told and untold (:func:`load_sweep_section`). ``with_faults`` writes the
+    fault page ``out/faults.html`` (:mod:`cosim.fault_page`) and links it from the index.
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -167,6 +169,12 @@ def write_report(cfgs: Sequence[Config], out: Path, robustness_samples: int = 0,
              "quantisation, pressure noise, DAC quantisation and a one-sample computation delay (docs/cosim.md). "
              "The cascade is the generated C controller itself; the sliding-mode and PID baselines run in "
              "Python.</p>", _provenance(cfgs)]
+    if with_faults:
+        from .fault_page import write_fault_page
+
+        fault_page = write_fault_page(cfgs, out, parts[0] + parts[1])
+        parts.append(f"<p><a href='{fault_page.name}'>Faults in the loop</a>: every fault kind of "
+                     "<code>simulate --fault</code>, cascade and sliding mode side by side.</p>")
     for cfg in cfgs:
         parts.append(f"<h2>{html.escape(cfg.name)}</h2><p>{html.escape(cfg.description)}</p>")
         parts.append("<h3>Synthesis summary</h3>")

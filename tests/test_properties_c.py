@@ -18,7 +18,7 @@ Properties of every call (docs: generated NAME.h, status flags):
   * recovery: after the sequence, valid samples are accepted (no BAD_INPUT), and every output
     equals bit for bit that of a second controller that received only the accepted calls.
 The model-based plausibility check (issue 16, SENSOR_FAULT) is suspended in these two controllers
-(``res_skip`` held above RES_SETTLE before every call: random sequences are physically implausible
+(``res_skip`` held at RES_WAIT or above before every call: random sequences are physically implausible
 and would latch it within K calls) and "the state" is NAME_t up to the check's own bookkeeping
 (``res_*``, the last fields). A third instance, ``live``, runs every sequence with the check active:
 its voltage is always finite and in range, and SENSOR_FAULT gives the neutral voltage.
@@ -120,7 +120,7 @@ def state_bytes(ctl) -> bytes:
 
 
 def suspend_check(*ctls) -> None:
-    """Hold the plausibility check off for the next call (res_skip above RES_SETTLE)."""
+    """Hold the plausibility check off for the next call (res_skip at RES_WAIT or above)."""
     for c in ctls:
         c.state.res_skip = 0xFFFFFFFF
 

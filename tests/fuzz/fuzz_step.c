@@ -36,7 +36,7 @@
  * calls that were not BAD_INPUT, its phase advanced for each rejected one (the garbage left no
  * trace but the time it took).
  * The model-based plausibility check (issue 16, SENSOR_FAULT) is held off in c and shadow (res_skip
- * above RES_SETTLE before every call: fuzzed sequences are physically implausible and would latch
+ * at RES_WAIT or above before every call: fuzzed sequences are physically implausible and would latch
  * it) and "the state" is ctl_t up to the check's bookkeeping (res_y and after, the last fields).
  * A third instance, live, gets every call with the check active (ASan/UBSan see its code):
  *   P8 its valve_voltage is finite and within range, and SENSOR_FAULT gives the neutral voltage.
