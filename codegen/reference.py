@@ -113,10 +113,11 @@ class ReferenceController:
         sp = self.spec
         if self.res_skip >= sp.plaus_wait:
             return 0
-        r = (y - self.res_y) - sp.step_period_s * self.res_z
-        rel_ts = (sp.plaus_dy_rel_wide if self.res_wide != 0 else sp.plaus_dy_rel) * sp.step_period_s
-        lim = sp.plaus_dy_abs + rel_ts * abs(self.res_z)
-        bad = not abs(r) <= lim
+        bad = False
+        if self.res_wide == 0:   # no command beyond the fit's span acts: the model predicts
+            r = (y - self.res_y) - sp.step_period_s * self.res_z
+            lim = sp.plaus_dy_abs + sp.plaus_dy_rel * sp.step_period_s * abs(self.res_z)
+            bad = not abs(r) <= lim
         bad_pos = False
         if self.res_skip == 0:
             ds = (s - self.res_s) - self.velocity * sp.step_period_s

@@ -112,10 +112,10 @@ class ControllerSpec:
         check waits: the y check for one accepted call (y_last is stale), the position check for
         ``plaus_wait`` accepted calls, until a kick of the velocity estimate by a stale position
         has decayed below 5 % (``vel_a ** plaus_wait < 0.05``; ``res_skip`` counts down from it).
-        ``plaus_dy_rel_wide`` replaces ``plaus_dy_rel`` for ``plaus_settle`` calls after a command
-        beyond ``plaus_span_V`` [V rel. neutral] (``valve.fit_voltage_span_V``: the valve fit, and
-        the prediction, are poor beyond it); ``plaus_settle = 2 + ceil(2 tau / TS)``, the delay,
-        the sample and the lag (``res_wide`` counts down from it).
+        For ``plaus_settle`` calls after a command beyond ``plaus_span_V`` [V rel. neutral]
+        (``valve.fit_voltage_span_V``: beyond it the valve fit extrapolates and the prediction is
+        meaningless) the y check pauses; ``plaus_settle = 2 + ceil(2 tau / TS)``, the delay, the
+        sample and the lag (``res_wide`` counts down from it). The position check goes on.
     """
 
     name: str
@@ -168,7 +168,6 @@ class ControllerSpec:
     plaus_pos_thr: float = 0.0
     plaus_lag: float = 0.0
     plaus_wait: int = 1
-    plaus_dy_rel_wide: float = 0.0
     plaus_span_V: float = 0.0
     plaus_settle: int = 0
 
@@ -236,8 +235,7 @@ class ControllerSpec:
             "plausibility": {"samples": self.plaus_samples, "dy_threshold": self.plaus_dy_abs,
                              "dy_relative": self.plaus_dy_rel, "position_threshold_m": self.plaus_pos_thr,
                              "lag": self.plaus_lag, "wait_calls": self.plaus_wait,
-                             "dy_relative_beyond_fit": self.plaus_dy_rel_wide, "fit_span_V": self.plaus_span_V,
-                             "beyond_fit_calls": self.plaus_settle,
+                             "fit_span_V": self.plaus_span_V, "beyond_fit_pause_calls": self.plaus_settle,
                              "residual": "r = y(k) - y(k-1) - TS z(k); fault when |r| > dy_threshold + dy_relative TS |z| "
                                          "for samples calls in a row; z+ = lag z + (1 - lag) u_eff(k-1)"},
             "friction_feedforward": {"force": self.ff_force, "gain": self.ff_gain,
@@ -370,7 +368,7 @@ def controller_spec(cfg: Config, plant: Any, synthesis: Any) -> ControllerSpec:
         plaus_dy_rel=float(cg.plausibility_dy_relative),
         plaus_pos_thr=float(cg.plausibility_position_threshold * s_per_load), plaus_lag=_spool_lag(cfg, Tsi),
         plaus_wait=_velocity_wait((2 - wc * Tsi) / (2 + wc * Tsi)),
-        plaus_dy_rel_wide=float(cg.plausibility_dy_relative_beyond_fit), plaus_span_V=float(cfg.valve.fit_voltage_span_V),
+        plaus_span_V=float(cfg.valve.fit_voltage_span_V),
         plaus_settle=2 + math.ceil(2.0 * _spool_tau(cfg) / Tsi),
     )
     for field_name in ("hinf_bd", "hinf_cd", "gpc_ke", "gpc_c_dy", "gpc_r", "gpc_t"):

@@ -373,9 +373,6 @@ class Codegen:
         "absolute part of the y-residual threshold, in y units (Pa for the pressure difference, N for the force)")))
     plausibility_dy_relative: float = field(default=1.0, metadata=nonnegative(doc=(
         "relative part of the y-residual threshold, a fraction of the predicted change TS |z|")))
-    plausibility_dy_relative_beyond_fit: float = field(default=3.0, metadata=nonnegative(doc=(
-        "the relative part while a command beyond valve.fit_voltage_span_V acts (the fit, and so the "
-        "prediction, is poor there)")))
     plausibility_position_threshold: float = field(default=1.0e-2, metadata=positive(doc=(
         "|s(k) - s(k-1) - v TS| above it [rad for an arm, m for a linear axis, load units] rejects the sample")))
 

@@ -113,8 +113,8 @@ def test_an_implausible_pressure_change_latches_after_k_calls_until_reset(rig):
     cfg, spec, _, _, rec = rig
     n = len(rec["position"])
     k_cfg = cfg.codegen.plausibility_samples
-    # a drift of 25x the absolute threshold per call (in Pa of p1; y = p1 - p2 or A1 p1 - A2 p2)
-    per_call = 25 * cfg.codegen.plausibility_dy_threshold / (1.0 if spec.y_c1 == 1.0 else spec.y_c1)
+    # a drift of 2.5x the absolute threshold per call (in Pa of p1; y = p1 - p2 or A1 p1 - A2 p2)
+    per_call = 2.5 * cfg.codegen.plausibility_dy_threshold / (1.0 if spec.y_c1 == 1.0 else spec.y_c1)
     drift = np.where(np.arange(n) >= QUIET, (np.arange(n) - QUIET + 1) * per_call, 0.0)
     drift = np.minimum(drift, 6.0e5)      # stays in range: p1 + 6 bar is below pressure_max_Pa (15 bar)
     runs = _drive(rig, p1_add=drift)

@@ -1,7 +1,7 @@
 /*
  * paper_published_fl.c - the feedback-linearization law of config "paper_published", emitted by the CasADi
  * 3.8.2 CodeGenerator (SX, no with_mem, so no heap) and wrapped by pneucascade 0.1.0
- * (config sha256 acd66c4270e275e549e42b7ff4963dd9ef3c46cfd38d6654bb5d746f953c5c20). Do not edit.
+ * (config sha256 455d65870008790e842fe4897a498e9945a4f58517d90cd3318ad374e77a8be2). Do not edit.
  *
  * Every floating literal CasADi wrote is cast to casadi_real (= paper_published_real_t) by
  * pneucascade (codegen/casadi_law.py): a compile-time conversion, so a float build computes in
