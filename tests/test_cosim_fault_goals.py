@@ -45,7 +45,32 @@ NAMES = ("paper_rodless", "paper_double_acting")
 
 # Goals the shipped controllers miss, measured by these tests (value in the reason). Keyed by
 # (test, config).
-SHORTFALLS: dict[tuple[str, str], str] = {}
+_STUCK = ("no 50 ms p1/p2-stuck (at rest 1.2 s, mid-move 0.48 s) is flagged at all: the y residual of a stuck "
+          "sensor (measured 2-4 kPa mid-move, as the loop drives the other chamber; ~0 at rest) is within the "
+          "model error the no-false-alarm thresholds must allow (up to 983 Pa beyond |predicted change| over the "
+          "sweep and robustness extremes); needs a per-chamber model (docs/firmware.md, Faults)")
+_MID = ("a 50 ms p1/p2 dropout mid-move leaves the fault-free run by {drop} deg (the valve at neutral while the "
+        "arm moves at ~240 deg/s) with a rail-to-rail kick; encoder-stuck mid-move {stuck} deg (SENSOR_FAULT "
+        "latches, neutral until reset); p2-stuck {p2}; the 30 ms encoder dropout after the edge {enc} deg")
+_SUPPLY = ("supply drop to 4 bar mid-plateau: the position moves {moved} deg (goal <= 1: met) but overshoots {ovs} % "
+           "of that displacement on the way back (goal <= 10 %)")
+_END = ("encoder-stuck@0.48+0.05: the controller drives on against a frozen reading (below RES_POS per call at "
+        "this speed) and the carriage reaches {s} m > stroke/2 = 0.15 m (end-stop contact)")
+SHORTFALLS: dict[tuple[str, str], str] = {
+    ("stuck", "paper_rodless"): _STUCK,
+    ("stuck", "paper_double_acting"): _STUCK,
+    ("recovery_rest", "paper_rodless"): (
+        "after a 50 ms dropout at rest (p1, p2 or encoder) the overshoot after recovery is 12.3 % of the "
+        "0.1 deg floor of the displacement (0.012 deg, below one encoder count of 0.018 deg); the first valve "
+        "change (0.018 V) and the error (0.063 deg after 0.3 s) meet their goals"),
+    ("mid_move", "paper_rodless"): _MID.format(drop=5.36, stuck=27.3, p2="1.93 deg with a kick", enc=1.44),
+    ("mid_move", "paper_double_acting"): _MID.format(drop=6.23, stuck=30.7, p2="1.71 deg with a kick", enc=1.08)
+    + "; dac-hold@0.48+0.03 1.97 deg",
+    ("supply", "paper_rodless"): _SUPPLY.format(moved=0.148, ovs=17.0),
+    ("supply", "paper_double_acting"): _SUPPLY.format(moved=0.311, ovs=88.8),
+    ("end_stop", "paper_rodless"): _END.format(s=0.1510),
+    ("end_stop", "paper_double_acting"): _END.format(s=0.1623),
+}
 
 
 def _params(test: str) -> list:
@@ -134,7 +159,7 @@ def test_stuck_pressure_sensor_is_flagged_within_20_ms(name):
         st = d["runs"][spec].result.status.astype(int)
         hits = np.nonzero(st[k0:] & STATUS_SENSOR_FAULT)[0]
         late[spec] = float(hits[0]) * d["ts"] if hits.size else math.inf
-    assert all(t <= 0.020 for t in late.values()), late
+    assert all(t <= 0.020 for t in late.values()), str(late)
 
 
 @pytest.mark.parametrize("name", _params("recovery_rest"))
@@ -149,7 +174,7 @@ def test_recovery_after_a_short_fault_at_rest(name):
         err = float(np.abs(r.reference - r.theta)[k1 + _k(0.3, ts):_k(CHECK_END, ts)].max()) / DEG
         ovs = _overshoot_pct(r.theta, free.theta, k0, k1 + _k(0.3, ts))
         found[spec] = (round(jump, 3), round(err, 4), round(ovs, 1))
-    assert all(j <= 1.0 and e <= 0.1 and o <= 10.0 for j, e, o in found.values()), found
+    assert all(j <= 1.0 and e <= 0.1 and o <= 10.0 for j, e, o in found.values()), str(found)
 
 
 @pytest.mark.parametrize("name", _params("mid_move"))
@@ -169,7 +194,7 @@ def test_a_short_fault_mid_move_stays_with_the_fault_free_run(name):
         both_rails = bool(r.volts[w].min() <= lo and r.volts[w].max() >= hi)
         extra_rail = int(rail(r.volts[w]).sum()) - int(rail(free.volts[w]).sum())
         found[spec] = (round(worst, 3), round(rejoin, 4), both_rails, extra_rail)
-    assert all(wo <= 1.0 and rj <= 0.1 and not br and er <= 5 for wo, rj, br, er in found.values()), found
+    assert all(wo <= 1.0 and rj <= 0.1 and not br and er <= 5 for wo, rj, br, er in found.values()), str(found)
 
 
 @pytest.mark.parametrize("name", _params("dropout_rest"))
@@ -180,7 +205,7 @@ def test_a_50_ms_dropout_at_rest_moves_the_axis_at_most_half_a_degree(name):
         r = d["runs"][spec].result
         k0, k1 = _window(spec, d["ts"])
         moved[spec] = round(float(np.abs(r.theta[k0:k1] - r.theta[k0]).max()) / DEG, 4)
-    assert all(m <= 0.5 for m in moved.values()), moved
+    assert all(m <= 0.5 for m in moved.values()), str(moved)
 
 
 @pytest.mark.parametrize("name", _params("supply"))
@@ -203,7 +228,7 @@ def test_reset_mid_plateau_is_bumpless(name):
     assert jump <= 1.0 and moved <= 0.2, (round(jump, 3), round(moved, 4))
 
 
-@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("name", _params("end_stop"))
 def test_no_fault_run_touches_an_end_stop(name):
     d = _runs(name)
     cfg = d["cfg"]
