@@ -104,6 +104,20 @@ def test_report_renders_every_scenario_controller_and_figure(tmp_path):
     assert len(sweep) == 4 and all(len(r) == 2 + 6 for r in sweep)      # payloads 0, 1, ..., 5 kg
     assert "Load sweep" in page
 
+    # issue 16: the fault page, linked from the index: one figure per fault kind (cosim/faults.py),
+    # each a PNG, with cascade and sliding mode side by side and the status flags the cascade raised
+    from pneucascade.cosim.faults import KINDS
+
+    assert "href='faults.html'" in page
+    faults = (out / "faults.html").read_text()
+    fp = _Collect()
+    fp.feed(faults)
+    assert sorted(fp.images) == sorted(f"paper_rodless_fault_{k}.png" for k in KINDS)
+    for src in fp.images:
+        assert (out / src).read_bytes()[:8] == PNG_MAGIC, src
+    assert faults.count("<b>cascade</b>") == len(KINDS) and faults.count("<b>sliding-mode</b>") == len(KINDS)
+    assert "BAD_INPUT" in faults and "SENSOR_FAULT" in faults     # the dropouts and the glitch
+
 
 def test_report_and_plot_targets_that_cannot_be_written_are_one_line_errors(tmp_path):
     target = tmp_path / "a_file"
