@@ -19,9 +19,9 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from ..config import Config
-from ..errors import ConfigError, ToolMissingError
-from ..jsonsafe import json_safe
+from pneucascade.config import Config
+from pneucascade.errors import ConfigError, ToolMissingError
+from pneucascade.jsonsafe import json_safe
 from . import build
 from .casadi_law import casadi_sources
 from .render import render
@@ -44,7 +44,8 @@ def template_context(spec: ControllerSpec, hinf_method: str) -> dict[str, Any]:
                n_payload=len(spec.payload_grid_kg), ts_us=spec.ts_us, flush_tiny=FLUSH_TINY,
                hinf_method=hinf_method, vel_ss=spec.vel_ss, gpc_inv_t1=spec.gpc_inv_t1,
                sync_position=SYNC_POSITION, sync_ref=SYNC_REF, sync_gap=SYNC_GAP, status_gpc_ran=STATUS_GPC_RAN,
-               gpc_interp_max=GPC_INTERP_MAX)
+               gpc_interp_max=GPC_INTERP_MAX, gpc_ref_min=spec.gpc_ref_range[0],
+               gpc_ref_max=spec.gpc_ref_range[1], valve_sum_exact=spec.valve_sum_exact)
     return ctx
 
 
@@ -273,11 +274,11 @@ def generate(cfg: Config, out_dir: Path, *, plant: Any = None, synthesis: Any = 
     """
     check_out_dir(out_dir)  # refuse a folder of someone else's files before any work
     if plant is None:
-        from ..model import build_plant
+        from pneucascade.model import build_plant
 
         plant = build_plant(cfg)
     if synthesis is None:
-        from ..synthesis.pipeline import synthesize
+        from pneucascade.synthesis.pipeline import synthesize
 
         synthesis = synthesize(cfg)
     spec = controller_spec(cfg, plant, synthesis)
