@@ -107,32 +107,32 @@ class ReferenceController:
         # plausibility (NAME_plausibility*): last accepted y and s, the predicted dy/dt z and the
         # achieved u_aux of the last call q, the run of implausible calls, the waits, the latch
         self.res_y = self.res_s = self.res_z = self.res_q = 0.0
-        self.res_count, self.res_skip, self.res_wide, self.res_latched = 0, sp.plaus_wait, 0, False
+        self.res_count, self.res_skip, self.res_wide, self.res_latched = 0, sp.plausibility.plaus_wait, 0, False
 
     def _skip_plausibility(self) -> None:
         """NAME_plausibility_advance of a call at neutral (BAD_INPUT, rejected or latched)."""
         sp = self.spec
-        self.res_z = flush(sp.plaus_lag * self.res_z + (1.0 - sp.plaus_lag) * self.res_q)
-        self.res_q, self.res_skip = 0.0, sp.plaus_wait
+        self.res_z = flush(sp.plausibility.plaus_lag * self.res_z + (1.0 - sp.plausibility.plaus_lag) * self.res_q)
+        self.res_q, self.res_skip = 0.0, sp.plausibility.plaus_wait
 
     def _plausibility(self, s: float, y: float) -> int:
         """NAME_plausibility: 0 plausible or unchecked, 1 a position step (reject this call),
         2 the K-th implausible call in a row (latched)."""
         sp = self.spec
-        if self.res_skip >= sp.plaus_wait:
+        if self.res_skip >= sp.plausibility.plaus_wait:
             return 0
         bad = False
         if self.res_wide == 0:   # no command beyond the fit's span acts: the model predicts
             r = (y - self.res_y) - sp.step_period_s * self.res_z
-            lim = sp.plaus_dy_abs + sp.plaus_dy_rel * sp.step_period_s * abs(self.res_z)
+            lim = sp.plausibility.plaus_dy_abs + sp.plausibility.plaus_dy_rel * sp.step_period_s * abs(self.res_z)
             bad = not abs(r) <= lim
         bad_pos = False
         if self.res_skip == 0:
             ds = (s - self.res_s) - self.velocity * sp.step_period_s
-            bad_pos = not abs(ds) <= sp.plaus_pos_thr
+            bad_pos = not abs(ds) <= sp.plausibility.plaus_pos_thr
             bad = bad or bad_pos
         self.res_count = self.res_count + 1 if bad else 0
-        if self.res_count >= sp.plaus_samples:
+        if self.res_count >= sp.plausibility.plaus_samples:
             self.res_latched = True
             return 2
         return 1 if bad_pos else 0
@@ -149,7 +149,7 @@ class ReferenceController:
 
     def _bad(self, ref: Any, status: int = STATUS_BAD_INPUT) -> StepOutput:
         sp = self.spec
-        if sp.plaus_samples > 0:
+        if sp.plausibility.plaus_samples > 0:
             self._skip_plausibility()
         # NAME_miss: the gap counts, for the resync of the first plausible sample
         self.sync |= SYNC_GAP
@@ -237,7 +237,7 @@ class ReferenceController:
             return self._bad(ref)
         s = sp.s_per_load * theta
         y = p1 - p2 if sp.linearized_output == "pressure_difference" else sp.y_c1 * p1 - sp.y_c2 * p2
-        if sp.plaus_samples > 0 and self._plausibility(s, y) != 0:
+        if sp.plausibility.plaus_samples > 0 and self._plausibility(s, y) != 0:
             return self._bad(ref, STATUS_SENSOR_FAULT)
         ff = self._feedforward(ref)
         if self.sync:
@@ -308,14 +308,14 @@ class ReferenceController:
             u_sat = u
         if saturation:
             status |= STATUS_SATURATED
-        if sp.plaus_samples > 0:
+        if sp.plausibility.plaus_samples > 0:
             # the dy/dt the sent command achieves in the model: f1 + f2 u_sat (0 at neutral: SINGULAR)
-            self.res_z = flush(sp.plaus_lag * self.res_z + (1.0 - sp.plaus_lag) * self.res_q)
+            self.res_z = flush(sp.plausibility.plaus_lag * self.res_z + (1.0 - sp.plausibility.plaus_lag) * self.res_q)
             self.res_q = 0.0 if status & STATUS_SINGULAR else (u_aux_in - f2 * u) + f2 * u_sat
             if self.res_skip != 0:
                 self.res_skip -= 1
-            if not -sp.plaus_span_V <= u_sat <= sp.plaus_span_V:   # beyond the fit
-                self.res_wide = sp.plaus_settle
+            if not -sp.plausibility.plaus_span_V <= u_sat <= sp.plausibility.plaus_span_V:   # beyond the fit
+                self.res_wide = sp.plausibility.plaus_settle
             elif self.res_wide != 0:
                 self.res_wide -= 1
             self.res_s, self.res_y = s, y

@@ -20,13 +20,14 @@ from pneucascade import __version__
 from pneucascade.config import Config, config_hash
 from pneucascade.errors import ConfigError
 
+from .plausibility import STATUS_SENSOR_FAULT, Plausibility, plausibility, plausibility_json  # noqa: F401
+
 # Bit flags of NAME_out_t.status, shared by the templates and the reference.
 STATUS_SATURATED = 1
 STATUS_BAD_INPUT = 2
 STATUS_SINGULAR = 4
 STATUS_REF_LIMITED = 8
 STATUS_GPC_RAN = 16
-STATUS_SENSOR_FAULT = 32
 
 # Bits of NAME_t.sync (what the next plausible sample must re-synchronise, issue 18 item 2).
 SYNC_POSITION = 1   # s_prev, theta_prev hold no measurement (init, reset with a bad position)
@@ -113,22 +114,6 @@ class ControllerSpec:
         added to the inner reference: ``ff_force`` is the Coulomb estimate in y units, ``ff_gain``
         [1/load unit] turns the reference increment into the reference velocity over the ramp
         velocity. ``ff_force = 0`` disables it.
-    plaus_samples, plaus_dy_abs, plaus_dy_rel, plaus_pos_thr, plaus_lag:
-        The model-based plausibility check (``codegen.plausibility_*``, docs/firmware.md "Faults"):
-        K consecutive samples with ``|r| > plaus_dy_abs + plaus_dy_rel * TS |z|`` latch
-        SENSOR_FAULT, ``r = y(k) - y(k-1) - TS z``, z [y unit/s] the predicted dy/dt: the
-        achieved u_aux of the call before the last one, lagged by ``z+ = plaus_lag z + (1 -
-        plaus_lag) u_eff`` (the spool, ``plaus_lag = exp(-TS / tau)``, tau = 2 zeta / wn of the
-        valve's second-order spool or 1 / wc of a first-order one). ``plaus_pos_thr`` [m]: a
-        position step ``|s(k) - s(k-1) - v TS|`` beyond it rejects the sample. K = 0: off.
-        ``plaus_wait``: after init/reset or a call at neutral (BAD_INPUT, rejected, latched) the
-        check waits: the y check for one accepted call (y_last is stale), the position check for
-        ``plaus_wait`` accepted calls, until a kick of the velocity estimate by a stale position
-        has decayed below 5 % (``vel_a ** plaus_wait < 0.05``; ``res_skip`` counts down from it).
-        For ``plaus_settle`` calls after a command beyond ``plaus_span_V`` [V rel. neutral]
-        (``valve.fit_voltage_span_V``: beyond it the valve fit extrapolates and the prediction is
-        meaningless) the y check pauses; ``plaus_settle = 2 + ceil(2 tau / TS)``, the delay, the
-        sample and the lag (``res_wide`` counts down from it). The position check goes on.
     """
 
     name: str
@@ -175,14 +160,7 @@ class ControllerSpec:
     ff_force: float
     ff_gain: float
     ref_limit: float
-    plaus_samples: int = 0
-    plaus_dy_abs: float = 0.0
-    plaus_dy_rel: float = 0.0
-    plaus_pos_thr: float = 0.0
-    plaus_lag: float = 0.0
-    plaus_wait: int = 1
-    plaus_span_V: float = 0.0
-    plaus_settle: int = 0
+    plausibility: Plausibility = Plausibility()   # the SENSOR_FAULT check's numbers (codegen/plausibility.py)
 
     @property
     def ts_us(self) -> int:
@@ -281,35 +259,10 @@ class ControllerSpec:
                          **({"t": list(self.gpc_t), "n_dtheta": self.n_dtheta, "n_ddp": self.n_ddp,
                              "filter": "dtheta_f = dtheta / T, ddp_f = ddp / T, T = 1 + t[0] z^-1 + ..."}
                             if self.gpc_t else {})},
-            "plausibility": {"samples": self.plaus_samples, "dy_threshold": self.plaus_dy_abs,
-                             "dy_relative": self.plaus_dy_rel, "position_threshold_m": self.plaus_pos_thr,
-                             "lag": self.plaus_lag, "wait_calls": self.plaus_wait,
-                             "fit_span_V": self.plaus_span_V, "beyond_fit_pause_calls": self.plaus_settle,
-                             "residual": "r = y(k) - y(k-1) - TS z(k); fault when |r| > dy_threshold + dy_relative TS |z| "
-                                         "for samples calls in a row; z+ = lag z + (1 - lag) u_eff(k-1)"},
+            "plausibility": plausibility_json(self.plausibility),
             "friction_feedforward": {"force": self.ff_force, "gain": self.ff_gain,
                                      "law": "ff = force * clip(gain * (ref[1] - ref[0]), -1, 1), e = y - (dp_ref + ff)"},
         }
-
-
-def _spool_tau(cfg: Config) -> float:
-    """The spool's time constant tau [s]: 2 zeta / wn for a second-order spool (its group delay at
-    low frequency), 1 / wc for a first-order one."""
-    v = cfg.valve
-    wn = 2 * math.pi * v.spool_bandwidth_Hz
-    return 2 * v.spool_damping_ratio / wn if v.spool_model == "second_order" else 1.0 / wn
-
-
-def _spool_lag(cfg: Config, ts: float) -> float:
-    """exp(-ts / tau): the pole at ``ts`` [s] of a first-order lag with the spool's time constant."""
-    return math.exp(-ts / _spool_tau(cfg))
-
-
-def _velocity_wait(vel_a: float) -> int:
-    """Calls after which a kick of the velocity filter ``v(k) = vel_a v(k-1) + ...`` has decayed
-    below 5 %: the smallest n >= 2 with ``|vel_a| ** n < 0.05``."""
-    a = abs(vel_a)
-    return 2 if a < 0.05 ** 0.5 else math.ceil(math.log(0.05) / math.log(a) + 1e-12)
 
 
 def _sum_within(a: float, b: float, bound: float, side: int) -> bool:
@@ -425,12 +378,7 @@ def controller_spec(cfg: Config, plant: Any, synthesis: Any) -> ControllerSpec:
         preview_limit=float(max(np.sum(np.abs(row)) for row in ke_rows) * 2 * pos_lim),
         ff_force=float(ff_force), ff_gain=float(ff_gain),
         ref_limit=float((1.0 - cg.reference_margin) * plant.stroke_m / 2 / s_per_load),
-        plaus_samples=int(cg.plausibility_samples), plaus_dy_abs=float(cg.plausibility_dy_threshold),
-        plaus_dy_rel=float(cg.plausibility_dy_relative),
-        plaus_pos_thr=float(cg.plausibility_position_threshold * s_per_load), plaus_lag=_spool_lag(cfg, Tsi),
-        plaus_wait=_velocity_wait((2 - wc * Tsi) / (2 + wc * Tsi)),
-        plaus_span_V=float(cfg.valve.fit_voltage_span_V),
-        plaus_settle=2 + math.ceil(2.0 * _spool_tau(cfg) / Tsi),
+        plausibility=plausibility(cfg, s_per_load, Tsi, (2 - wc * Tsi) / (2 + wc * Tsi)),
     )
     for field_name in ("hinf_bd", "hinf_cd", "gpc_ke", "gpc_c_dy", "gpc_r", "gpc_t"):
         _check_finite(field_name, getattr(spec, field_name))

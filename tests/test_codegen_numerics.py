@@ -281,7 +281,7 @@ def test_bad_input_keeps_state_and_output_neutral(rodless_double):
         assert c.state.gpc_skipped == fields["gpc_skipped"] + (1 if fields["phase"] == 0 else 0), bad
         # the plausibility check (issue 16) waits again after a gap; its bookkeeping (res_*, the
         # last fields) follows the valve at neutral and is left out of the comparison
-        assert c.state.res_skip == b.spec.plaus_wait, bad
+        assert c.state.res_skip == b.spec.plausibility.plaus_wait, bad
         for f, val in fields.items():   # every bad case on the same (GPC) call
             setattr(c.state, f, val)
         n = type(c.state).res_y.offset

@@ -171,10 +171,10 @@ def test_the_spool_lag_is_the_mean_delay_of_the_spool():
     t = np.linspace(0.0, 0.2, 200001)
     _, h = signal.impulse(([wn**2], [1.0, 2 * z * wn, wn**2]), T=t)
     tau = np.trapezoid(t * h, t) / np.trapezoid(h, t)
-    assert spec.plaus_lag == pytest.approx(math.exp(-spec.step_period_s / tau), rel=1e-6)
+    assert spec.plausibility.plaus_lag == pytest.approx(math.exp(-spec.step_period_s / tau), rel=1e-6)
     # the position check's wait: a velocity kick decays below 5 % (written out here from the filter)
     a = spec.vel_a
-    assert a ** spec.plaus_wait < 0.05 <= a ** (spec.plaus_wait - 1)
+    assert a ** spec.plausibility.plaus_wait < 0.05 <= a ** (spec.plausibility.plaus_wait - 1)
 
 
 @pytest.mark.parametrize("override, key", [

@@ -1,0 +1,85 @@
+"""The numbers of the model-based plausibility check of the generated C (issue 16, item 3;
+UNAME_STATUS_SENSOR_FAULT; docs/firmware.md "Faults"), as :class:`codegen.spec.ControllerSpec`
+holds them (its field ``plausibility``, a :class:`Plausibility`):
+
+plaus_samples, plaus_dy_abs, plaus_dy_rel, plaus_pos_thr, plaus_lag:
+    The model-based plausibility check (``codegen.plausibility_*``, docs/firmware.md "Faults"):
+    K consecutive samples with ``|r| > plaus_dy_abs + plaus_dy_rel * TS |z|`` latch
+    SENSOR_FAULT, ``r = y(k) - y(k-1) - TS z``, z [y unit/s] the predicted dy/dt: the
+    achieved u_aux of the call before the last one, lagged by ``z+ = plaus_lag z + (1 -
+    plaus_lag) u_eff`` (the spool, ``plaus_lag = exp(-TS / tau)``, tau = 2 zeta / wn of the
+    valve's second-order spool or 1 / wc of a first-order one). ``plaus_pos_thr`` [m]: a
+    position step ``|s(k) - s(k-1) - v TS|`` beyond it rejects the sample. K = 0: off.
+    ``plaus_wait``: after init/reset or a call at neutral (BAD_INPUT, rejected, latched) the
+    check waits: the y check for one accepted call (y_last is stale), the position check for
+    ``plaus_wait`` accepted calls, until a kick of the velocity estimate by a stale position
+    has decayed below 5 % (``vel_a ** plaus_wait < 0.05``; ``res_skip`` counts down from it).
+    For ``plaus_settle`` calls after a command beyond ``plaus_span_V`` [V rel. neutral]
+    (``valve.fit_voltage_span_V``: beyond it the valve fit extrapolates and the prediction is
+    meaningless) the y check pauses; ``plaus_settle = 2 + ceil(2 tau / TS)``, the delay, the
+    sample and the lag (``res_wide`` counts down from it). The position check goes on.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from pneucascade.config import Config
+
+STATUS_SENSOR_FAULT = 32   # bit of NAME_out_t.status (codegen/spec.py re-exports it with the others)
+
+def _spool_tau(cfg: Config) -> float:
+    """The spool's time constant tau [s]: 2 zeta / wn for a second-order spool (its group delay at
+    low frequency), 1 / wc for a first-order one."""
+    v = cfg.valve
+    wn = 2 * math.pi * v.spool_bandwidth_Hz
+    return 2 * v.spool_damping_ratio / wn if v.spool_model == "second_order" else 1.0 / wn
+
+
+def _spool_lag(cfg: Config, ts: float) -> float:
+    """exp(-ts / tau): the pole at ``ts`` [s] of a first-order lag with the spool's time constant."""
+    return math.exp(-ts / _spool_tau(cfg))
+
+
+def _velocity_wait(vel_a: float) -> int:
+    """Calls after which a kick of the velocity filter ``v(k) = vel_a v(k-1) + ...`` has decayed
+    below 5 %: the smallest n >= 2 with ``|vel_a| ** n < 0.05``."""
+    a = abs(vel_a)
+    return 2 if a < 0.05 ** 0.5 else math.ceil(math.log(0.05) / math.log(a) + 1e-12)
+
+
+@dataclass(frozen=True)
+class Plausibility:
+    """The check's numbers (module docstring); the defaults turn it off."""
+
+    plaus_samples: int = 0
+    plaus_dy_abs: float = 0.0
+    plaus_dy_rel: float = 0.0
+    plaus_pos_thr: float = 0.0
+    plaus_lag: float = 0.0
+    plaus_wait: int = 1
+    plaus_span_V: float = 0.0
+    plaus_settle: int = 0
+
+
+def plausibility(cfg: Config, s_per_load: float, ts: float, vel_a: float) -> Plausibility:
+    """The numbers for ``cfg``: ``s_per_load`` [m per load unit], ``ts`` [s] the call period,
+    ``vel_a`` the velocity filter's pole."""
+    cg = cfg.codegen
+    return Plausibility(plaus_samples=int(cg.plausibility_samples), plaus_dy_abs=float(cg.plausibility_dy_threshold),
+                plaus_dy_rel=float(cg.plausibility_dy_relative),
+                plaus_pos_thr=float(cg.plausibility_position_threshold * s_per_load), plaus_lag=_spool_lag(cfg, ts),
+                plaus_wait=_velocity_wait(vel_a), plaus_span_V=float(cfg.valve.fit_voltage_span_V),
+                plaus_settle=2 + math.ceil(2.0 * _spool_tau(cfg) / ts))
+
+
+def plausibility_json(spec: Plausibility) -> dict[str, Any]:
+    """The check's numbers for manifest.json."""
+    return {"samples": spec.plaus_samples, "dy_threshold": spec.plaus_dy_abs,
+            "dy_relative": spec.plaus_dy_rel, "position_threshold_m": spec.plaus_pos_thr,
+            "lag": spec.plaus_lag, "wait_calls": spec.plaus_wait,
+            "fit_span_V": spec.plaus_span_V, "beyond_fit_pause_calls": spec.plaus_settle,
+            "residual": "r = y(k) - y(k-1) - TS z(k); fault when |r| > dy_threshold + dy_relative TS |z| "
+                        "for samples calls in a row; z+ = lag z + (1 - lag) u_eff(k-1)"}
