@@ -60,16 +60,16 @@ SHORTFALLS: dict[tuple[str, str], str] = {
     ("stuck", "paper_rodless"): _STUCK,
     ("stuck", "paper_double_acting"): _STUCK,
     ("recovery_rest", "paper_rodless"): (
-        "after a 50 ms dropout at rest (p1, p2 or encoder) the overshoot after recovery is 12.3 % of the "
-        "0.1 deg floor of the displacement (0.012 deg, below one encoder count of 0.018 deg); the first valve "
+        "after a 50 ms dropout at rest (p1, p2 or encoder) the overshoot after recovery is 11.3 % of the "
+        "0.1 deg floor of the displacement (0.011 deg, below one encoder count of 0.018 deg); the first valve "
         "change (0.018 V) and the error (0.063 deg after 0.3 s) meet their goals"),
-    ("mid_move", "paper_rodless"): _MID.format(drop=5.36, stuck=27.3, p2="1.93 deg with a kick", enc=1.44),
+    ("mid_move", "paper_rodless"): _MID.format(drop=5.36, stuck=27.2, p2="1.93 deg with a kick", enc=1.44),
     ("mid_move", "paper_double_acting"): _MID.format(drop=6.23, stuck=30.7, p2="1.71 deg with a kick", enc=1.08)
     + "; dac-hold@0.48+0.03 1.97 deg",
-    ("supply", "paper_rodless"): _SUPPLY.format(moved=0.148, ovs=17.0),
+    ("supply", "paper_rodless"): _SUPPLY.format(moved=0.148, ovs=16.8),
     ("supply", "paper_double_acting"): _SUPPLY.format(moved=0.311, ovs=88.8),
-    ("end_stop", "paper_rodless"): _END.format(s=0.1510),
-    ("end_stop", "paper_double_acting"): _END.format(s=0.1623),
+    ("end_stop", "paper_rodless"): _END.format(s=0.1505),
+    ("end_stop", "paper_double_acting"): _END.format(s=0.1622),
 }
 
 

@@ -1,7 +1,7 @@
 /*
  * paper_double_acting_fl.c - the feedback-linearization law of config "paper_double_acting", emitted by the CasADi
  * 3.8.2 CodeGenerator (SX, no with_mem, so no heap) and wrapped by pneucascade 0.1.0
- * (config sha256 ee4e0afc544b4ab0831d8e3a12f987c94beb766543529558327c66507e21ce73). Do not edit.
+ * (config sha256 f52496448d062c940bdb82d15b87bb5ff2dabe632d3cfd0ad9f6282a0aa52112). Do not edit.
  *
  * Every floating literal CasADi wrote is cast to casadi_real (= paper_double_acting_real_t) by
  * pneucascade (codegen/casadi_law.py): a compile-time conversion, so a float build computes in

@@ -1,7 +1,7 @@
 /*
  * paper_rodless_fl.c - the feedback-linearization law of config "paper_rodless", emitted by the CasADi
  * 3.8.2 CodeGenerator (SX, no with_mem, so no heap) and wrapped by pneucascade 0.1.0
- * (config sha256 6799a0a3d1bea036cf97bb5a4e4992462ba8c1319da3134f89239f674b044d7d). Do not edit.
+ * (config sha256 29a95679827a5de09d49e7020be9df2ce3c8ca67d7e9f672978ab9a6eb19c889). Do not edit.
  *
  * Every floating literal CasADi wrote is cast to casadi_real (= paper_rodless_real_t) by
  * pneucascade (codegen/casadi_law.py): a compile-time conversion, so a float build computes in
