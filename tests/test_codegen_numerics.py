@@ -414,8 +414,10 @@ def test_saturation_anti_windup(rodless_double):
 
 def test_singular_gain_gives_neutral(tmp_path_factory):
     """Chamber pressures beyond the valve fit (well above the supply) where the fitted psi is
-    negative: f2 < 0 below the one-sided guard, so every call is SINGULAR with the neutral voltage."""
-    b = _prepare(tmp_path_factory, "paper_rodless", "double")
+    negative: f2 < 0 below the one-sided guard, so every call is SINGULAR with the neutral voltage.
+    The pressures jump at random from call to call, which the plausibility check (issue 16) would
+    latch as SENSOR_FAULT within K calls: it is off here (tests/test_plausibility.py tests it)."""
+    b = _prepare(tmp_path_factory, "paper_rodless", "double", "codegen.plausibility_samples=0")
     c, r = b.controller(), b.reference()
     rng = np.random.default_rng(7)
     first = None
