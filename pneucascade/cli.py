@@ -36,6 +36,13 @@ def _add_config(p: argparse.ArgumentParser, *, optional: bool = False, many: boo
                    help="override a config value, e.g. --set controller.gpc.lambda=1e-5 (repeatable)")
 
 
+def _add_engine(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--jobs", type=int, default=None, metavar="J",
+                   help="local worker processes, >= 1 (default: every local core; ignored with --scheduler)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run on the Dask cluster whose scheduler is at HOST:PORT (docs/campaigns.md)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="pneucascade", description=(
         "GPC / H-infinity cascade position control of pneumatic cylinders: symbolic model, "
@@ -78,8 +85,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scenario", required=True, metavar="NAME",
                    help="pulse, high-gain-step, load-step, chirp or unmodeled-mass")
     p.add_argument("--controller", default="cascade", choices=("cascade", "sliding-mode", "pid"))
-    p.add_argument("--impl", default="generated-c", choices=("generated-c", "python"),
-                   help="run the generated C (default) or the Python reference of the cascade")
+    p.add_argument("--impl", default="generated-c", choices=("generated-c", "python", "pil"),
+                   help="run the generated C (default), the Python reference of the cascade, or the cascade's "
+                        "float build as a Cortex-M4F image in qemu (processor-in-the-loop, docs/firmware.md)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--plot", metavar="FILE.png",
                    help="write a PNG plot of the run to FILE.png (the name must end in .png; its folder must "
@@ -92,6 +100,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fault", dest="faults", action="append", default=[], metavar="SPEC",
                    help="inject a fault, KIND@START_S[+DURATION_S][:VALUE], e.g. p1-dropout@1.2+0.05; "
                         "repeatable; kinds and values in docs/cosim.md")
+
+    p = sub.add_parser(
+        "export-fmu", help="export the controller or the testbed as an FMI co-simulation FMU",
+        description="Write an FMI 2.0 (or 3.0) co-simulation FMU (docs/fmu.md): the controller (the generated C of "
+        "CONFIG, as simulate uses it) or the plant (the nonlinear testbed with its sensor and DAC models). "
+        "The FMU carries its C sources and a binary for this platform; an existing FILE is replaced only "
+        "if pneucascade wrote it.")
+    _add_config(p)
+    p.add_argument("--kind", required=True, choices=("controller", "plant"), help="which FMU to write")
+    p.add_argument("--out", required=True, metavar="FILE.fmu", help="the FMU file (its folder must exist)")
+    p.add_argument("--precision", choices=("float", "double"),
+                   help="C build of the controller FMU (default: the config's codegen.precision)")
+    p.add_argument("--fmi-version", choices=("2", "3"), default="2",
+                   help="FMI 2.0 (default) or FMI 3.0 co-simulation")
 
     p = sub.add_parser("report", help="run every scenario for every controller and write an HTML report")
     _add_config(p, many=True)
@@ -108,11 +130,28 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, metavar="S",
                    help="seed of the perturbations and sensor noise (>= 0, default 0): the same seed gives "
                         "the same samples")
-    p.add_argument("--jobs", type=int, default=None, metavar="J",
-                   help="worker processes, >= 1 (default: every local core)")
+    _add_engine(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--out", metavar="DIR",
                    help="folder for NAME_robustness.png and NAME_robustness.json (created if missing)")
+
+    p = sub.add_parser("tune", help="search controller designs over a SPACE.toml, scored on the goal matrix",
+                       description="Seeded search (Latin hypercube, then a refinement around the best) over the "
+                       "design keys of SPACE.toml; each candidate is scored on the smooth-control goal matrix on "
+                       "the nominal plant and on N perturbed testbeds. Writes DIR/results.csv (appended as "
+                       "results arrive; a rerun with the same DIR resumes), DIR/pareto.csv and DIR/best.toml "
+                       "(docs/campaigns.md).")
+    _add_config(p)
+    p.add_argument("--space", required=True, metavar="SPACE.toml",
+                   help="the design keys and their ranges or choices (format in docs/campaigns.md)")
+    p.add_argument("--samples", type=int, default=20, metavar="N",
+                   help="perturbed testbeds per candidate (0 to 10000, default 20)")
+    p.add_argument("--budget", type=int, default=50, metavar="K",
+                   help="candidates in all (1 to 100000, default 50): 3/4 Latin hypercube, then refinement")
+    p.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the search and of the samples (>= 0)")
+    _add_engine(p)
+    p.add_argument("--out", required=True, metavar="DIR", help="campaign folder (created if missing)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
     return parser
 
 
@@ -122,7 +161,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 2
-    module = importlib.import_module(f"pneucascade.commands.{args.command}")
+    module = importlib.import_module(f"pneucascade.commands.{args.command.replace('-', '_')}")
     try:
         code = int(module.run(args) or 0)
         sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's exit
