@@ -20,7 +20,8 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from pneucascade.codegen import harness, m4_paths  # noqa: E402
+from pneucascade.codegen import m4_paths  # noqa: E402
+from tests.support import harness  # noqa: E402
 
 CONFIGS = ("paper_rodless", "paper_double_acting")
 WORST_TARGET = 400

@@ -39,7 +39,8 @@ def controller_variables(spec: ControllerSpec) -> tuple[Variable, ...]:
              Variable("u_aux", "Real", "output", "discrete", "H-infinity output, demanded rate of the linearized output",
                       0.0, rate_unit),
              Variable("status", "Integer", "output", "discrete",
-                      "status bits: 1 saturated, 2 bad input, 4 singular gain, 8 reference limited", 0)]
+                      "status bits: 1 saturated, 2 bad input, 4 singular gain, 8 reference limited, 16 GPC ran, "
+                      "32 sensor fault", 0)]
     return tuple(rows)
 
 

@@ -17,7 +17,7 @@ import math
 import numpy as np
 import pytest
 
-from pneucascade.codegen import harness
+from tests.support import harness
 from pneucascade.codegen.build import build_shared_library
 from pneucascade.codegen.ctypes_binding import Controller
 from pneucascade.codegen.spec import STATUS_BAD_INPUT, STATUS_GPC_RAN

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pneucascade.codegen import harness
+from tests.support import harness
 from pneucascade.codegen.build import STRICT_FLAGS, build_shared_library
 from pneucascade.codegen.ctypes_binding import Controller
 from pneucascade.codegen.spec import STATUS_BAD_INPUT, STATUS_GPC_RAN, STATUS_SATURATED, STATUS_SINGULAR
