@@ -11,6 +11,7 @@ timestamps, no absolute paths; the tool version and the config hash are stamped 
 from __future__ import annotations
 
 import ctypes
+import dataclasses
 import hashlib
 import json
 import os
@@ -26,7 +27,8 @@ from . import build
 from .casadi_law import casadi_sources
 from .render import render
 from .spec import (FLUSH_TINY, STATUS_BAD_INPUT, STATUS_GPC_RAN, STATUS_REF_LIMITED, STATUS_SATURATED,
-                   STATUS_SINGULAR, SYNC_GAP, GPC_INTERP_MAX, SYNC_POSITION, SYNC_REF, ControllerSpec, controller_spec)
+                   STATUS_SENSOR_FAULT, STATUS_SINGULAR, SYNC_GAP, GPC_INTERP_MAX, SYNC_POSITION, SYNC_REF,
+                   ControllerSpec, controller_spec)
 
 
 def file_names(name: str) -> list[str]:
@@ -38,6 +40,7 @@ def file_names(name: str) -> list[str]:
 def template_context(spec: ControllerSpec, hinf_method: str) -> dict[str, Any]:
     """The names every template sees: the spec's fields plus derived sizes."""
     ctx = {k: getattr(spec, k) for k in spec.__dataclass_fields__}
+    ctx.update(dataclasses.asdict(spec.plausibility))   # plaus_* (codegen/plausibility.py)
     ctx.update(version=spec.tool_version, hinf_order=spec.hinf_order, n_dtheta=spec.n_dtheta,
                n_c=len(spec.gpc_c_dy), n_r=len(spec.gpc_r), n_t=len(spec.gpc_t), n_ddp=spec.n_ddp,
                n_payload=len(spec.payload_grid_kg), ts_us=spec.ts_us, flush_tiny=FLUSH_TINY,
@@ -110,7 +113,7 @@ def manifest(cfg: Config, spec: ControllerSpec, plant: Any, synthesis: Any, file
         "UNAME_HORIZON": spec.horizon, "horizon": spec.horizon, "Ts": spec.step_period_s,
         "outer_Ts": spec.outer_period_s, "inner_rate_multiple": spec.inner_rate_multiple,
         "status_flags": {"SATURATED": STATUS_SATURATED, "BAD_INPUT": STATUS_BAD_INPUT, "SINGULAR": STATUS_SINGULAR,
-                         "REF_LIMITED": STATUS_REF_LIMITED, "GPC_RAN": STATUS_GPC_RAN},
+                         "REF_LIMITED": STATUS_REF_LIMITED, "GPC_RAN": STATUS_GPC_RAN, "SENSOR_FAULT": STATUS_SENSOR_FAULT},
         "sizes": {"cortex_m4_float": sizes,
                   "struct_bytes": {**structs, "note": f"{spec.precision} build, 4-byte int32 alignment: "
                                    "the same on x86-64 and the Cortex-M4"}},

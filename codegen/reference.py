@@ -15,7 +15,8 @@ from typing import Any
 import numpy as np
 
 from .spec import (FLUSH_TINY, STATUS_BAD_INPUT, STATUS_GPC_RAN, STATUS_REF_LIMITED, STATUS_SATURATED,
-                   STATUS_SINGULAR, SYNC_GAP, SYNC_POSITION, SYNC_REF, GPC_FILL, GPC_INTERP_MAX, ControllerSpec)
+                   STATUS_SENSOR_FAULT, STATUS_SINGULAR, SYNC_GAP, SYNC_POSITION, SYNC_REF, GPC_FILL, GPC_INTERP_MAX,
+                   ControllerSpec)
 
 SAT_UP, SAT_DOWN = 1, 2          # NAME_t.saturation bits, as the C
 MISSED_MAX = 0xFFFFFFFF          # the gap counter saturates here, as the C
@@ -103,6 +104,38 @@ class ReferenceController:
         self.saturation = 0      # bits: SAT_UP, SAT_DOWN seen since the last GPC sample
         self.phase = 0
         self.sync, self.missed, self.gpc_skipped = sync, 0, 0
+        # plausibility (NAME_plausibility*): last accepted y and s, the predicted dy/dt z and the
+        # achieved u_aux of the last call q, the run of implausible calls, the waits, the latch
+        self.res_y = self.res_s = self.res_z = self.res_q = 0.0
+        self.res_count, self.res_skip, self.res_wide, self.res_latched = 0, sp.plausibility.plaus_wait, 0, False
+
+    def _skip_plausibility(self) -> None:
+        """NAME_plausibility_advance of a call at neutral (BAD_INPUT, rejected or latched)."""
+        sp = self.spec
+        self.res_z = flush(sp.plausibility.plaus_lag * self.res_z + (1.0 - sp.plausibility.plaus_lag) * self.res_q)
+        self.res_q, self.res_skip = 0.0, sp.plausibility.plaus_wait
+
+    def _plausibility(self, s: float, y: float) -> int:
+        """NAME_plausibility: 0 plausible or unchecked, 1 a position step (reject this call),
+        2 the K-th implausible call in a row (latched)."""
+        sp = self.spec
+        if self.res_skip >= sp.plausibility.plaus_wait:
+            return 0
+        bad = False
+        if self.res_wide == 0:   # no command beyond the fit's span acts: the model predicts
+            r = (y - self.res_y) - sp.step_period_s * self.res_z
+            lim = sp.plausibility.plaus_dy_abs + sp.plausibility.plaus_dy_rel * sp.step_period_s * abs(self.res_z)
+            bad = not abs(r) <= lim
+        bad_pos = False
+        if self.res_skip == 0:
+            ds = (s - self.res_s) - self.velocity * sp.step_period_s
+            bad_pos = not abs(ds) <= sp.plausibility.plaus_pos_thr
+            bad = bad or bad_pos
+        self.res_count = self.res_count + 1 if bad else 0
+        if self.res_count >= sp.plausibility.plaus_samples:
+            self.res_latched = True
+            return 2
+        return 1 if bad_pos else 0
 
     def reset(self, position: float) -> int:
         """NAME_reset: at rest at ``position`` [load unit], dp_ref seeded from the first y; a NaN
@@ -114,8 +147,10 @@ class ReferenceController:
         self._clear(0.0, SYNC_REF | SYNC_POSITION)
         return STATUS_BAD_INPUT
 
-    def _bad(self, ref: Any) -> StepOutput:
+    def _bad(self, ref: Any, status: int = STATUS_BAD_INPUT) -> StepOutput:
         sp = self.spec
+        if sp.plausibility.plaus_samples > 0:
+            self._skip_plausibility()
         # NAME_miss: the gap counts, for the resync of the first plausible sample
         self.sync |= SYNC_GAP
         self.missed = min(self.missed + 1, MISSED_MAX)
@@ -124,7 +159,7 @@ class ReferenceController:
         dp_out = self.dp_ref + self._feedforward(ref)
         if sp.inner_rate_multiple > 1:   # the phase counts calls, BAD_INPUT ones included, as the C
             self.phase = 0 if self.phase + 1 >= sp.inner_rate_multiple else self.phase + 1
-        return StepOutput(sp.neutral_V, dp_out, 0.0, STATUS_BAD_INPUT)
+        return StepOutput(sp.neutral_V, dp_out, 0.0, status)
 
     def _feedforward(self, ref: Any) -> float:
         """NAME_feedforward: the friction feedforward [y unit] of ``ref`` (0 when disabled)."""
@@ -194,12 +229,16 @@ class ReferenceController:
         ``ref[i]`` = reference at t + (i+1) outer periods (a scalar fills every entry)."""
         sp = self.spec
         theta = float(position)
+        if self.res_latched:
+            return self._bad(ref, STATUS_SENSOR_FAULT)
         if not (-sp.position_limit <= theta <= sp.position_limit
                 and sp.pressure_min_Pa <= p1 <= sp.pressure_max_Pa
                 and sp.pressure_min_Pa <= p2 <= sp.pressure_max_Pa):
             return self._bad(ref)
         s = sp.s_per_load * theta
         y = p1 - p2 if sp.linearized_output == "pressure_difference" else sp.y_c1 * p1 - sp.y_c2 * p2
+        if sp.plausibility.plaus_samples > 0 and self._plausibility(s, y) != 0:
+            return self._bad(ref, STATUS_SENSOR_FAULT)
         ff = self._feedforward(ref)
         if self.sync:
             self._resync(theta, s, y - ff)
@@ -254,6 +293,7 @@ class ReferenceController:
         u_dm, f2_dm = self._law_and_gain(s, v, p1, p2, u_aux)
         u, f2 = float(u_dm), float(f2_dm)
         saturation, hold_x = 0, False
+        u_aux_in = u_aux
         if not (f2 >= sp.f2_guard) or math.isnan(u):  # one-sided: f2 > 0 in the model
             # singular: neutral output, H-inf state held, GPC move dropped, u_aux reported 0
             u_sat, hold_x, u_aux = 0.0, True, 0.0
@@ -268,6 +308,17 @@ class ReferenceController:
             u_sat = u
         if saturation:
             status |= STATUS_SATURATED
+        if sp.plausibility.plaus_samples > 0:
+            # the dy/dt the sent command achieves in the model: f1 + f2 u_sat (0 at neutral: SINGULAR)
+            self.res_z = flush(sp.plausibility.plaus_lag * self.res_z + (1.0 - sp.plausibility.plaus_lag) * self.res_q)
+            self.res_q = 0.0 if status & STATUS_SINGULAR else (u_aux_in - f2 * u) + f2 * u_sat
+            if self.res_skip != 0:
+                self.res_skip -= 1
+            if not -sp.plausibility.plaus_span_V <= u_sat <= sp.plausibility.plaus_span_V:   # beyond the fit
+                self.res_wide = sp.plausibility.plaus_settle
+            elif self.res_wide != 0:
+                self.res_wide -= 1
+            self.res_s, self.res_y = s, y
         if not hold_x:
             self.hinf_x = x_new
         self.velocity, self.s_prev = v, s

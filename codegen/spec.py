@@ -20,6 +20,8 @@ from pneucascade import __version__
 from pneucascade.config import Config, config_hash
 from pneucascade.errors import ConfigError
 
+from .plausibility import STATUS_SENSOR_FAULT, Plausibility, plausibility, plausibility_json  # noqa: F401
+
 # Bit flags of NAME_out_t.status, shared by the templates and the reference.
 STATUS_SATURATED = 1
 STATUS_BAD_INPUT = 2
@@ -158,6 +160,7 @@ class ControllerSpec:
     ff_force: float
     ff_gain: float
     ref_limit: float
+    plausibility: Plausibility = Plausibility()   # the SENSOR_FAULT check's numbers (codegen/plausibility.py)
 
     @property
     def ts_us(self) -> int:
@@ -256,6 +259,7 @@ class ControllerSpec:
                          **({"t": list(self.gpc_t), "n_dtheta": self.n_dtheta, "n_ddp": self.n_ddp,
                              "filter": "dtheta_f = dtheta / T, ddp_f = ddp / T, T = 1 + t[0] z^-1 + ..."}
                             if self.gpc_t else {})},
+            "plausibility": plausibility_json(self.plausibility),
             "friction_feedforward": {"force": self.ff_force, "gain": self.ff_gain,
                                      "law": "ff = force * clip(gain * (ref[1] - ref[0]), -1, 1), e = y - (dp_ref + ff)"},
         }
@@ -374,6 +378,7 @@ def controller_spec(cfg: Config, plant: Any, synthesis: Any) -> ControllerSpec:
         preview_limit=float(max(np.sum(np.abs(row)) for row in ke_rows) * 2 * pos_lim),
         ff_force=float(ff_force), ff_gain=float(ff_gain),
         ref_limit=float((1.0 - cg.reference_margin) * plant.stroke_m / 2 / s_per_load),
+        plausibility=plausibility(cfg, s_per_load, Tsi, (2 - wc * Tsi) / (2 + wc * Tsi)),
     )
     for field_name in ("hinf_bd", "hinf_cd", "gpc_ke", "gpc_c_dy", "gpc_r", "gpc_t"):
         _check_finite(field_name, getattr(spec, field_name))
