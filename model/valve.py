@@ -42,7 +42,8 @@ def flow_factor(r, b: float, r_lam: float):
     """
     d_lam = 1.0 - r_lam
     x_lam = (r_lam - b) / (1.0 - b)
-    f_lam = math.sqrt(1.0 - x_lam**2)
+    # b may be symbolic (the identification of issue 13 estimates it); floats keep math.sqrt
+    f_lam = ca.sqrt(1.0 - x_lam**2) if isinstance(x_lam, (ca.SX, ca.MX)) else math.sqrt(1.0 - x_lam**2)
     slope_lam = x_lam / ((1.0 - b) * f_lam)  # d(factor)/d(d) of the subsonic law at r_lam
     k1 = (3.0 * f_lam - slope_lam * d_lam) / (2.0 * d_lam)
     k3 = (slope_lam * d_lam - f_lam) / (2.0 * d_lam**3)

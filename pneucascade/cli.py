@@ -75,7 +75,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("simulate", help="co-simulate the generated C controller against the nonlinear testbed")
     _add_config(p)
-    p.add_argument("--scenario", required=True, metavar="NAME",
+    p.add_argument("--scenario", default=None, metavar="NAME",
                    help="pulse, high-gain-step, load-step, chirp or unmodeled-mass")
     p.add_argument("--controller", default="cascade", choices=("cascade", "sliding-mode", "pid"))
     p.add_argument("--impl", default="generated-c", choices=("generated-c", "python"),
@@ -89,9 +89,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--payload-kg", default="0", metavar="M",
                    help="payload [kg] at the tip, told to the controller (0 to load.max_payload_kg; "
                         "--set plant.added_tip_mass_kg=M is the untold case)")
+    p.add_argument("--open-loop", default=None, metavar="PLAN.csv",
+                   help="play an excitation plan open loop instead of a scenario (pneucascade experiment); "
+                        "--set plant.blocked_position_m=X clamps the piston")
     p.add_argument("--fault", dest="faults", action="append", default=[], metavar="SPEC",
                    help="inject a fault, KIND@START_S[+DURATION_S][:VALUE], e.g. p1-dropout@1.2+0.05; "
                         "repeatable; kinds and values in docs/cosim.md")
+
+    p = sub.add_parser("experiment", help="write an excitation plan for identifying a rig (docs/identification.md)")
+    _add_config(p)
+    p.add_argument("--kind", required=True, metavar="KIND", help="valve (piston blocked), motion or closed-loop")
+    p.add_argument("--out", required=True, metavar="PLAN.csv", help="the plan file (t_s, valve_V; # lines say how to run it)")
+    p.add_argument("--duration-s", default=None, metavar="T", help="length of a motion plan [s] (default 8)")
+
+    p = sub.add_parser("identify", help="estimate valve, volumes, mass and friction from rig logs into NEW.toml")
+    _add_config(p)
+    p.add_argument("logs", nargs="+", metavar="LOG.csv",
+                   help="logs with t_s, valve_V, p1_Pa, p2_Pa, position (other columns ignored)")
+    p.add_argument("--out", required=True, metavar="NEW.toml", help="CONFIG with the identified values replaced")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--plot", metavar="DIR", help="folder for measured-versus-identified PNGs (created if missing)")
 
     p = sub.add_parser("report", help="run every scenario for every controller and write an HTML report")
     _add_config(p, many=True)

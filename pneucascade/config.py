@@ -380,6 +380,10 @@ class Plant:
     valve_flow_scale: float = field(default=1.0, metadata=positive())
     dead_volume_scale: float = field(default=1.0, metadata=positive())
     pressure_noise_scale: float = field(default=1.0, metadata=nonnegative())
+    # --- issue 13 (identification) keys: begin ---
+    blocked_position_m: float | None = field(default=None, metadata=spec(
+        "m", doc="piston clamped at this s (from mid-stroke) in simulate --open-loop: the valve experiment"))
+    # --- issue 13 (identification) keys: end ---
 
 
 @dataclass(frozen=True)
@@ -452,6 +456,12 @@ class Config:
         if self.name in _C_RESERVED or self.name.startswith("_") or f"{self.name}_t" in _C_TYPEDEFS:
             return ("name", f"must not be a C keyword, start with '_' or make NAME_t a standard C type "
                     f"(got {self.name!r}; try e.g. {self.name.strip('_') or 'axis'}_ctl)")
+        # --- issue 13 (identification) check: begin ---
+        blocked = self.plant.blocked_position_m
+        if blocked is not None and not (math.isfinite(blocked) and abs(blocked) < 0.5 * self.cylinder.stroke_m):
+            return ("plant.blocked_position_m", f"must be inside the stroke, |s| < {0.5 * self.cylinder.stroke_m:g} m "
+                    f"from mid-stroke (got {blocked:g})")
+        # --- issue 13 (identification) check: end ---
         if self.supply.pressure_Pa + self.plant.supply_pressure_offset_Pa <= self.supply.atmospheric_Pa:
             return ("plant.supply_pressure_offset_Pa", "must keep the simulated supply above atmospheric "
                     f"({self.supply.atmospheric_Pa:g} Pa)")

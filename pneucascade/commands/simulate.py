@@ -13,8 +13,14 @@ from .common import config_from_args, print_json
 def run(args: Any) -> int:
     from ..cosim.scenarios import get_scenario
 
+    if (args.scenario is None) == (getattr(args, "open_loop", None) is None):
+        raise ConfigError("--scenario", str(args.scenario), "give exactly one of --scenario NAME and --open-loop PLAN.csv")
+    if args.scenario is None:
+        return run_open_loop(args)
     get_scenario(args.scenario)          # an unknown name fails before any work
     cfg = config_from_args(args)
+    if cfg.plant.blocked_position_m is not None:
+        raise ConfigError("--set", "plant.blocked_position_m", "clamps the piston for --open-loop runs only")
     if args.plot:                         # so is a plot that could not be written
         plot = Path(args.plot)
         if plot.suffix.lower() != ".png":
@@ -78,4 +84,39 @@ def run(args: Any) -> int:
             print(f"  plot                  {written}")
         if traced:
             print(f"  trace                 {traced}")
+    return 0
+
+
+def run_open_loop(args: Any) -> int:
+    """``simulate CONFIG --open-loop PLAN.csv --trace LOG.csv [--json]``: the plan on the testbed."""
+    from ..cosim.loop import angle_to_load
+    from ..cosim.openloop import open_loop_run, read_plan
+    from ..cosim.trace import check_target, write_trace
+
+    for opt, val in (("--plot", args.plot), ("--fault", args.faults)):
+        if val:
+            raise ConfigError(opt, str(val), "is not available with --open-loop")
+    if args.controller != "cascade" or args.payload_kg != "0":
+        raise ConfigError("--open-loop", args.open_loop, "runs without a controller: drop --controller and --payload-kg")
+    if not args.trace:
+        raise ConfigError("--trace", "(missing)", "--open-loop needs --trace LOG.csv to write the log")
+    try:
+        check_target(args.trace)
+    except ValueError:
+        raise ConfigError("--trace", args.trace, "must be a CSV file name in an existing folder") from None
+    cfg = config_from_args(args)
+    plan = read_plan(args.open_loop, cfg)
+    run = open_loop_run(cfg, plan, Path(args.open_loop).name)
+    traced = write_trace(run, args.trace, angle_to_load(cfg), "rad" if cfg.arm.type == "rotary" else "m")
+    r = run.result
+    summary = {"config": cfg.name, "plan": str(args.open_loop), "blocked_position_m": cfg.plant.blocked_position_m,
+               "samples": int(r.t.size), "duration_s": float(r.t[-1]), "trace": str(traced),
+               "position_range": [float(r.theta.min() * angle_to_load(cfg)), float(r.theta.max() * angle_to_load(cfg))],
+               "wall_seconds": r.wall_seconds}
+    if args.json:
+        print_json(summary)
+    else:
+        print(f"{cfg.name}: plan {args.open_loop} played open loop"
+              + ("" if cfg.plant.blocked_position_m is None else f", piston blocked at {cfg.plant.blocked_position_m:g} m")
+              + f": {r.t.size} samples, trace {traced}")
     return 0
