@@ -120,7 +120,8 @@ def preview_seconds(cfg: Config) -> float:
 
 def simulate(cfg: Config, scenario_name: str, controller: ControllerName = "cascade",
              impl: Impl | None = None, precision: Literal["float", "double"] | None = None,
-             engine: Engine = "auto", payload_kg: float = 0.0, faults: tuple[str, ...] = ()) -> Run:
+             engine: Engine = "auto", payload_kg: float = 0.0, faults: tuple[str, ...] = (),
+             plant_cfg: Config | None = None) -> Run:
     """Run one scenario in closed loop.
 
     ``cfg`` is the testbed as configured (its ``[plant]`` deviations affect only the simulated
@@ -137,6 +138,10 @@ def simulate(cfg: Config, scenario_name: str, controller: ControllerName = "casc
 
     ``faults``: ``--fault`` specs (:mod:`cosim.faults`), injected into the testbed and the sensors;
     a bad spec raises :class:`cosim.faults.FaultSpecError` before any work.
+
+    ``plant_cfg``: simulate this config's testbed (with its ``[plant]``) instead of ``cfg``'s,
+    with the controller still designed from ``cfg`` (same sample times): a design from an
+    identified config run on the true plant (issue 13).
     """
     from .faults import parse_fault, schedule
 
@@ -148,6 +153,10 @@ def simulate(cfg: Config, scenario_name: str, controller: ControllerName = "casc
     impl = impl or ("generated-c" if controller == "cascade" else "python")
     design_cfg = with_overrides(cfg, scenario.design_overrides)
     sim_cfg = design_cfg   # the loop runs at the design's sample times; [plant] is the user's
+    if plant_cfg is not None:
+        if plant_cfg.controller.inner_sample_time_s != design_cfg.controller.inner_sample_time_s:
+            raise ConfigError("plant config", "controller.inner_sample_time_s", "must equal the design's")
+        sim_cfg = plant_cfg
     model = plant_model(sim_cfg)
     plant = compiled_plant(sim_cfg)
     n = int(round(scenario.duration_s / sim_cfg.controller.inner_sample_time_s))

@@ -38,7 +38,7 @@ def blocked_positions_m(cfg: Config) -> tuple[float, float]:
     return (-0.7 * half, 0.7 * half)
 
 
-def valve_plan(cfg: Config, hold_s: float = 0.25) -> np.ndarray:
+def valve_plan(cfg: Config, hold_s: float = 0.15) -> np.ndarray:
     """The valve plan's voltages [V abs], one per inner sample."""
     ts = cfg.controller.inner_sample_time_s
     v0 = cfg.valve.neutral_voltage_V

@@ -562,7 +562,12 @@ def config_to_dict(cfg: Config) -> dict:
 
 def config_hash(cfg: Config) -> str:
     """SHA-256 of the canonical JSON of the resolved config (stamped into generated code)."""
-    blob = json.dumps(config_to_dict(cfg), sort_keys=True, separators=(",", ":"))
+    d = config_to_dict(cfg)
+    # --- issue 13 (identification): begin. An unset optional [plant] key (None) is not hashed, so
+    # adding one (plant.blocked_position_m) leaves every existing config's hash as it was.
+    d["plant"] = {k: v for k, v in d["plant"].items() if v is not None}
+    # --- issue 13 (identification): end
+    blob = json.dumps(d, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(blob.encode()).hexdigest()
 
 
