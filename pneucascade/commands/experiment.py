@@ -6,13 +6,13 @@ import math
 from pathlib import Path
 from typing import Any
 
-from ..errors import ConfigError
+from pneucascade.errors import ConfigError
 from .common import config_from_args
 
 
 def run(args: Any) -> int:
-    from ..identify.experiments import KINDS, plan_text
-    from ..identify.writer import write_atomic
+    from pneucascade.identify.experiments import KINDS, plan_text
+    from pneucascade.identify.writer import write_atomic
 
     if args.kind not in KINDS:
         raise ConfigError("--kind", args.kind, f"must be one of {', '.join(KINDS)}")

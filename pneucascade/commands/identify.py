@@ -6,7 +6,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from ..errors import ConfigError
+from pneucascade.errors import ConfigError
 from .common import check_out_folder, config_from_args, print_json
 
 MARK = "identified from"
@@ -23,14 +23,14 @@ def run(args: Any) -> int:
         raise ConfigError("--out", args.out, "exists and is not a config pneucascade identify wrote; give a new name")
     if args.plot:
         check_out_folder("--plot", args.plot)
-    from ..identify.estimate import identify
-    from ..identify.logs import read_log
-    from ..identify.writer import new_config_text, replacements, write_atomic
+    from pneucascade.identify.estimate import identify
+    from pneucascade.identify.logs import read_log
+    from pneucascade.identify.writer import new_config_text, replacements, write_atomic
 
     logs = [read_log(p, cfg) for p in args.logs]          # every log is checked before any work
     ident = identify(cfg, logs)
     text = new_config_text(Path(args.config).read_text(encoding="utf-8"), replacements(cfg, ident))
-    from ..config import load_config
+    from pneucascade.config import load_config
 
     tmp_check = out.parent / f".{out.name}.check.toml"
     try:
@@ -43,7 +43,7 @@ def run(args: Any) -> int:
     written = write_atomic(out, text)
     plots = []
     if args.plot:
-        from ..identify.plots import plot_identification
+        from pneucascade.identify.plots import plot_identification
 
         plots = plot_identification(cfg, logs, ident, args.plot)
     if args.json:
