@@ -64,9 +64,22 @@ def _campaign(config: str, folder: str):
     return cfg, true_cfg, ident, load_config(out / "new.toml"), text
 
 
+class _Campaigns:
+    """``campaigns[config]``: the campaign of one config, run on first use (so ``-k`` selects cost)."""
+
+    def __init__(self, factory):
+        self._factory = factory
+        self._dirs: dict[str, str] = {}
+
+    def __getitem__(self, config: str):
+        if config not in self._dirs:
+            self._dirs[config] = str(self._factory.mktemp(config))
+        return _campaign(config, self._dirs[config])
+
+
 @pytest.fixture(scope="module")
 def campaigns(tmp_path_factory):
-    return {name: _campaign(name, str(tmp_path_factory.mktemp(name))) for name in CONFIG_NAMES}
+    return _Campaigns(tmp_path_factory)
 
 
 def _est(ident, key):

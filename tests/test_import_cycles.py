@@ -11,7 +11,7 @@ from pathlib import Path
 from conftest import REPO
 
 STAGES = {"model": "pneucascade.model", "synthesis": "pneucascade.synthesis", "codegen": "pneucascade.codegen",
-          "cosim": "pneucascade.cosim", "pneucascade": "pneucascade"}
+          "cosim": "pneucascade.cosim", "identify": "pneucascade.identify", "pneucascade": "pneucascade"}
 
 
 def _modules() -> dict[str, Path]:
