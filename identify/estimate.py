@@ -59,7 +59,6 @@ def _valve_segments(cfg: Config, logs: list[Log]) -> list[fitmod.Segment]:
     for log in logs:
         ts = log.sample_time_s
         spool = spool_response(cfg, log.valve_V - cfg.valve.neutral_voltage_V, ts)
-        spool = 0.5 * (spool + np.append(spool[1:], spool[-1]))   # the sample's mean (midpoint rule)
         s_b = np.full(log.n, float(np.mean(load_to_s(cfg, log.position))))
         W = np.vstack([spool, s_b, np.zeros(log.n)])
         Y = np.vstack([log.p1_Pa, log.p2_Pa])
@@ -84,7 +83,8 @@ def _motion_segment(cfg: Config, log: Log, rows: slice) -> fitmod.Segment:
     s = load_to_s(cfg, log.position)
     w = 4 * WINDOW + 1
     X0 = np.vstack([savgol_filter(s, w, 3), savgol_filter(s, w, 3, deriv=1, delta=ts)])[:, rows]
-    W = np.vstack([savgol_filter(log.p1_Pa, WINDOW, 3), savgol_filter(log.p2_Pa, WINDOW, 3)])[:, rows]
+    # raw pressures at the samples (150 Pa of noise is 0.1 N of force), interpolated within a sample
+    W = np.vstack([log.p1_Pa, log.p2_Pa])[:, rows]
     Y = log.position[rows][None, :]
     sig = np.array([cfg.sensors.encoder_resolution / math.sqrt(12.0)])
     return fitmod.Segment(W=W, Y=Y, C=np.array([[_load_gain(cfg), 0.0]]), sigma=sig, X0=X0, sample_time_s=ts)
@@ -102,8 +102,10 @@ def _split_motion(logs: list[Log]) -> tuple[list[tuple[Log, slice]], tuple[Log, 
     return [(lg, slice(0, cut))], (lg, slice(cut, lg.n))
 
 
-def identify(cfg: Config, logs: list[Log], K: int = 10, substeps: int = 2) -> Identification:
-    """Identify the parameters of :func:`identify.model.parameters` from ``logs``."""
+def identify(cfg: Config, logs: list[Log], K: int = 10, substeps: int = 2, valve_substeps: int = 1) -> Identification:
+    """Identify the parameters of :func:`identify.model.parameters` from ``logs``. RK4 steps per
+    sample: ``valve_substeps`` in the chambers' fit, ``substeps`` in the load's (its friction at
+    rest, slope ``Fs / v_eps``, needs h <= 0.5 ms for RK4 to stay stable)."""
     params = parameters(cfg)
     valve_logs = [lg for lg in logs if lg.kind == "valve"]
     motion_logs = [lg for lg in logs if lg.kind == "motion"]
@@ -132,7 +134,7 @@ def identify(cfg: Config, logs: list[Log], K: int = 10, substeps: int = 2) -> Id
                               "piston at a second position (experiment --kind valve, # blocked_positions_m)")
             theta[[I_C, I_D1, I_D2]] = 1.0
         r = fitmod.fit(pneumatic_ode(cfg), _valve_segments(cfg, valve_logs), theta, free, lower, upper,
-                       np.array([1e5, 1e5]), K=K, substeps=substeps)
+                       np.array([1e5, 1e5]), K=K, substeps=valve_substeps)
         theta = np.where(free, r.theta, theta)
         std = np.where(free, np.sqrt(np.abs(np.diag(r.covariance))), std)
         fits["valve"] = {"logs": [lg.name for lg in valve_logs], "rms_p1_Pa": float(r.rms[0]),
@@ -151,8 +153,15 @@ def identify(cfg: Config, logs: list[Log], K: int = 10, substeps: int = 2) -> Id
         free[list(MOTION_GROUP)] = True
         segs = [_motion_segment(cfg, lg, rows) for lg, rows in fit_pieces]
         fs_ge_fc = (lambda th: th[I_FS] * params[I_FS].nominal - th[I_FC] * params[I_FC].nominal, 0.0, np.inf)
-        r = fitmod.fit(mechanical_ode(cfg), segs, theta, free, lower, upper, np.array([0.1, 0.1]),
-                       constraints=[fs_ge_fc], K=K, substeps=substeps)
+        # two starts: the regression's guess and the config's Stribeck curve (the regression scans
+        # v_s on a coarse grid; the cost has local minima along the Fs - v_s ridge); the lower cost wins
+        starts = [theta, np.where(np.isin(np.arange(N_PARAMS), [I_FS, I_VS]),
+                                  np.maximum(theta[I_FC], 1.0) * np.isin(np.arange(N_PARAMS), [I_FS]) + 1.0 *
+                                  np.isin(np.arange(N_PARAMS), [I_VS]), theta)]
+        runs = [fitmod.fit(mechanical_ode(cfg), segs, th0, free, lower, upper, np.array([0.1, 0.1]),
+                           constraints=[fs_ge_fc], K=K, substeps=substeps) for th0 in starts]
+        r = min(runs, key=lambda x: x.cost)
+        fits["motion_starts_cost"] = [x.cost for x in runs]
         theta = np.where(free, r.theta, theta)
         std = np.where(free, np.sqrt(np.abs(np.diag(r.covariance))), std)
         fits["motion"] = {"logs": [lg.name for lg, _ in fit_pieces], "rms_position": float(r.rms[0]),

@@ -59,6 +59,7 @@ class FitResult:
     status: str
     iterations: int
     n_residuals: int
+    cost: float = float("nan")      # 0.5 sum of squared normalised residuals at the optimum
 
 
 def fit(ode: ca.Function, segments: list[Segment], theta0: np.ndarray, free: np.ndarray,
@@ -87,8 +88,9 @@ def fit(ode: ca.Function, segments: list[Segment], theta0: np.ndarray, free: np.
         lbw.append(np.full(X.numel(), -np.inf))
         ubw.append(np.full(X.numel(), np.inf))
         Xp = X * xs
-        # map stacks the calls' inputs side by side: columns jK .. jK+K-1 drive interval j
-        pred = F(Xp[:, :J], ca.DM(seg.W[:, : J * K]), ca.repmat(theta, 1, J))   # nx x (K J)
+        # map stacks the calls' inputs side by side: interval j gets the inputs at samples jK .. jK+K
+        Wj = np.hstack([seg.W[:, j * K: j * K + K + 1] for j in range(J)])
+        pred = F(Xp[:, :J], ca.DM(Wj), ca.repmat(theta, 1, J))   # nx x (K J)
         gaps.append(ca.vec((pred[:, K - 1::K] - Xp[:, 1:]) / xs))
         allx = ca.horzcat(Xp[:, 0], pred)
         y = ca.mtimes(ca.DM(seg.C), allx)
@@ -107,7 +109,7 @@ def fit(ode: ca.Function, segments: list[Segment], theta0: np.ndarray, free: np.
     hess = ca.Function("gn", [wv, ca.MX.sym("p", 0), lam_f, lam_g], [ca.triu(lam_f * ca.mtimes(Jr.T, Jr))],
                        ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])
     nlp = {"x": wv, "f": 0.5 * ca.sumsqr(r), "g": gv}
-    opts = {"ipopt": {"print_level": 0, "max_iter": max_iter, "tol": 1e-8, "acceptable_tol": 1e-5,
+    opts = {"ipopt": {"print_level": 0, "sb": "yes", "max_iter": max_iter, "tol": 1e-8, "acceptable_tol": 1e-5,
                       "acceptable_iter": 5}, "print_time": False, "hess_lag": hess}
     solver = ca.nlpsol("ident", "ipopt", nlp, opts)
     sol = solver(x0=np.concatenate(w0), lbx=np.concatenate(lbw), ubx=np.concatenate(ubw),
@@ -123,7 +125,8 @@ def fit(ode: ca.Function, segments: list[Segment], theta0: np.ndarray, free: np.
     cov_full[np.ix_(idx, idx)] = cov
     rms = _rms_per_output(rv, segments, K)
     return FitResult(theta=th, covariance=cov_full, fisher_condition=cond, rms=rms,
-                     status=str(stats["return_status"]), iterations=int(stats["iter_count"]), n_residuals=rv.size)
+                     status=str(stats["return_status"]), iterations=int(stats["iter_count"]), n_residuals=rv.size,
+                     cost=0.5 * float(rv @ rv))
 
 
 _CACHE: dict = {}

@@ -158,22 +158,24 @@ def _acceleration(cfg: Config, th, s, sdot, p1, p2):
 
 def interval_function(ode: ca.Function, n_samples: int, sample_time_s: float, substeps: int) -> ca.Function:
     """``F(x0, W, theta) -> X``: the states after each of ``n_samples`` samples (nx x n_samples),
-    RK4 with ``substeps`` steps per sample, the inputs ``W[:, k]`` (nw x n_samples) held over
-    sample ``k``."""
+    RK4 with ``substeps`` steps per sample. ``W`` (nw x (n_samples + 1)) holds the inputs at the
+    sample instants; each RK4 stage takes them linearly interpolated at its time (the measured
+    inputs, pressures or spool, move within a sample)."""
     nx, nw = ode.size1_in(0), ode.size1_in(1)
     x0 = ca.SX.sym("x0", nx)
-    ws = ca.SX.sym("w", nw, n_samples)
+    ws = ca.SX.sym("w", nw, n_samples + 1)
     th = ca.SX.sym("theta", ode.size1_in(2))
     h = sample_time_s / substeps
     x = x0
     out = []
     for k in range(n_samples):
-        wk = ws[:, k]
-        for _ in range(substeps):
-            k1 = ode(x, wk, th)
-            k2 = ode(x + 0.5 * h * k1, wk, th)
-            k3 = ode(x + 0.5 * h * k2, wk, th)
-            k4 = ode(x + h * k3, wk, th)
+        a, b = ws[:, k], ws[:, k + 1]
+        for j in range(substeps):
+            w0, wm, w1 = (a + (b - a) * ((j + f) / substeps) for f in (0.0, 0.5, 1.0))
+            k1 = ode(x, w0, th)
+            k2 = ode(x + 0.5 * h * k1, wm, th)
+            k3 = ode(x + 0.5 * h * k2, wm, th)
+            k4 = ode(x + h * k3, w1, th)
             x = x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
         out.append(x)
     return ca.Function("interval", [x0, ws, th], [ca.horzcat(*out)], ["x0", "w", "theta"], ["X"])

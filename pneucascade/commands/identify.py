@@ -30,16 +30,15 @@ def run(args: Any) -> int:
     logs = [read_log(p, cfg) for p in args.logs]          # every log is checked before any work
     ident = identify(cfg, logs)
     text = new_config_text(Path(args.config).read_text(encoding="utf-8"), replacements(cfg, ident))
-    from pneucascade.config import load_config
+    import tomllib
 
-    tmp_check = out.parent / f".{out.name}.check.toml"
-    try:
-        tmp_check.write_text(text, encoding="utf-8")
-        load_config(tmp_check)                               # NEW.toml must load
+    from pneucascade import schema
+    from pneucascade.config import Config
+
+    try:                                                     # NEW.toml must load, before it is written
+        schema.build(Config, tomllib.loads(text), str(out))
     except ConfigError as err:
         raise ConfigError(str(out), err.key, f"the identified value is not allowed: {err.message}") from None
-    finally:
-        tmp_check.unlink(missing_ok=True)
     written = write_atomic(out, text)
     plots = []
     if args.plot:
