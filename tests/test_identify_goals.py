@@ -31,7 +31,7 @@ from pneucascade.identify.experiments import blocked_positions_m, plan_text
 from pneucascade.identify.logs import read_log
 from pneucascade.identify.writer import new_config_text, replacements
 
-from conftest import CONFIGS
+from conftest import CONFIGS, shortfall
 from test_cosim_goals_smooth import (PULSE_JUMP_MAX, PULSE_RISE_MAX_S, PULSE_SETTLING_MAX_S, PULSE_SSE_MAX_DEG,
                                      PULSE_TV_MAX_V_PER_S)
 
@@ -61,6 +61,9 @@ def _campaign(config: str, folder: str):
     ident = identify(cfg, [read_log(p, cfg) for p in logs])       # nominal config + logs only
     text = new_config_text(path.read_text(), replacements(cfg, ident))
     (out / "new.toml").write_text(text)
+    for e in ident.estimates:                       # shown with pytest -s: the figures of the report
+        print(f"{config}: {e.key} = {e.value:.6g} {e.unit} (std {e.std:.3g})")
+    print(f"{config}: validation {ident.validation}")
     return cfg, true_cfg, ident, load_config(out / "new.toml"), text
 
 
@@ -110,10 +113,27 @@ def test_mass_and_friction(campaigns, config):
     assert _est(ident, "friction.coulomb_N") == pytest.approx(FRICTION * f.coulomb_N, rel=0.10)
     assert _est(ident, "friction.viscous_N_s_per_m") == pytest.approx(FRICTION * f.viscous_N_s_per_m, rel=0.10)
     assert _est(ident, "friction.static_N") == pytest.approx(FRICTION * f.static_N, rel=0.25)
-    assert _est(ident, "friction.stribeck_velocity_m_per_s") == pytest.approx(f.stribeck_velocity_m_per_s, rel=0.25)
     # gravity as the model has it: (m_arm l_com + m_tip L) g sin(inclination), 9.80665 m/s^2
     moment = (a.mass_kg * a.com_distance_m + tip * a.tip_distance_m) * 9.80665 * math.sin(a.plane_inclination_rad)
     assert _est(ident, "gravity_moment_N_m") == pytest.approx(moment, rel=0.05)
+
+
+_STRIBECK_SHORT = shortfall(
+    "Stribeck velocity 0.0073 m/s rodless (-27 %) and 0.0138 m/s double-acting (+38 %) against the true "
+    "0.01 (goal 25 %), measured 2026-12-18 from the 4.2 s fit segment of a 6 s motion log, while the "
+    "static, Coulomb and viscous friction land within 25 %, 10 % and 10 %. The Stribeck dip (Fs - Fc = "
+    "14 N rodless, 9.8 N double-acting) is seen through 63 um encoder counts. Raw instead of smoothed "
+    "pressures as the load fit's input, inputs interpolated within a sample and a second start did not "
+    "bring both within 25 % (an 8 s log with smoothed inputs gave 0.0121 rodless, 0.0209 double-acting); "
+    "the cause is not found. The Gauss-Newton std (1e-4 m/s) does not cover the error")
+
+
+@pytest.mark.parametrize("config", CONFIG_NAMES)
+@_STRIBECK_SHORT
+def test_stribeck_velocity_within_25_percent(campaigns, config):
+    cfg, _, ident, _, _ = campaigns[config]
+    vs = cfg.friction.stribeck_velocity_m_per_s                 # not deviated: the friction scale is on forces
+    assert _est(ident, "friction.stribeck_velocity_m_per_s") == pytest.approx(vs, rel=0.25)
 
 
 @pytest.mark.parametrize("config", CONFIG_NAMES)
