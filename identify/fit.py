@@ -29,6 +29,8 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from .model import interval_function
+
 THETA_BOUNDS = (0.2, 5.0)
 
 
@@ -81,7 +83,7 @@ def fit(ode: ca.Function, segments: list[Segment], theta0: np.ndarray, free: np.
     for seg in segments:
         n = seg.Y.shape[1]
         J = (n - 1) // K
-        F = interval_function_cached(ode, K, seg.sample_time_s, substeps).map(J, "serial")
+        F = interval_function(ode, K, seg.sample_time_s, substeps).map(J, "serial")
         X = ca.MX.sym("X", ode.size1_in(0), J + 1)
         w.append(ca.vec(X))
         w0.append((seg.X0[:, : J * K + 1: K] / x_scale[:, None]).ravel(order="F"))
@@ -127,18 +129,6 @@ def fit(ode: ca.Function, segments: list[Segment], theta0: np.ndarray, free: np.
     return FitResult(theta=th, covariance=cov_full, fisher_condition=cond, rms=rms,
                      status=str(stats["return_status"]), iterations=int(stats["iter_count"]), n_residuals=rv.size,
                      cost=0.5 * float(rv @ rv))
-
-
-_CACHE: dict = {}
-
-
-def interval_function_cached(ode: ca.Function, K: int, ts: float, substeps: int) -> ca.Function:
-    from .model import interval_function
-
-    key = (id(ode), K, round(ts, 12), substeps)
-    if key not in _CACHE:
-        _CACHE[key] = (ode, interval_function(ode, K, ts, substeps))
-    return _CACHE[key][1]
 
 
 def _rms_per_output(rv: np.ndarray, segments: list[Segment], K: int) -> np.ndarray:

@@ -106,7 +106,6 @@ def read_log(path: str | Path, cfg: Config) -> Log:
         line_no.append(n)
     data = np.array(rows, dtype=float).reshape(-1, len(REQUIRED))
     t, volts, p1, p2, pos = (data[:, j] for j in range(len(REQUIRED)))
-    first = i + 2
     if t.size < 2:
         raise _fail(name, "rows", f"needs at least {MIN_SAMPLES} samples (got {t.size})")
     dt = np.diff(t)
@@ -137,7 +136,6 @@ def read_log(path: str | Path, cfg: Config) -> Log:
         volts = volts[:-delay]
         t, p1, p2, pos = (a[delay:] for a in (t, p1, p2, pos))
         t = t - t[0]
-    del first
     return Log(name=name, t_s=t, valve_V=volts, p1_Pa=p1, p2_Pa=p2, position=pos, kind=kind, delay_samples=delay)
 
 

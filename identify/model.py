@@ -18,7 +18,6 @@ import math
 from dataclasses import dataclass
 
 import casadi as ca
-import numpy as np
 
 from pneucascade.config import G_ACCEL, Config
 from pneucascade.model import chamber, mechanics, valve

@@ -16,7 +16,6 @@ Undetermined parameters keep their line. The text is written atomically (temp fi
 
 from __future__ import annotations
 
-import math
 import os
 import re
 import tempfile
@@ -146,7 +145,3 @@ def write_atomic(path: str | Path, text: str) -> Path:
         Path(tmp).unlink(missing_ok=True)
         raise
     return path
-
-
-def is_finite(x: float) -> bool:
-    return math.isfinite(x)
