@@ -45,7 +45,9 @@ def test_no_command_removes_a_users_file(tmp_path: Path) -> None:
           ("generate", my_cfg)]   # default: generated/paper_rodless beside the config, i.e. in work/
     refused = [("report", RODLESS, "--out", "site", "--robustness-samples", "0"),  # the user's own index.html
                ("generate", RODLESS, "--out", "src"), ("generate", RODLESS, "--out", "."),
-               ("generate", RODLESS, "--out", "generated"), ("generate", RODLESS, "--out", "main.c")]
+               ("generate", RODLESS, "--out", "generated"), ("generate", RODLESS, "--out", "main.c"),
+               ("experiment", RODLESS, "--kind", "valve", "--out", "notes.txt"),     # not a plan it wrote
+               ("identify", RODLESS, "notes.txt", "--out", "axis.toml")]             # the user's own config
     for args in ok:
         proc = run_cli(*args, cwd=work)
         assert proc.returncode == 0, (args, proc.stderr[-2000:])
