@@ -85,8 +85,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scenario", default=None, metavar="NAME",
                    help="pulse, high-gain-step, load-step, chirp or unmodeled-mass")
     p.add_argument("--controller", default="cascade", choices=("cascade", "sliding-mode", "pid"))
-    p.add_argument("--impl", default="generated-c", choices=("generated-c", "python"),
-                   help="run the generated C (default) or the Python reference of the cascade")
+    p.add_argument("--impl", default="generated-c", choices=("generated-c", "python", "pil"),
+                   help="run the generated C (default), the Python reference of the cascade, or the cascade's "
+                        "float build as a Cortex-M4F image in qemu (processor-in-the-loop, docs/firmware.md)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--plot", metavar="FILE.png",
                    help="write a PNG plot of the run to FILE.png (the name must end in .png; its folder must "
@@ -116,6 +117,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="NEW.toml", help="CONFIG with the identified values replaced")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--plot", metavar="DIR", help="folder for measured-versus-identified PNGs (created if missing)")
+
+    p = sub.add_parser(
+        "export-fmu", help="export the controller or the testbed as an FMI co-simulation FMU",
+        description="Write an FMI 2.0 (or 3.0) co-simulation FMU (docs/fmu.md): the controller (the generated C of "
+        "CONFIG, as simulate uses it) or the plant (the nonlinear testbed with its sensor and DAC models). "
+        "The FMU carries its C sources and a binary for this platform; an existing FILE is replaced only "
+        "if pneucascade wrote it.")
+    _add_config(p)
+    p.add_argument("--kind", required=True, choices=("controller", "plant"), help="which FMU to write")
+    p.add_argument("--out", required=True, metavar="FILE.fmu", help="the FMU file (its folder must exist)")
+    p.add_argument("--precision", choices=("float", "double"),
+                   help="C build of the controller FMU (default: the config's codegen.precision)")
+    p.add_argument("--fmi-version", choices=("2", "3"), default="2",
+                   help="FMI 2.0 (default) or FMI 3.0 co-simulation")
 
     p = sub.add_parser("report", help="run every scenario for every controller and write an HTML report")
     _add_config(p, many=True)
@@ -163,7 +178,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 2
-    module = importlib.import_module(f"pneucascade.commands.{args.command}")
+    module = importlib.import_module(f"pneucascade.commands.{args.command.replace('-', '_')}")
     try:
         code = int(module.run(args) or 0)
         sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's exit
