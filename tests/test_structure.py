@@ -29,7 +29,7 @@ from conftest import REPO
 
 # repository folder -> the package it installs as (pyproject.toml's package-dir)
 PACKAGES = {"model": "pneucascade.model", "synthesis": "pneucascade.synthesis", "codegen": "pneucascade.codegen",
-            "cosim": "pneucascade.cosim", "pneucascade": "pneucascade"}
+            "cosim": "pneucascade.cosim", "identify": "pneucascade.identify", "pneucascade": "pneucascade"}
 MAX_LINES = 400
 
 

@@ -20,6 +20,10 @@ class Plant:
     valve_flow_scale: float = field(default=1.0, metadata=positive())
     dead_volume_scale: float = field(default=1.0, metadata=positive())
     pressure_noise_scale: float = field(default=1.0, metadata=nonnegative())
+    # --- issue 13 (identification) keys: begin ---
+    blocked_position_m: float | None = field(default=None, metadata=spec(
+        "m", doc="piston clamped at this s (from mid-stroke) in simulate --open-loop: the valve experiment"))
+    # --- issue 13 (identification) keys: end ---
 
 
 @dataclass(frozen=True)
