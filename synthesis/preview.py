@@ -126,6 +126,10 @@ def matched_preview(feedback: GpcDesign, told: GpcDesign, smoothing_s: float) ->
     rhs = np.concatenate([2 * g, [feedback.ke_sum]])
     sol = np.linalg.lstsq(kkt, rhs, rcond=None)[0]
     ke = sol[:n_pre]
+    # the KKT solve meets the constraint to about 1e-9; make it exact (to the last bit of an exactly
+    # rounded sum), so that a constant preview at the C's reference limit is not "beyond" it
+    ke[-1] += feedback.ke_sum - math.fsum(ke)
+    ke[-1] += feedback.ke_sum - math.fsum(ke)
     return dataclasses.replace(feedback, ke=ke)
 
 

@@ -352,7 +352,9 @@ def test_reference_beyond_the_stroke_is_clamped(rodless_double):
         for beyond in (limit * 1.001, limit * 2.4, 1e6, 1e300):
             _copy_state(twin, c)
             v, dp, ua, st = c.step(0.01, 3.2e5, 2.9e5, sign * beyond)
-            tv, tdp, tua, tst = twin.step(0.01, 3.2e5, 2.9e5, sign * limit)
+            # the twin's reference sits a hair inside the limit: at the limit itself the C compares
+            # sum(ke (ref - theta)) with KE_SUM (LIMIT - theta), equal but for rounding
+            tv, tdp, tua, tst = twin.step(0.01, 3.2e5, 2.9e5, sign * limit * (1 - 1e-12))
             assert st == tst | STATUS_REF_LIMITED and not tst & STATUS_REF_LIMITED, (sign, beyond, st, tst)
             assert abs(v - tv) <= 1e-9 * 10 and abs(dp - tdp) <= 1e-9 * abs(tdp) + 1e-6, (sign, beyond)
             _copy_state(c, twin)

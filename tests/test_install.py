@@ -21,7 +21,7 @@ from conftest import REPO
 STAGES = ("model", "synthesis", "codegen", "cosim")
 # repository folder -> its place inside the installed pneucascade/ (pyproject.toml's package-dir)
 PACKAGE_DIRS = {"pneucascade": "", "model": "model/", "synthesis": "synthesis/", "codegen": "codegen/",
-                "cosim": "cosim/"}
+                "cosim": "cosim/", "identify": "identify/"}
 # what only the tests and benchmarks use (tests/support/), as it was once named inside codegen/
 TEST_ONLY = {"codegen/replay.py", "codegen/harness.py", "codegen/templates/replay_main.c.j2",
              "codegen/templates/bench_main.c.j2", "codegen/templates/bench_straightforward.c.j2"}

@@ -150,6 +150,10 @@ def test_generated_c_rejects_each_field_on_both_sides(built):
             advanced = c.state.phase == 1 % spec.inner_rate_multiple
             gap = (c.state.sync, c.state.missed, c.state.gpc_skipped) == (4, 1, 1)
             c.state.phase, c.state.sync, c.state.missed, c.state.gpc_skipped = 0, 0, 0, 0
+            # and the plausibility check (issue 16) restarts its wait: a call at neutral, q = 0
+            old = type(c.state).from_buffer_copy(before)
+            gap = gap and c.state.res_skip == spec.plausibility.plaus_wait and c.state.res_q == 0.0
+            c.state.res_skip, c.state.res_z, c.state.res_q = old.res_skip, old.res_z, old.res_q
             ok = gap and (st == STATUS_BAD_INPUT and v == spec.neutral_V and ua == 0.0 and bytes(c.state) == before
                   and dp == c.state.dp_ref and advanced)
         else:
@@ -193,6 +197,9 @@ def test_reference_rejects_each_field_on_both_sides(prepared_double):
             advanced = r.phase == 1 % spec.inner_rate_multiple    # the phase counts the call
             gap = (r.sync, r.missed, r.gpc_skipped) == (4, 1, 1)    # and the gap it took
             r.phase, r.sync, r.missed, r.gpc_skipped = 0, 0, 0, 0
+            # and the plausibility check (issue 16) restarts its wait: a call at neutral, q = 0
+            gap = gap and r.res_skip == spec.plausibility.plaus_wait and r.res_q == 0.0
+            r.res_skip, r.res_z, r.res_q = snapshot["res_skip"], snapshot["res_z"], snapshot["res_q"]
             same = gap and all(np.array_equal(getattr(r, k), v) for k, v in snapshot.items())
             ok = (out.status == STATUS_BAD_INPUT and out.valve_voltage == spec.neutral_V and out.u_aux == 0.0
                   and same and advanced)

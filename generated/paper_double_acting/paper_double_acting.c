@@ -460,7 +460,6 @@ static paper_double_acting_real_t paper_double_acting_flush(paper_double_acting_
  * reject this call) or 2 (the K-th implausible call in a row: SENSOR_FAULT is now latched). */
 static uint32_t paper_double_acting_plausibility(paper_double_acting_t *c, paper_double_acting_real_t s, paper_double_acting_real_t y)
 {
-    paper_double_acting_real_t ds, r, lim;
     bool bad_pos, bad;
     if (c->res_skip >= PAPER_DOUBLE_ACTING_RES_WAIT) {
         return 0u;
@@ -468,13 +467,13 @@ static uint32_t paper_double_acting_plausibility(paper_double_acting_t *c, paper
     /* written so that a NaN counts as implausible */
     bad = false;
     if (c->res_wide == 0u) {
-        r = (y - c->res_y) - PAPER_DOUBLE_ACTING_RES_TS * c->res_z;
-        lim = PAPER_DOUBLE_ACTING_RES_DY_ABS + PAPER_DOUBLE_ACTING_RES_DY_REL_TS * PAPER_DOUBLE_ACTING_ABS(c->res_z);
+        const paper_double_acting_real_t r = (y - c->res_y) - PAPER_DOUBLE_ACTING_RES_TS * c->res_z;
+        const paper_double_acting_real_t lim = PAPER_DOUBLE_ACTING_RES_DY_ABS + PAPER_DOUBLE_ACTING_RES_DY_REL_TS * PAPER_DOUBLE_ACTING_ABS(c->res_z);
         bad = !(PAPER_DOUBLE_ACTING_ABS(r) <= lim);
     }
     bad_pos = false;
     if (c->res_skip == 0u) {
-        ds = (s - c->res_s) - c->velocity * PAPER_DOUBLE_ACTING_RES_TS;
+        const paper_double_acting_real_t ds = (s - c->res_s) - c->velocity * PAPER_DOUBLE_ACTING_RES_TS;
         bad_pos = !(PAPER_DOUBLE_ACTING_ABS(ds) <= PAPER_DOUBLE_ACTING_RES_POS);
         bad = bad || bad_pos;
     }

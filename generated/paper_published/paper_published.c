@@ -445,7 +445,6 @@ static paper_published_real_t paper_published_flush(paper_published_real_t x)
  * reject this call) or 2 (the K-th implausible call in a row: SENSOR_FAULT is now latched). */
 static uint32_t paper_published_plausibility(paper_published_t *c, paper_published_real_t s, paper_published_real_t y)
 {
-    paper_published_real_t ds, r, lim;
     bool bad_pos, bad;
     if (c->res_skip >= PAPER_PUBLISHED_RES_WAIT) {
         return 0u;
@@ -453,13 +452,13 @@ static uint32_t paper_published_plausibility(paper_published_t *c, paper_publish
     /* written so that a NaN counts as implausible */
     bad = false;
     if (c->res_wide == 0u) {
-        r = (y - c->res_y) - PAPER_PUBLISHED_RES_TS * c->res_z;
-        lim = PAPER_PUBLISHED_RES_DY_ABS + PAPER_PUBLISHED_RES_DY_REL_TS * PAPER_PUBLISHED_ABS(c->res_z);
+        const paper_published_real_t r = (y - c->res_y) - PAPER_PUBLISHED_RES_TS * c->res_z;
+        const paper_published_real_t lim = PAPER_PUBLISHED_RES_DY_ABS + PAPER_PUBLISHED_RES_DY_REL_TS * PAPER_PUBLISHED_ABS(c->res_z);
         bad = !(PAPER_PUBLISHED_ABS(r) <= lim);
     }
     bad_pos = false;
     if (c->res_skip == 0u) {
-        ds = (s - c->res_s) - c->velocity * PAPER_PUBLISHED_RES_TS;
+        const paper_published_real_t ds = (s - c->res_s) - c->velocity * PAPER_PUBLISHED_RES_TS;
         bad_pos = !(PAPER_PUBLISHED_ABS(ds) <= PAPER_PUBLISHED_RES_POS);
         bad = bad || bad_pos;
     }

@@ -453,7 +453,6 @@ static paper_rodless_real_t paper_rodless_flush(paper_rodless_real_t x)
  * reject this call) or 2 (the K-th implausible call in a row: SENSOR_FAULT is now latched). */
 static uint32_t paper_rodless_plausibility(paper_rodless_t *c, paper_rodless_real_t s, paper_rodless_real_t y)
 {
-    paper_rodless_real_t ds, r, lim;
     bool bad_pos, bad;
     if (c->res_skip >= PAPER_RODLESS_RES_WAIT) {
         return 0u;
@@ -461,13 +460,13 @@ static uint32_t paper_rodless_plausibility(paper_rodless_t *c, paper_rodless_rea
     /* written so that a NaN counts as implausible */
     bad = false;
     if (c->res_wide == 0u) {
-        r = (y - c->res_y) - PAPER_RODLESS_RES_TS * c->res_z;
-        lim = PAPER_RODLESS_RES_DY_ABS + PAPER_RODLESS_RES_DY_REL_TS * PAPER_RODLESS_ABS(c->res_z);
+        const paper_rodless_real_t r = (y - c->res_y) - PAPER_RODLESS_RES_TS * c->res_z;
+        const paper_rodless_real_t lim = PAPER_RODLESS_RES_DY_ABS + PAPER_RODLESS_RES_DY_REL_TS * PAPER_RODLESS_ABS(c->res_z);
         bad = !(PAPER_RODLESS_ABS(r) <= lim);
     }
     bad_pos = false;
     if (c->res_skip == 0u) {
-        ds = (s - c->res_s) - c->velocity * PAPER_RODLESS_RES_TS;
+        const paper_rodless_real_t ds = (s - c->res_s) - c->velocity * PAPER_RODLESS_RES_TS;
         bad_pos = !(PAPER_RODLESS_ABS(ds) <= PAPER_RODLESS_RES_POS);
         bad = bad || bad_pos;
     }
