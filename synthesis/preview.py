@@ -101,6 +101,28 @@ def training_references(Ts: float, smoothing_s: float) -> list[tuple[np.ndarray,
     return [(step, step_target, 1.0), (chirp, chirp, 1.0)]
 
 
+def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a x = b`` by Gaussian elimination with partial pivoting, in a fixed order of operations
+    (row operations are elementwise numpy, no BLAS), then one step of iterative refinement."""
+    def eliminate(m: np.ndarray, v: np.ndarray) -> np.ndarray:
+        m, v = m.copy(), v.copy()
+        n = len(v)
+        for k in range(n):
+            p = k + int(np.argmax(np.abs(m[k:, k])))
+            if p != k:
+                m[[k, p]], v[[k, p]] = m[[p, k]], v[[p, k]]
+            f = m[k + 1:, k] / m[k, k]
+            m[k + 1:, k:] -= f[:, None] * m[k, k:][None, :]
+            v[k + 1:] -= f * v[k]
+        x = np.zeros(n)
+        for k in range(n - 1, -1, -1):
+            x[k] = (v[k] - float(np.sum(m[k, k + 1:] * x[k + 1:]))) / m[k, k]
+        return x
+    x = eliminate(a, b)
+    residual = b - np.einsum("ij,j->i", a, x, optimize=False)
+    return x + eliminate(a, residual)
+
+
 def matched_preview(feedback: GpcDesign, told: GpcDesign, smoothing_s: float) -> GpcDesign:
     """``feedback`` with its preview weights ``ke`` chosen for ``told``'s model (module docstring).
 
@@ -114,18 +136,21 @@ def matched_preview(feedback: GpcDesign, told: GpcDesign, smoothing_s: float) ->
     # the increments cost what they cost in the GPC's own cost, lambda/delta in N^2 per m^2,
     # here per (ref unit)^2 against (load unit)^2
     rho = (feedback.lambda_ / feedback.delta) * (feedback.u_scale / feedback.y_scale) ** 2
+    # The sums are formed by einsum and the system solved by elimination written here, not through
+    # BLAS: a multithreaded matrix product may round differently from run to run, and these
+    # weights are printed to the last digit in manifest.json (generate --check compares bytes).
     H = np.zeros((n_pre, n_pre))
     g = np.zeros(n_pre)
     for w, target, weight in refs:
         Y = _columns(h_theta[:len(w)], w, feedback.N1, feedback.N2)
         D = _columns(h_dyref[:len(w)], w, feedback.N1, feedback.N2)
-        H += weight * (Y.T @ Y + rho * D.T @ D)
-        g += weight * (Y.T @ target)
+        H += weight * (np.einsum("ti,tj->ij", Y, Y, optimize=False)
+                       + rho * np.einsum("ti,tj->ij", D, D, optimize=False))
+        g += weight * np.einsum("ti,t->i", Y, target, optimize=False)
     ones = np.ones(n_pre)
     kkt = np.block([[2 * H, ones[:, None]], [ones[None, :], np.zeros((1, 1))]])
     rhs = np.concatenate([2 * g, [feedback.ke_sum]])
-    sol = np.linalg.lstsq(kkt, rhs, rcond=None)[0]
-    ke = sol[:n_pre]
+    ke = _solve(kkt, rhs)[:n_pre]
     # the KKT solve meets the constraint to about 1e-9; make it exact (to the last bit of an exactly
     # rounded sum), so that a constant preview at the C's reference limit is not "beyond" it
     ke[-1] += feedback.ke_sum - math.fsum(ke)
