@@ -33,6 +33,7 @@ from pneucascade.errors import UserError
 from .loop import SimResult, angle_to_load, balanced_rest_state
 from .plant import CompiledPlant, plant_model
 from .sensors import sensor_model
+from .trace import comment_block
 
 PLAN_FORMAT = "pneucascade-plan 1"
 
@@ -70,12 +71,7 @@ def read_plan(path: str | Path, cfg: Config) -> Plan:
         raise PlanError(f"{name}: no such plan file") from None
     except (OSError, UnicodeDecodeError) as err:
         raise PlanError(f"{name}: cannot be read ({err.__class__.__name__})") from None
-    meta: dict[str, str] = {}
-    i = 0
-    while i < len(lines) and lines[i].startswith("#"):
-        key, _, value = lines[i][1:].partition(":")
-        meta[key.strip()] = value.strip()
-        i += 1
+    meta, i = comment_block(lines)
     if i >= len(lines):
         raise PlanError(f"{name}: no header line (expected t_s,valve_V)")
     header = [h.strip() for h in lines[i].split(",")]

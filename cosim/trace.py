@@ -102,6 +102,18 @@ class Trace:
     faults: tuple[str, ...] = ()
 
 
+def comment_block(lines: list[str]) -> tuple[dict[str, str], int]:
+    """The ``# key: value`` lines that open a trace, plan or rig log, as a dict, and the index of
+    the first line after them (the header, if there is one)."""
+    meta: dict[str, str] = {}
+    i = 0
+    while i < len(lines) and lines[i].startswith("#"):
+        key, _, value = lines[i][1:].partition(":")
+        meta[key.strip()] = value.strip()
+        i += 1
+    return meta, i
+
+
 def read_trace(path: str | Path) -> Trace:
     """Read a trace written by :func:`write_trace` (or a rig log in the same format)."""
     meta: dict[str, str] = {}

@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from pneucascade.config import Config
+from pneucascade.cosim.trace import comment_block
 from pneucascade.errors import UserError
 
 REQUIRED = ("t_s", "valve_V", "p1_Pa", "p2_Pa", "position")
@@ -74,12 +75,7 @@ def read_log(path: str | Path, cfg: Config) -> Log:
         raise LogError(f"{name}: no such log file") from None
     except (OSError, UnicodeDecodeError) as err:
         raise LogError(f"{name}: cannot be read ({err.__class__.__name__})") from None
-    meta: dict[str, str] = {}
-    i = 0
-    while i < len(lines) and lines[i].startswith("#"):
-        key, _, value = lines[i][1:].partition(":")
-        meta[key.strip()] = value.strip()
-        i += 1
+    meta, i = comment_block(lines)
     if i >= len(lines):
         raise _fail(name, "header", f"missing (expected a line naming {', '.join(REQUIRED)})")
     header = [h.strip() for h in lines[i].split(",")]
