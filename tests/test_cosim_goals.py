@@ -98,7 +98,7 @@ def test_load_step_static_error(config):
 
 
 _CHIRP_SHORT = shortfall(
-    "chirp RMS 0.1183 / 0.1227 deg against 0.5 x the sliding mode's 0.2109 / 0.2096 (goal <= 0.1055 / 0.1048): "
+    "chirp RMS 0.1174 / 0.1227 deg against 0.5 x the sliding mode's 0.2109 / 0.2096 (goal <= 0.1055 / 0.1048): "
     "the error away from the chirp's abrupt end is about 0.06 deg; the end (a velocity step at 10.5 s) is "
     "rounded by the 30 ms step smoothing of the matched preview, which keeps the pulse overshoot under 5 %, "
     "and the preview matched to a heavier arm than told keeps the untold 5 kg move under 20 %; "

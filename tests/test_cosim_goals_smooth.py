@@ -81,16 +81,16 @@ def test_pulse_timing_and_accuracy(config):
 
 @pytest.mark.parametrize("config", CONFIG_NAMES)
 def test_pulse_overshoot(config):
-    assert _m(config, "pulse").overshoot_pct <= PULSE_OVERSHOOT_MAX_PCT   # measured 4.23 % / 3.84 %
+    assert _m(config, "pulse").overshoot_pct <= PULSE_OVERSHOOT_MAX_PCT   # measured 4.32 % / 3.80 %
 
 
 @pytest.mark.parametrize("config", CONFIG_NAMES)
 def test_pulse_valve_is_smooth(config):
-    assert _m(config, "pulse").valve_total_variation_V_per_s <= PULSE_TV_MAX_V_PER_S   # measured 58.7 / 77.6
+    assert _m(config, "pulse").valve_total_variation_V_per_s <= PULSE_TV_MAX_V_PER_S   # measured 73.9 / 78.0
 
 
 _PULSE_JUMPS = {"paper_double_acting": shortfall(
-    "jump fraction 1.05 % (goal 1 %; rodless 0.74 % meets it): the feedback designed for 2.5 kg more than the "
+    "jump fraction 1.20 % (goal 1 %; rodless 0.98 % meets it): the feedback designed for 2.5 kg more than the "
     "bare arm is stiffer on it, and the double-acting arm's pressure noise reaches the valve "
     "(docs/design-notes.md, section 9)")}
 
@@ -101,7 +101,7 @@ def test_pulse_valve_jumps_are_rare(config):
     assert _m(config, "pulse").valve_jump_fraction <= PULSE_JUMP_MAX
 
 
-@shortfall("plateau TV 17.7 / 31.8 V/s (goal 10): each encoder count, as the arm creeps through the "
+@shortfall("plateau TV 23.8 / 30.0 V/s (goal 10): each encoder count, as the arm creeps through the "
            "smoothed friction at rest, moves yref for one GPC sample and the valve by about 0.4 V and back; "
            "the bare-arm design had 17.5 / 16.8, 3.0 V/s with a perfect encoder and no pressure noise")
 @pytest.mark.parametrize("config", CONFIG_NAMES)
@@ -112,7 +112,7 @@ def test_pulse_valve_is_quiet_on_the_plateaus(config):
 @pytest.mark.parametrize("config", CONFIG_NAMES)
 def test_pulse_air_at_most_the_sliding_modes(config):
     cascade, smc = _m(config, "pulse").air_consumption_NL, _m(config, "pulse", "sliding-mode").air_consumption_NL
-    assert 0.0 < cascade <= smc                                        # measured 5.59 vs 17.5 / 7.04 vs 27.4 NL
+    assert 0.0 < cascade <= smc                                        # measured 6.91 vs 17.5 / 7.08 vs 27.4 NL
 
 
 # --- pulse with a payload the controller is told (NAME_set_payload)
@@ -121,17 +121,17 @@ def test_pulse_air_at_most_the_sliding_modes(config):
 @pytest.mark.parametrize("config", CONFIG_NAMES)
 def test_told_payload_moves_settle_cleanly(config, kg):
     m = _m(config, "pulse", payload_kg=kg)
-    assert m.overshoot_pct <= TOLD_OVERSHOOT_MAX_PCT                   # measured at most 4.2 % / 3.5 %
-    assert m.settling_time_s <= TOLD_SETTLING_MAX_S                    # at most 0.191 / 0.174 s
+    assert m.overshoot_pct <= TOLD_OVERSHOOT_MAX_PCT                   # measured at most 4.1 % / 3.5 %
+    assert m.settling_time_s <= TOLD_SETTLING_MAX_S                    # at most 0.193 / 0.173 s
     assert m.steady_state_error_deg <= TOLD_SSE_MAX_DEG
-    assert m.valve_total_variation_V_per_s <= TOLD_TV_MAX_V_PER_S      # at most 75 / 91 V/s
-    assert m.valve_jump_fraction <= TOLD_JUMP_MAX                      # at most 0.9 % / 1.6 %
+    assert m.valve_total_variation_V_per_s <= TOLD_TV_MAX_V_PER_S      # at most 87 / 88 V/s
+    assert m.valve_jump_fraction <= TOLD_JUMP_MAX                      # at most 1.3 % / 1.5 %
 
 
 # --- pulse with a payload the controller is not told
 
-# measured, rodless / double-acting: overshoot at most 18.5 % / 15.5 % (5 kg; the bare-arm design had
-# 52 % / 53 %), settling at most 0.240 / 0.202 s
+# measured, rodless / double-acting: overshoot at most 18.5 % / 15.2 % (5 kg; the bare-arm design had
+# 52 % / 53 %), settling at most 0.233 / 0.204 s
 _UNTOLD_OVERSHOOT: dict[float, str] = {}
 _UNTOLD_SETTLING: dict[float, str] = {}
 
@@ -166,12 +166,12 @@ def test_untold_payload_steady_state_error(config, kg):
 @pytest.mark.parametrize("config", CONFIG_NAMES)
 def test_high_gain_step_accuracy(config):
     m = _m(config, "high-gain-step")
-    assert m.steady_state_error_deg <= HIGH_GAIN_SSE_MAX_DEG          # measured 0.0008° / 0.0020°
-    assert m.limit_cycle_deg <= HIGH_GAIN_LIMIT_CYCLE_MAX_DEG        # 0.0096° / 0.0057°
+    assert m.steady_state_error_deg <= HIGH_GAIN_SSE_MAX_DEG          # measured 0.0014° / 0.0020°
+    assert m.limit_cycle_deg <= HIGH_GAIN_LIMIT_CYCLE_MAX_DEG        # 0.0068° / 0.0057°
     assert m.saturation_fraction <= HIGH_GAIN_SATURATION_MAX         # 2.1 % / 2.1 %
 
 
-@shortfall("valve TV 821 / 560 V/s (goal 300): with the 90 Hz spool and the 1 ms delay the -450 rad/s inner "
+@shortfall("valve TV 832 / 560 V/s (goal 300): with the 90 Hz spool and the 1 ms delay the -450 rad/s inner "
            "loop has a -5 deg phase margin (tests/test_inner_loop_margins.py) and limit-cycles rail to rail; "
            "the one-state generalized plant does not know either")
 @pytest.mark.parametrize("config", CONFIG_NAMES)
