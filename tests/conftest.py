@@ -19,6 +19,8 @@ from pathlib import Path
 
 import pytest
 
+import pneucascade  # noqa: F401  (first: pins the vector kernels before numpy loads, see its docstring)
+
 REPO = Path(__file__).resolve().parent.parent
 CONFIGS = REPO / "configs"
 IN_CI = os.environ.get("CI", "").lower() == "true"
