@@ -115,6 +115,9 @@ def build_sim_ode(cfg: Config) -> ca.Function:
     return ca.Function("sim_ode", [x, u, p], [xdot], ["x", "u", "p"], ["xdot"])
 
 
+REST_BISECTIONS = 80   # halvings of [atmospheric, supply] in the rest-pressure search
+
+
 @functools.lru_cache(maxsize=8)
 def _rest_flow(cfg: Config) -> ca.Function:
     """``q(p, p_supply, flow_scale)``: the net flow [kg/s] into chamber 1 with the spool centred and
@@ -123,19 +126,44 @@ def _rest_flow(cfg: Config) -> ca.Function:
     return ca.Function("q", [pp, ps, fs], [valve.chamber_mass_flows(cfg, 0.0, pp, pp, ps, fs)[0]])
 
 
+@functools.lru_cache(maxsize=8)
+def _rest_pressure(cfg: Config) -> ca.Function:
+    """``p_rest(p_supply, flow_scale)`` [Pa]: the whole bisection of :func:`sim_rest_state` as one
+    SX function (built once per config), so a run costs one call instead of one per halving.
+
+    Each halving is written as the Python loop did it: ``mid = 0.5 (lo + hi)``, then
+    ``(lo, hi) = (mid, hi)`` if ``q(mid) > 0`` else ``(lo, mid)``, the choice made by ``if_else``,
+    which selects one operand exactly; so the result is the same double, bit for bit
+    (tests/test_testbed_fast_forms.py compares it with the loop)."""
+    ps, fs = ca.SX.sym("p_supply"), ca.SX.sym("flow_scale")
+    q = _rest_flow(cfg)
+    lo, hi = ca.SX(cfg.supply.atmospheric_Pa), ps
+    for _ in range(REST_BISECTIONS):
+        mid = 0.5 * (lo + hi)
+        up = q(mid, ps, fs) > 0
+        lo, hi = ca.if_else(up, mid, lo), ca.if_else(up, hi, mid)
+    return ca.Function("p_rest", [ps, fs], [0.5 * (lo + hi)])
+
+
+def rest_pressure_loop(cfg: Config, ps: float, fs: float) -> float:
+    """The rest pressure [Pa] by the bisection written as a Python loop over :func:`_rest_flow`
+    (one CasADi call per halving): the reference that :func:`_rest_pressure` must reproduce."""
+    q = _rest_flow(cfg)
+    lo, hi = cfg.supply.atmospheric_Pa, ps
+    for _ in range(REST_BISECTIONS):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if float(q(mid, ps, fs)) > 0 else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
 def sim_rest_state(cfg: Config, s: float = 0.0, p_vector: np.ndarray | None = None) -> np.ndarray:
     """A testbed state at position ``s`` [m], at rest, spool centred, both chambers at the
     pressure where the centre leakage in from supply balances the leakage out to exhaust, and
     the supply-air meter at 0 kg.
 
-    The pressures are found by bisection on the static valve flow (it is monotone in p).
+    The pressures are found by bisection on the static valve flow (it is monotone in p), 80
+    halvings of [atmospheric, supply], evaluated as one CasADi function (:func:`_rest_pressure`).
     """
     pv = nominal_sim_parameters(cfg) if p_vector is None else np.asarray(p_vector, dtype=float)
-    q = _rest_flow(cfg)
-    ps, fs = float(pv[1]), float(pv[3])
-    lo, hi = cfg.supply.atmospheric_Pa, ps
-    for _ in range(80):
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if float(q(mid, ps, fs)) > 0 else (lo, mid)
-    p_rest = 0.5 * (lo + hi)
+    p_rest = float(_rest_pressure(cfg)(float(pv[1]), float(pv[3])))
     return np.array([s, 0.0, p_rest, p_rest] + [0.0] * valve.spool_state_size(cfg) + [0.0])
