@@ -1,11 +1,13 @@
 """One process of the testbed A/B of bench_cosim.py: CPU-time real-time factor of the `pulse`
 compiled loop with the testbed as built now ("new") or as built before issue 15 ("old": RK4 step
-without CasADi's CSE, the two-branch valve edges in sim_ode, libm fmax/fmin, gcc -O2 only).
+without CasADi's CSE, the two-branch valve edges in sim_ode, libm fmax/fmin, no reciprocal-math,
+gcc -O2 only).
 
     .venv/bin/python benchmarks/testbed_ab.py old|new CONFIG
 
 Prints one number: the median over 9 runs of (simulated time / CPU time of the compiled loop).
-The same generated controller and the same trajectories in both (tests/test_testbed_fast_forms.py).
+The same generated controller in both; the same trajectories to rounding (bit for bit before the
+reciprocal-math of the RK4 step: tests/test_testbed_fast_forms.py, docs/cosim.md).
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ def use_old_testbed() -> None:
 
     build.LIBRARY_FLAGS = ("-O2", "-std=c99", "-fPIC", "-shared")   # the testbed's flags (codegen/build.py)
     plant.inline_min_max = lambda source: source
+    plant.RECIPROCAL_PRAGMA = ""
 
     def rk4(sim_ode, name="pc_rk4"):
         x, u = ca.SX.sym("x", sim_ode.size1_in(0)), ca.SX.sym("u")

@@ -20,6 +20,7 @@ import ctypes
 import functools
 import math
 import os
+import re
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -58,6 +59,23 @@ def rk4_step_function(sim_ode: ca.Function, name: str = "pc_rk4") -> ca.Function
 # testbed's instructions (callgrind, docs/cosim.md).
 _MIN_MAX = {"return fmax(x, y);": "return (x >= y || y != y) ? x : y;",
             "return fmin(x, y);": "return (x <= y || y != y) ? x : y;"}
+
+
+# The generated RK4 step divides by constants (s / r, v / v_eps, the pressure ratios, ... : 70
+# divisions per step) and by values shared between the stages. ``reciprocal-math`` lets gcc
+# multiply by the reciprocal instead, for this file only (not loop.c, whose encoder rounding must
+# stay the Python loop's arithmetic). The results move by rounding only (about 1e-16 relative per
+# operation; over a pulse run 2e-14 deg on the angle, the same valve voltages); the accuracy against
+# CVODES is unchanged (tests/test_cosim_plant.py) and a run is about 10 % faster (docs/cosim.md).
+# It also applies to pc_tanh (csrc/pc_tanh.h, included there), as tested.
+RECIPROCAL_PRAGMA = '#pragma GCC optimize ("reciprocal-math")\n'
+
+
+def use_pc_tanh(source: str) -> str:
+    """The generated step with libm's ``tanh`` replaced by ``pc_tanh`` (csrc/pc_tanh.h: the
+    friction's tanh near rest costs half; at most 2.3 ulp from the exact value, glibc's 2.1)."""
+    source = re.sub(r"\btanh\(", "pc_tanh(", source)
+    return source.replace("#include <math.h>\n", '#include <math.h>\n#include "pc_tanh.h"\n', 1)
 
 
 def inline_min_max(source: str) -> str:
@@ -104,7 +122,8 @@ class CompiledPlant:
             cg.add(fn)
             cg.generate(tmp + os.sep)
             sources = {name: (Path(tmp) / name).read_text() for name in ("pc_plant.c", "pc_plant.h")}
-        sources["pc_plant.c"] = inline_min_max(sources["pc_plant.c"])
+        sources["pc_plant.c"] = RECIPROCAL_PRAGMA + use_pc_tanh(inline_min_max(sources["pc_plant.c"]))
+        sources["pc_tanh.h"] = (CSRC / "pc_tanh.h").read_text()
         sources["plant_advance.c"] = (CSRC / "plant_advance.c").read_text()
         sources["loop.c"] = (CSRC / "loop.c").read_text()   # the compiled closed loop, cosim/cloop.py
         nx = sim_ode.size1_in(0)

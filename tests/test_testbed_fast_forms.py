@@ -5,7 +5,8 @@
   equal pressures, reversed flow, the choked, subsonic and laminar regions and the floor.
 * The RK4 step built with CasADi's CSE against the same step written here without it, on random
   states of the shipped testbed, evaluated by CasADi's virtual machine.
-* The rest states from the cached flow function against the old bisection on a fresh function.
+* The rest states from the cached flow function against the old bisection on a fresh function,
+  and the bisection written as one CasADi function against the same bisection as a Python loop.
 The trajectories themselves: tests/test_cosim_plant.py (CVODES) and tests/test_cosim_cloop.py.
 """
 
@@ -88,7 +89,7 @@ def _old_rest_pressure(cfg, ps: float, fs: float) -> float:
 
 def test_cached_rest_flow_gives_the_old_rest_states():
     from pneucascade.cosim.robustness import draw_samples
-    from pneucascade.model.cylinder import _rest_flow, sim_rest_state
+    from pneucascade.model.cylinder import _rest_flow, rest_pressure_loop, sim_rest_state
 
     cfg = load_config(RODLESS)
     q = _rest_flow(cfg)
@@ -104,6 +105,7 @@ def test_cached_rest_flow_gives_the_old_rest_states():
         pv[1], pv[3] = ps, fs
         new = sim_rest_state(cfg, 0.0, pv)[2]
         ref = _old_rest_pressure(cfg, ps, fs)
+        assert new == rest_pressure_loop(cfg, ps, fs)     # one SX function = the loop, bit for bit
         assert new == pytest.approx(ref, rel=1e-15)
         same += new == ref
     assert same >= 10        # measured: 12 of 12 bit for bit (the bisection only reads the flow's sign)
@@ -153,3 +155,64 @@ def test_inlined_min_max_equal_libm_for_every_kind_of_value(tmp_path):
     assert out.returncode == 0 and out.stdout.strip() == "0"
     generated = "casadi_real f(casadi_real x, casadi_real y) {\n  return fmax(x, y);\n}\n"
     assert "fmax(" not in inline_min_max(generated).split("{", 1)[1]
+
+
+C_TANH = r"""
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include "pc_tanh.h"
+static double ulps(double got, long double ref)
+{
+    double r = (double)ref;
+    double u = nextafter(fabs(r), INFINITY) - fabs(r);
+    return (double)(fabsl((long double)got - ref) / u);
+}
+int main(void)
+{
+    const double special[] = {0.0, 1e-300, 5e-324, 22.0, 1e300, INFINITY};
+    double worst = 0.0, worst_libm = 0.0;
+    int i, bad = 0;
+    srand(11);
+    for (i = 0; i < 400000; ++i) {   /* uniform on [0, 25] and log-uniform on [4e-18, 1], both signs */
+        double u = (double)rand() / RAND_MAX;
+        double x = (i & 1 ? -1.0 : 1.0) * (i < 200000 ? 25.0 * u : exp(-40.0 * u));
+        long double ref = tanhl((long double)x);
+        double e = ulps(pc_tanh(x), ref), el = ulps(tanh(x), ref);
+        if (e > worst) worst = e;
+        if (el > worst_libm) worst_libm = el;
+        if (pc_tanh(-x) != -pc_tanh(x)) ++bad;
+    }
+    for (i = 0; i < 6; ++i) {
+        double x = special[i];
+        if (pc_tanh(x) != tanh(x) || pc_tanh(-x) != tanh(-x) || signbit(pc_tanh(-x)) != signbit(tanh(-x))) ++bad;
+    }
+    if (!isnan(pc_tanh(NAN))) ++bad;
+    printf("%.4f %.4f %d\n", worst, worst_libm, bad);
+    return 0;
+}
+"""
+
+
+def test_pc_tanh_is_as_accurate_as_libm(tmp_path):
+    """cosim/csrc/pc_tanh.h, compiled as in the testbed (after the reciprocal-math pragma), against
+    the long double tanhl of libm (64-bit significand: an independent, more precise reference) on
+    400000 points over every branch: at most 3 ulp (measured 2.3; glibc's tanh 2.1 on the same
+    points); odd; and exactly libm's value on zeros of both signs, tiny and huge arguments,
+    infinities, the upper branch point and NaN."""
+    import subprocess
+
+    from conftest import require_tool
+    from pneucascade.cosim.plant import CSRC, RECIPROCAL_PRAGMA, use_pc_tanh
+
+    gcc = require_tool("gcc")
+    (tmp_path / "pc_tanh.h").write_text((CSRC / "pc_tanh.h").read_text())
+    (tmp_path / "t.c").write_text(RECIPROCAL_PRAGMA + C_TANH)
+    subprocess.run([gcc, "-O2", "-fno-math-errno", "-std=c99", "-o", "t", "t.c", "-lm"], cwd=tmp_path, check=True)
+    out = subprocess.run(["./t"], cwd=tmp_path, capture_output=True, text=True, check=True).stdout.split()
+    worst, worst_libm, bad = float(out[0]), float(out[1]), int(out[2])
+    assert bad == 0
+    assert worst <= 3.0, f"pc_tanh: {worst} ulp (libm's tanh: {worst_libm} ulp)"
+    assert worst_libm < 3.0      # the reference itself is sound: libm's tanh agrees with it
+    generated = "#include <math.h>\n  a20=tanh(a20);\n  a22=tanh(a22);\n"
+    assert use_pc_tanh(generated) == '#include <math.h>\n#include "pc_tanh.h"\n  a20=pc_tanh(a20);\n  a22=pc_tanh(a22);\n'
