@@ -27,6 +27,7 @@ caller sorts them by task index (``tests/test_campaign.py`` checks this on a rea
 
 from __future__ import annotations
 
+import gc
 import multiprocessing as mp
 import os
 import threading
@@ -118,13 +119,19 @@ def run_tasks(fn: Callable[[Any], Any], tasks: Sequence[Any], *, scheduler: str 
             return
         size = chunk or max(1, min(8, total // (4 * jobs)))
         method = "fork" if "fork" in mp.get_all_start_methods() else "spawn"
-        with mp.get_context(method).Pool(jobs) as pool:
-            for part in pool.imap_unordered(_Chunk(fn), _chunks(tasks, size)):
-                for item in part:
-                    yield item
-                    done += 1
-                    if progress:
-                        progress(done, total)
+        # the parent's objects out of the collector's reach while the workers fork: a forked
+        # worker's collections then do not write to (and copy) every page the parent owns
+        gc.freeze()
+        try:
+            with mp.get_context(method).Pool(jobs) as pool:
+                for part in pool.imap_unordered(_Chunk(fn), _chunks(tasks, size)):
+                    for item in part:
+                        yield item
+                        done += 1
+                        if progress:
+                            progress(done, total)
+        finally:
+            gc.unfreeze()
         return
     yield from _run_dask(fn, tasks, scheduler, chunk, progress)
 

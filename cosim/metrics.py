@@ -126,11 +126,20 @@ def format_metric(value: float | None, spec: str) -> str:
     return format(value, spec)
 
 
+def window(t: np.ndarray, t0: float, t1: float) -> slice:
+    """The samples of ``t`` [s] (increasing, as every run's time grid) in ``[t0, t1)``, each bound
+    less 1e-12 s, as a slice: the same samples as the mask ``(t >= t0 - 1e-12) & (t < t1 - 1e-12)``,
+    found by two binary searches instead of two passes over the run."""
+    lo = int(np.searchsorted(t, t0 - 1e-12, side="left"))
+    hi = int(np.searchsorted(t, t1 - 1e-12, side="left"))
+    return slice(lo, max(lo, hi))
+
+
 def edge_metrics(t: np.ndarray, y: np.ndarray, t0: float, t_end: float, y_from: float, y_to: float
                  ) -> EdgeMetrics:
     """Rise, settling and overshoot of ``y`` [any unit] for a step from ``y_from`` to ``y_to`` at ``t0``,
-    over ``[t0, t_end)`` (definitions: :mod:`pneucascade.step_response`)."""
-    sel = (t >= t0 - 1e-12) & (t < t_end - 1e-12)
+    over ``[t0, t_end)`` (definitions: :mod:`pneucascade.step_response`); ``t`` increasing."""
+    sel = window(t, t0, t_end)
     r = step_response(t[sel], y[sel], t0, y_from, y_to, BAND)
     return EdgeMetrics(t_s=t0, step_deg=(y_to - y_from) * RAD2DEG, rise_time_s=r.rise_time_s,
                        settling_time_s=r.settling_time_s, overshoot_pct=r.overshoot_pct)
@@ -139,8 +148,8 @@ def edge_metrics(t: np.ndarray, y: np.ndarray, t0: float, t_end: float, y_from: 
 def disturbance_metrics(t: np.ndarray, reference: np.ndarray, output: np.ndarray, t0: float, t_end: float,
                         band_rad: float) -> DisturbanceMetrics:
     """Peak deviation and recovery time of ``output`` [rad] after a disturbance at ``t0`` [s],
-    over ``[t0, t_end)``; recovery is into ``|reference - output| <= band_rad``."""
-    sel = (t >= t0 - 1e-12) & (t < t_end - 1e-12)
+    over ``[t0, t_end)``; recovery is into ``|reference - output| <= band_rad``; ``t`` increasing."""
+    sel = window(t, t0, t_end)
     ts, e = t[sel], np.abs(reference[sel] - output[sel])
     peak = float(np.max(e)) * RAD2DEG if e.size else math.nan
     exit_t = last_exit(ts, e, band_rad)
@@ -176,7 +185,7 @@ def compute_metrics(t: np.ndarray, reference: np.ndarray, output: np.ndarray, vo
 
     Parameters
     ----------
-    t : (n,) sample times [s]
+    t : (n,) sample times [s], increasing
     reference, output : (n,) reference and true output angle [rad]
     volts : (n,) commanded valve voltage [V, absolute]
     v_min, v_max : valve voltage limits [V]
@@ -215,13 +224,14 @@ def compute_metrics(t: np.ndarray, reference: np.ndarray, output: np.ndarray, vo
     sse, lc, w_tv, w_sum, w_span = [], [], [], 0.0, 0.0
     for i, t0 in enumerate(starts):
         t1 = starts[i + 1] - preview_s if i + 1 < len(starts) else t_end
-        sel = (t >= max(t0, t1 - WINDOW_S) - 1e-12) & (t < t1 - 1e-12)
-        if np.count_nonzero(sel) < 2:
+        sel = window(t, max(t0, t1 - WINDOW_S), t1)
+        m = sel.stop - sel.start
+        if m < 2:
             continue
         sse.append(abs(float(np.mean(err[sel]))) * RAD2DEG)
         lc.append(0.5 * float(np.ptp(output[sel])) * RAD2DEG)
         dv = float(np.sum(np.abs(np.diff(volts[sel]))))
-        span = (np.count_nonzero(sel) - 1) * ts
+        span = (m - 1) * ts
         w_tv.append(dv / span)
         w_sum, w_span = w_sum + dv, w_span + span
     worst = (lambda xs: max(xs) if xs else None)

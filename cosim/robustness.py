@@ -197,15 +197,15 @@ def precision_deg(t: np.ndarray, reference: np.ndarray, theta: np.ndarray, plate
 
     As in :func:`cosim.metrics.compute_metrics`, a window that ends at the next set-point change
     ends ``preview_s`` earlier: the GPC starts moving that long before the change."""
-    from .metrics import RAD2DEG, WINDOW_S
+    from .metrics import RAD2DEG, WINDOW_S, window
 
     t_end = float(t[-1]) + float(t[1] - t[0])
     starts = sorted(plateau_starts)
     worst = 0.0
     for i, t0 in enumerate(starts):
         t1 = starts[i + 1] - preview_s if i + 1 < len(starts) else t_end
-        sel = (t >= max(t0, t1 - WINDOW_S) - 1e-12) & (t < t1 - 1e-12)
-        if np.any(sel):
+        sel = window(t, max(t0, t1 - WINDOW_S), t1)
+        if sel.stop > sel.start:
             worst = max(worst, float(np.max(np.abs(reference[sel] - theta[sel]))) * RAD2DEG)
     return worst
 
@@ -235,16 +235,23 @@ def run_sample(ctx: Context, s: Sample) -> SampleResult:
 
 
 _CONTEXTS: dict[tuple[str, str], Context] = {}   # per process: (config hash, scenario) -> Context
+_LAST: list = [None, None, None]                 # the last (cfg object, scenario, Context) looked up
 
 
 def context(cfg: Config, scenario_name: str) -> Context:
-    """:func:`prepare`, once per process and config (a forked worker inherits the parent's)."""
+    """:func:`prepare`, once per process and config (a forked worker inherits the parent's).
+
+    The config hash (about 0.15 ms) is computed once per config object: the tasks of one chunk
+    share theirs (pickled once per chunk), and a config is immutable."""
     from pneucascade.config import config_hash
 
+    if _LAST[0] is cfg and _LAST[1] == scenario_name:
+        return _LAST[2]
     key = (config_hash(cfg), scenario_name)
     if key not in _CONTEXTS:
         _CONTEXTS.clear()           # one config at a time per process: the libraries stay loaded
         _CONTEXTS[key] = prepare(cfg, scenario_name)
+    _LAST[:] = [cfg, scenario_name, _CONTEXTS[key]]
     return _CONTEXTS[key]
 
 
