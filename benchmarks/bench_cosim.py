@@ -54,22 +54,36 @@ int main(int argc, char **argv)
 
 
 def measure(cfg, repeats: int) -> dict:
-    """Real-time factors of ``repeats`` pulse runs per engine (after one warm-up each); "c_cpu":
-    the compiled loop's simulated time over the CPU time of the whole ``simulate`` call (this
-    thread only: less sensitive to the other jobs on a shared machine than the wall time)."""
+    """Real-time factors of ``repeats`` pulse runs per engine (after one warm-up each), on the wall
+    time of the loop (``SimResult.realtime_factor``). "c_cpu": the compiled loop's simulated time
+    over the CPU time of this thread inside the one foreign call (``cosim.cloop.run_compiled``),
+    the same runs: a second figure that a shared machine's other jobs disturb less."""
     import time
 
+    from pneucascade.cosim import cloop
+
+    inner, cpu = cloop.run_compiled, []
+
+    def timed(*args, **kw):
+        t0 = time.thread_time()
+        result = inner(*args, **kw)
+        cpu.append(time.thread_time() - t0)
+        return result
+
     out = {}
-    for engine in ("c", "python"):
-        simulate(cfg, "pulse", engine=engine)   # warm the caches (design, compiled plant and controller)
-        out[engine], cpu = [], []
-        for _ in range(repeats):
-            t0 = time.thread_time()
-            run = simulate(cfg, "pulse", engine=engine)
-            cpu.append(time.thread_time() - t0)
-            out[engine].append(run.result.realtime_factor)
-        if engine == "c":
-            out["c_cpu"] = [run.scenario.duration_s / c for c in cpu]
+    cloop.run_compiled = timed
+    try:
+        for engine in ("c", "python"):
+            simulate(cfg, "pulse", engine=engine)   # warm the caches (design, compiled plant and controller)
+            out[engine] = []
+            cpu.clear()
+            for _ in range(repeats):
+                run = simulate(cfg, "pulse", engine=engine)
+                out[engine].append(run.result.realtime_factor)
+            if engine == "c":
+                out["c_cpu"] = [run.scenario.duration_s / c for c in cpu]
+    finally:
+        cloop.run_compiled = inner
     return out
 
 
@@ -130,11 +144,17 @@ def run() -> list[dict]:
         med, med_py = statistics.median(f["c"]), statistics.median(f["python"])
         rows.append({"name": f"{name}: co-simulation real-time factor (pulse)", "value": round(med, 1), "unit": "x",
                      "target": f">= {TARGET:g}", "ok": med >= TARGET,
-                     "detail": f"median of 7 closed-loop runs in the compiled loop (min {min(f['c']):.0f}x, max "
-                               f"{max(f['c']):.0f}x), {step_text(cfg)}, generated C {cfg.codegen.precision}; "
-                               f"Python loop median {med_py:.0f}x, ratio {med / med_py:.2f}; on CPU time (whole "
-                               f"simulate call, this thread) median {statistics.median(f['c_cpu']):.0f}x; load average "
-                               f"{load0} -> {load1} on {os.cpu_count()} cores shared with other jobs"})
+                     "detail": f"simulated time / wall time of the loop, median of 7 closed-loop runs in the compiled "
+                               f"loop (min {min(f['c']):.0f}x, max {max(f['c']):.0f}x), {step_text(cfg)}, generated C "
+                               f"{cfg.codegen.precision}; ok follows this wall-clock figure as measured here, not a "
+                               f"projection; Python loop median {med_py:.0f}x, ratio {med / med_py:.2f}; load average "
+                               f"{load0} -> {load1} on {os.cpu_count()} cores (shared with other jobs when above 0)"})
+        c_cpu = statistics.median(f["c_cpu"])
+        rows.append({"name": f"{name}: co-simulation real-time factor on CPU time (pulse, compiled loop)",
+                     "value": round(c_cpu, 1), "unit": "x", "target": "", "ok": None,
+                     "detail": f"a second figure, not the target's measure: simulated time / CPU time of this thread "
+                               f"inside the compiled loop's one call (cosim.cloop.run_compiled), the same 7 runs (min "
+                               f"{min(f['c_cpu']):.0f}x, max {max(f['c_cpu']):.0f}x); load average {load0} -> {load1}"})
         rows.append({"name": f"{name}: co-simulation speed-up, compiled / Python loop", "value": round(med / med_py, 2),
                      "unit": "x", "target": "", "ok": None,
                      "detail": "ratio of the medians of 7 pulse runs each (same plant, same generated C)"})

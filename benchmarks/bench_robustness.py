@@ -29,16 +29,19 @@ def run() -> list[dict]:
     rows = []
     for name in CONFIGS:
         with tempfile.TemporaryDirectory(prefix="bench-robustness-") as tmp:
+            load0 = f"{os.getloadavg()[0]:.1f}"
             t0 = time.perf_counter()
             proc = subprocess.run([sys.executable, "-m", "pneucascade", "robustness", str(REPO / "configs" / f"{name}.toml"),
                                    "--samples", str(SAMPLES), "--json", "--out", tmp], cwd=REPO, check=True,
                                   capture_output=True, text=True)
             wall = time.perf_counter() - t0
+            load1 = f"{os.getloadavg()[0]:.1f}"
         s = json.loads(proc.stdout)
         rows.append({"name": f"{name}: robustness, {SAMPLES} samples", "value": round(wall, 1), "unit": "s",
                      "target": f"< {TARGET_S:g}", "ok": wall < TARGET_S,
                      "detail": f"one `pneucascade robustness --samples {SAMPLES}` process, {s['jobs']} workers on "
-                               f"{os.cpu_count()} cores; sampling loop {s['wall_seconds']:.1f} s"})
+                               f"{os.cpu_count()} cores; sampling loop {s['wall_seconds']:.1f} s; one wall-clock "
+                               f"measurement, ok follows it; load average {load0} -> {load1} (other jobs when above 0)"})
         rows.append({"name": f"{name}: robustness, share meeting the 1 deg goal", "value":
                      round(100 * s["fraction_meeting_goal"], 1), "unit": "%", "target": "", "ok": None,
                      "detail": f"median precision {s['precision_deg']['p50']:.3g} deg, 95th percentile "

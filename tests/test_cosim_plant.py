@@ -24,7 +24,9 @@ N_SAMPLES = 300          # 1.5 s
 SHIPPED_SUBSTEPS = 20    # configs' simulation.plant_substeps
 # Tolerance on position against CVODES: 1/3 of an encoder count at the cylinder
 # (3.14e-4 rad x 0.1 m = 3.1e-5 m per count), in this bang-bang run (the PD saturates the valve);
-# measured 3.8e-6 m (rodless) and 7.9e-6 m (double-acting) at 20 substeps, 2.4e-7 / 1.0e-6 at 40.
+# measured 3.8e-6 m (rodless) and 7.9e-6 m (double-acting) at 20 substeps, 2.4e-7 / 1.0e-6 at 40;
+# on the testbed of issue 15 2.7e-6 / 3.9e-6 m at 20 (the same before and after its reciprocal-math
+# and pc_tanh, docs/cosim.md), 2.2e-7 / 5.1e-7 m at 40, and 4.9e-5 / 4.1e-5 m at 10: above the bound.
 POS_TOL_M = 1.0e-5
 
 
