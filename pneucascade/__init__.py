@@ -19,10 +19,10 @@ def _pin_vector_kernels() -> None:
 
     The last bits of the valve fit, the LMI synthesis and the GPC algebra depend on the vector
     kernels chosen at run time: on 2026-12-21 an AVX-512 machine (Intel Xeon, numpy dispatching
-    X86_V4, OpenBLAS SkylakeX) generated an H-infinity coefficient 0.859158933 where the machine that
-    generated the committed files gave 0.859158993, and `generate --check` failed. With OpenBLAS forced to its
-    Haswell kernels and numpy's AVX-512 dispatch off, the AVX-512 machine repeats the committed
-    generated/ byte for byte (docs/testing.md "Byte-identical generation").
+    X86_V4, OpenBLAS SkylakeX) generated an H-infinity coefficient 0.859158933 where the machine
+    that generated the committed files gave 0.859158993, and `generate --check` failed. With
+    OpenBLAS forced to its Haswell kernels and numpy's AVX-512 dispatch off, the AVX-512 machine
+    repeats the committed generated/ byte for byte (docs/testing.md "Byte-identical generation").
 
     Both settings are read when numpy loads, so this only acts if numpy is not loaded yet; it
     never overrides a value the user set, and ``PNEUCASCADE_NATIVE_KERNELS=1`` turns it off.
