@@ -18,6 +18,12 @@ code, one-sided: ``f2 >= f2_guard``. The velocity comes from the filtered differ
 velocity cutoff), the acceleration from the measured pressures through eq. (5); the reference
 derivatives are the scenario's analytic ones (zero for set-point steps). The command is saturated
 to the valve's range, and the integral is frozen while saturated.
+
+A sample with a non-finite position or pressure (a sensor dropout, ``--fault``) commands the
+valve's neutral and leaves every state as it was; the first good sample after it restarts the
+velocity difference from that sample, so the motion during the gap is not read as one step. This
+mirrors the generated C's BAD_INPUT response (docs/firmware.md), so the fault page compares like
+with like; before, one NaN poisoned the filter and the baseline's command stayed NaN.
 """
 
 from __future__ import annotations
@@ -59,13 +65,20 @@ class SlidingModeController:
         self.u_hi = cfg.valve.max_voltage_V - self.neutral
         self.vel = FilteredDifferentiator(self.ts, cfg.controller.velocity_cutoff_Hz)
         self.integral = 0.0
+        self.resync = False
 
     def reset(self, position: float) -> None:
         self.vel.reset(position * self.to_s)
         self.integral = 0.0
+        self.resync = False
 
     def step(self, k: int, position: float, p1: float, p2: float) -> tuple[float, float]:
+        if not (math.isfinite(position) and math.isfinite(p1) and math.isfinite(p2)):
+            self.resync = True
+            return self.neutral, math.nan
         s = position * self.to_s
+        if self.resync:               # first good sample after a dropout: no stale difference
+            self.vel.prev, self.resync = s, False
         v = self.vel.update(s)
         acc = (self.a1 * p1 - self.a2 * p2) / self.mass            # eq. (5)
         e = s - self.ref[k]

@@ -111,3 +111,25 @@ def test_sliding_mode_command_linearizes_the_design_model(config):
         if abs(f1) > 100 * tol:   # a command without the drift term would miss by |f1|
             checked += 1
     assert checked >= 10, f"only {checked} unsaturated states where f1 matters"
+
+
+@pytest.mark.parametrize("config", ["paper_rodless"])
+def test_sliding_mode_survives_a_sensor_dropout(config):
+    """A 50 ms encoder dropout mid-plateau (1.2 s of pulse): the baseline commands neutral while
+    the position reads NaN, never a non-finite voltage, and afterwards returns to its fault-free
+    twin's behaviour. Before the guard, one NaN poisoned its velocity filter for good and every
+    later command was NaN."""
+    cfg = load_config(CONFIGS / f"{config}.toml")
+    twin = simulate(cfg, "pulse", controller="sliding-mode", duration_s=2.0)
+    run = simulate(cfg, "pulse", controller="sliding-mode", duration_s=2.0,
+                   faults=("encoder-dropout@1.2+0.05",))
+    res, twin_res = run.result, twin.result
+    v = res.volts
+    assert np.all(np.isfinite(v))
+    t = res.t
+    gap = (t >= 1.2 + 1e-9) & (t < 1.25 - 1e-9)
+    assert gap.sum() >= 45 and np.allclose(v[gap], cfg.valve.neutral_voltage_V)
+    # back with the twin within 0.3 s of the gap's end: same plateau, within 0.1 deg
+    late = (t > 1.55) & (t < 1.95)
+    err = np.abs(res.theta[late] - twin_res.theta[late])
+    assert np.degrees(err.max()) < 0.1
