@@ -4,7 +4,9 @@ testbed's cost per RK4 step in instructions (callgrind: repeatable on this noisy
 
 Usage: .venv/bin/python benchmarks/bench_cosim.py [CONFIG] [--repeats N]
 Counts only the closed loop (plant + sensors + controller), not design or compilation (cached),
-nor the set-up of the run's arrays. Each engine: one warm-up run, then N runs, the median.
+nor the set-up of the run's arrays. Each engine: one warm-up run, then N runs, the median. The
+target row is that wall-clock median as measured on this machine (its ok follows it, with the load
+average in the detail); the CPU time of the same compiled-loop calls gives a second, labelled row.
 """
 
 from __future__ import annotations
