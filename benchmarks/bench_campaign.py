@@ -8,7 +8,9 @@ the Dask overhead against the local pool.
   which is what the same code gives on 2 idle cores, clearly labelled as such.
 * Dask overhead: the same 200 samples on a ``LocalCluster`` of 2 worker processes x 1 thread,
   started here and warmed by a first campaign (each worker builds its context once), against the
-  local pool of 2 processes; the ratio of the median wall times (> 1: Dask is slower).
+  local pool of 2 processes, the runs interleaved (local, Dask, local, ...) so both see the same
+  load; the ratio of the median wall times (> 1: Dask is slower), and of the CPU times (this
+  process and the cluster's processes, psutil, against this process and the pool's workers).
 * tune: ``pneucascade tune`` of the shipped rodless config over the example space of
   docs/campaigns.md, 100 candidates x 20 samples, 2 local processes, one fresh campaign folder,
   timed from start to the written files (in-process: imports excluded); its CPU time over 2
