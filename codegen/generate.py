@@ -37,6 +37,9 @@ def file_names(name: str) -> list[str]:
             "manifest.json"]
 
 
+# Terms of the GPC preview sum per VLDM block on the Cortex-M4F (2 x 10 of its 32 single registers).
+PREVIEW_BLOCK = 10
+
 def template_context(spec: ControllerSpec, hinf_method: str) -> dict[str, Any]:
     """The names every template sees: the spec's fields plus derived sizes."""
     ctx = {k: getattr(spec, k) for k in spec.__dataclass_fields__}
@@ -47,7 +50,8 @@ def template_context(spec: ControllerSpec, hinf_method: str) -> dict[str, Any]:
                hinf_method=hinf_method, vel_ss=spec.vel_ss, gpc_inv_t1=spec.gpc_inv_t1,
                sync_position=SYNC_POSITION, sync_ref=SYNC_REF, sync_gap=SYNC_GAP, status_gpc_ran=STATUS_GPC_RAN,
                gpc_interp_max=GPC_INTERP_MAX, gpc_ref_min=spec.gpc_ref_range[0],
-               gpc_ref_max=spec.gpc_ref_range[1], valve_sum_exact=spec.valve_sum_exact)
+               gpc_ref_max=spec.gpc_ref_range[1], valve_sum_exact=spec.valve_sum_exact,
+               preview_block=PREVIEW_BLOCK)
     return ctx
 
 

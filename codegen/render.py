@@ -45,6 +45,16 @@ def c_number(value: float, precision: Precision) -> str:
     return text + ("f" if precision == "float" else "")
 
 
+def c_bits(value: float, precision: Precision, width: int) -> str:
+    """The IEEE bit pattern, in hex digits (``0x...``, no suffix), of the literal ``c_number(value,
+    precision)`` converted to the ``width``-bit type (32: float, 64: double), as the compiler
+    converts ``(NAME_real_t)(literal)``: for the integer classification of the input checks."""
+    v = float(c_number(value, precision).rstrip("f"))
+    if width == 32:
+        return f"0x{int(np.array(v, dtype=np.float32).view(np.uint32)):08X}"
+    return f"0x{int(np.array(v, dtype=np.float64).view(np.uint64)):016X}"
+
+
 @lru_cache(maxsize=8)
 def environment(precision: Precision, template_dir: Path = TEMPLATES) -> jinja2.Environment:
     """The template environment for one precision; filter ``c`` formats a number. ``template_dir``
@@ -58,6 +68,7 @@ def environment(precision: Precision, template_dir: Path = TEMPLATES) -> jinja2.
         autoescape=False,
     )
     env.filters["c"] = lambda v: c_number(v, precision)
+    env.filters["bits"] = lambda v, width: c_bits(v, precision, width)
     return env
 
 

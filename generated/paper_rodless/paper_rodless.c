@@ -38,6 +38,14 @@
 #endif
 
 
+/* The GPC preview sum by VLDM blocks (below): the Cortex-M4F float build with gcc or clang. */
+#if defined(__GNUC__) && (defined(__arm__) || defined(__thumb__)) && defined(__thumb2__) && defined(__ARM_FP) && \
+    ((__ARM_FP & 4) != 0) && !PAPER_RODLESS_USE_DOUBLE && PAPER_RODLESS_HORIZON >= 10u
+#define PAPER_RODLESS_PREVIEW_VLDM 1
+#else
+#define PAPER_RODLESS_PREVIEW_VLDM 0
+#endif
+
 /* Every constant is cast, so that the literals also compile when PAPER_RODLESS_USE_DOUBLE overrides the precision. */
 #define PAPER_RODLESS_K(x) ((paper_rodless_real_t)(x))
 
@@ -45,6 +53,26 @@
 #define PAPER_RODLESS_POS_LIM PAPER_RODLESS_K(0.787301958f)
 #define PAPER_RODLESS_P_MIN PAPER_RODLESS_K(10000.0f)
 #define PAPER_RODLESS_P_MAX PAPER_RODLESS_K(1500000.0f)
+/* The same limits as bit patterns of NAME_real_t (of the literals above, converted as the compiler
+ * converts them), for the input check of NAME_step: an integer classification, cheaper than six
+ * floating compares on the Cortex-M4, which no floating-point flag can remove. For IEEE values,
+ * |x| <= POS_LIM exactly when the bits of x without the sign are <= POS_LIM_BITS (a NaN's are
+ * above those of Inf); x in [P_MIN, P_MAX] (P_MIN > 0, checked at generation) exactly when
+ * bits(x) - P_MIN_BITS, modulo 2^width, is <= P_SPAN_BITS (negative values, -0 and NaNs
+ * included, fall above it). */
+#if PAPER_RODLESS_USE_DOUBLE
+typedef uint64_t paper_rodless_bits_t;
+#define PAPER_RODLESS_SIGN_MASK UINT64_C(0x7FFFFFFFFFFFFFFF)
+#define PAPER_RODLESS_POS_LIM_BITS UINT64_C(0x3FE93193E035F9FC)
+#define PAPER_RODLESS_P_MIN_BITS UINT64_C(0x40C3880000000000)
+#define PAPER_RODLESS_P_SPAN_BITS (UINT64_C(0x4136E36000000000) - PAPER_RODLESS_P_MIN_BITS)
+#else
+typedef uint32_t paper_rodless_bits_t;
+#define PAPER_RODLESS_SIGN_MASK UINT32_C(0x7FFFFFFF)
+#define PAPER_RODLESS_POS_LIM_BITS UINT32_C(0x3F498C9F)
+#define PAPER_RODLESS_P_MIN_BITS UINT32_C(0x461C4000)
+#define PAPER_RODLESS_P_SPAN_BITS (UINT32_C(0x49B71B00) - PAPER_RODLESS_P_MIN_BITS)
+#endif
 /* |x| below this is stored as 0 in the state (units of the state variable). */
 #define PAPER_RODLESS_FLUSH_TINY PAPER_RODLESS_K(1e-30f)
 /* Cylinder position per load unit [m/rad]. */
@@ -443,6 +471,24 @@ static paper_rodless_real_t paper_rodless_call_law(paper_rodless_real_t s, paper
 #else
 #define PAPER_RODLESS_ABS(x) ((x) < PAPER_RODLESS_K(0.0) ? -(x) : (x))
 #endif
+/* The IEEE bit pattern of *x: gcc's and clang's __builtin_memcpy (a plain integer load from the
+ * input struct), elsewhere a union (defined in C99). */
+static paper_rodless_bits_t paper_rodless_bits(const paper_rodless_real_t *x)
+{
+#if defined(__GNUC__)
+    paper_rodless_bits_t u;
+    __builtin_memcpy(&u, x, sizeof u);
+    return u;
+#else
+    union {
+        paper_rodless_real_t f;
+        paper_rodless_bits_t u;
+    } b;
+    b.f = *x;
+    return b.u;
+#endif
+}
+
 static paper_rodless_real_t paper_rodless_flush(paper_rodless_real_t x)
 {
     return PAPER_RODLESS_ABS(x) < PAPER_RODLESS_FLUSH_TINY ? PAPER_RODLESS_K(0.0) : x;
@@ -730,6 +776,213 @@ static void paper_rodless_miss(paper_rodless_t *c)
     }
 }
 
+/* The GPC's preview sum, sum_i ke[i] (ref[i] - theta) [Pa]. Not inlined into NAME_step
+ * in the VLDM build: its 20 clobbered registers would crowd the inner path's allocation. */
+#if PAPER_RODLESS_PREVIEW_VLDM
+__attribute__((noinline))
+#endif
+static paper_rodless_real_t paper_rodless_preview(const paper_rodless_t *c, const paper_rodless_in_t *in, paper_rodless_real_t theta)
+{
+    /* preview sum_i ke[i] (ref[i] - theta) in four partial sums (a0 .. a3 over i mod 4). On
+     * Arm it is unrolled: two loads, a subtraction and a multiply-add per term (4 Cortex-M4
+     * instructions, no loop overhead); elsewhere a loop that gcc and clang vectorise (x86). Both
+     * add in the same order, as the Python reference does, so every build gives the same bits
+     * (the M4 and the host float builds are compared). The form sum ke[i] ref[i] - theta KE_SUM
+     * saves the subtraction (50 M4 instructions) but moves the rounding, and the high-gain-step
+     * scenario's limit cycle then saturated 7.6 % of the time instead of 4.7 % (goal 5 %). */
+    paper_rodless_real_t a0 = PAPER_RODLESS_K(0.0), a1 = PAPER_RODLESS_K(0.0), a2 = PAPER_RODLESS_K(0.0), a3 = PAPER_RODLESS_K(0.0);
+#if PAPER_RODLESS_PREVIEW_VLDM
+    /* Cortex-M4F (single-precision VFP, Thumb-2, gcc or clang): the same operations in the same
+     * order, 10 terms per block, each block's gains and refs fetched by one VLDM
+     * each (two instructions instead of 20); VSUB and VMLA (not fused: the
+     * product is rounded before the add) are what the C below compiles to, so the bits are
+     * the same. A documented deviation (docs/firmware.md, "MISRA-style deviations"). */
+    {
+        const paper_rodless_real_t *kp = c->gpc_ke;
+        const paper_rodless_real_t *rp = in->ref;
+        __asm__(
+            "vldmia %[kp]!, {s0-s9}\n\t"
+            "vldmia %[rp]!, {s10-s19}\n\t"
+            "vsub.f32 s10, s10, %[th]\n\t"
+            "vmla.f32 %[a0], s0, s10\n\t"
+            "vsub.f32 s11, s11, %[th]\n\t"
+            "vmla.f32 %[a1], s1, s11\n\t"
+            "vsub.f32 s12, s12, %[th]\n\t"
+            "vmla.f32 %[a2], s2, s12\n\t"
+            "vsub.f32 s13, s13, %[th]\n\t"
+            "vmla.f32 %[a3], s3, s13\n\t"
+            "vsub.f32 s14, s14, %[th]\n\t"
+            "vmla.f32 %[a0], s4, s14\n\t"
+            "vsub.f32 s15, s15, %[th]\n\t"
+            "vmla.f32 %[a1], s5, s15\n\t"
+            "vsub.f32 s16, s16, %[th]\n\t"
+            "vmla.f32 %[a2], s6, s16\n\t"
+            "vsub.f32 s17, s17, %[th]\n\t"
+            "vmla.f32 %[a3], s7, s17\n\t"
+            "vsub.f32 s18, s18, %[th]\n\t"
+            "vmla.f32 %[a0], s8, s18\n\t"
+            "vsub.f32 s19, s19, %[th]\n\t"
+            "vmla.f32 %[a1], s9, s19\n\t"
+            "vldmia %[kp]!, {s0-s9}\n\t"
+            "vldmia %[rp]!, {s10-s19}\n\t"
+            "vsub.f32 s10, s10, %[th]\n\t"
+            "vmla.f32 %[a2], s0, s10\n\t"
+            "vsub.f32 s11, s11, %[th]\n\t"
+            "vmla.f32 %[a3], s1, s11\n\t"
+            "vsub.f32 s12, s12, %[th]\n\t"
+            "vmla.f32 %[a0], s2, s12\n\t"
+            "vsub.f32 s13, s13, %[th]\n\t"
+            "vmla.f32 %[a1], s3, s13\n\t"
+            "vsub.f32 s14, s14, %[th]\n\t"
+            "vmla.f32 %[a2], s4, s14\n\t"
+            "vsub.f32 s15, s15, %[th]\n\t"
+            "vmla.f32 %[a3], s5, s15\n\t"
+            "vsub.f32 s16, s16, %[th]\n\t"
+            "vmla.f32 %[a0], s6, s16\n\t"
+            "vsub.f32 s17, s17, %[th]\n\t"
+            "vmla.f32 %[a1], s7, s17\n\t"
+            "vsub.f32 s18, s18, %[th]\n\t"
+            "vmla.f32 %[a2], s8, s18\n\t"
+            "vsub.f32 s19, s19, %[th]\n\t"
+            "vmla.f32 %[a3], s9, s19\n\t"
+            "vldmia %[kp]!, {s0-s9}\n\t"
+            "vldmia %[rp]!, {s10-s19}\n\t"
+            "vsub.f32 s10, s10, %[th]\n\t"
+            "vmla.f32 %[a0], s0, s10\n\t"
+            "vsub.f32 s11, s11, %[th]\n\t"
+            "vmla.f32 %[a1], s1, s11\n\t"
+            "vsub.f32 s12, s12, %[th]\n\t"
+            "vmla.f32 %[a2], s2, s12\n\t"
+            "vsub.f32 s13, s13, %[th]\n\t"
+            "vmla.f32 %[a3], s3, s13\n\t"
+            "vsub.f32 s14, s14, %[th]\n\t"
+            "vmla.f32 %[a0], s4, s14\n\t"
+            "vsub.f32 s15, s15, %[th]\n\t"
+            "vmla.f32 %[a1], s5, s15\n\t"
+            "vsub.f32 s16, s16, %[th]\n\t"
+            "vmla.f32 %[a2], s6, s16\n\t"
+            "vsub.f32 s17, s17, %[th]\n\t"
+            "vmla.f32 %[a3], s7, s17\n\t"
+            "vsub.f32 s18, s18, %[th]\n\t"
+            "vmla.f32 %[a0], s8, s18\n\t"
+            "vsub.f32 s19, s19, %[th]\n\t"
+            "vmla.f32 %[a1], s9, s19\n\t"
+            "vldmia %[kp]!, {s0-s9}\n\t"
+            "vldmia %[rp]!, {s10-s19}\n\t"
+            "vsub.f32 s10, s10, %[th]\n\t"
+            "vmla.f32 %[a2], s0, s10\n\t"
+            "vsub.f32 s11, s11, %[th]\n\t"
+            "vmla.f32 %[a3], s1, s11\n\t"
+            "vsub.f32 s12, s12, %[th]\n\t"
+            "vmla.f32 %[a0], s2, s12\n\t"
+            "vsub.f32 s13, s13, %[th]\n\t"
+            "vmla.f32 %[a1], s3, s13\n\t"
+            "vsub.f32 s14, s14, %[th]\n\t"
+            "vmla.f32 %[a2], s4, s14\n\t"
+            "vsub.f32 s15, s15, %[th]\n\t"
+            "vmla.f32 %[a3], s5, s15\n\t"
+            "vsub.f32 s16, s16, %[th]\n\t"
+            "vmla.f32 %[a0], s6, s16\n\t"
+            "vsub.f32 s17, s17, %[th]\n\t"
+            "vmla.f32 %[a1], s7, s17\n\t"
+            "vsub.f32 s18, s18, %[th]\n\t"
+            "vmla.f32 %[a2], s8, s18\n\t"
+            "vsub.f32 s19, s19, %[th]\n\t"
+            "vmla.f32 %[a3], s9, s19\n\t"
+            "vldmia %[kp]!, {s0-s9}\n\t"
+            "vldmia %[rp]!, {s10-s19}\n\t"
+            "vsub.f32 s10, s10, %[th]\n\t"
+            "vmla.f32 %[a0], s0, s10\n\t"
+            "vsub.f32 s11, s11, %[th]\n\t"
+            "vmla.f32 %[a1], s1, s11\n\t"
+            "vsub.f32 s12, s12, %[th]\n\t"
+            "vmla.f32 %[a2], s2, s12\n\t"
+            "vsub.f32 s13, s13, %[th]\n\t"
+            "vmla.f32 %[a3], s3, s13\n\t"
+            "vsub.f32 s14, s14, %[th]\n\t"
+            "vmla.f32 %[a0], s4, s14\n\t"
+            "vsub.f32 s15, s15, %[th]\n\t"
+            "vmla.f32 %[a1], s5, s15\n\t"
+            "vsub.f32 s16, s16, %[th]\n\t"
+            "vmla.f32 %[a2], s6, s16\n\t"
+            "vsub.f32 s17, s17, %[th]\n\t"
+            "vmla.f32 %[a3], s7, s17\n\t"
+            "vsub.f32 s18, s18, %[th]\n\t"
+            "vmla.f32 %[a0], s8, s18\n\t"
+            "vsub.f32 s19, s19, %[th]\n\t"
+            "vmla.f32 %[a1], s9, s19\n\t"
+            : [kp] "+r"(kp), [rp] "+r"(rp), [a0] "+t"(a0), [a1] "+t"(a1), [a2] "+t"(a2), [a3] "+t"(a3)
+            : [th] "t"(theta), "m"(c->gpc_ke), "m"(in->ref)
+            : "s0", "s1", "s2", "s3", "s4", "s5", "s6", "s7", "s8", "s9", "s10", "s11", "s12", "s13", "s14", "s15", "s16", "s17", "s18", "s19");
+    }
+#elif defined(__arm__) || defined(__thumb__)
+    a0 += c->gpc_ke[0] * (in->ref[0] - theta);
+    a1 += c->gpc_ke[1] * (in->ref[1] - theta);
+    a2 += c->gpc_ke[2] * (in->ref[2] - theta);
+    a3 += c->gpc_ke[3] * (in->ref[3] - theta);
+    a0 += c->gpc_ke[4] * (in->ref[4] - theta);
+    a1 += c->gpc_ke[5] * (in->ref[5] - theta);
+    a2 += c->gpc_ke[6] * (in->ref[6] - theta);
+    a3 += c->gpc_ke[7] * (in->ref[7] - theta);
+    a0 += c->gpc_ke[8] * (in->ref[8] - theta);
+    a1 += c->gpc_ke[9] * (in->ref[9] - theta);
+    a2 += c->gpc_ke[10] * (in->ref[10] - theta);
+    a3 += c->gpc_ke[11] * (in->ref[11] - theta);
+    a0 += c->gpc_ke[12] * (in->ref[12] - theta);
+    a1 += c->gpc_ke[13] * (in->ref[13] - theta);
+    a2 += c->gpc_ke[14] * (in->ref[14] - theta);
+    a3 += c->gpc_ke[15] * (in->ref[15] - theta);
+    a0 += c->gpc_ke[16] * (in->ref[16] - theta);
+    a1 += c->gpc_ke[17] * (in->ref[17] - theta);
+    a2 += c->gpc_ke[18] * (in->ref[18] - theta);
+    a3 += c->gpc_ke[19] * (in->ref[19] - theta);
+    a0 += c->gpc_ke[20] * (in->ref[20] - theta);
+    a1 += c->gpc_ke[21] * (in->ref[21] - theta);
+    a2 += c->gpc_ke[22] * (in->ref[22] - theta);
+    a3 += c->gpc_ke[23] * (in->ref[23] - theta);
+    a0 += c->gpc_ke[24] * (in->ref[24] - theta);
+    a1 += c->gpc_ke[25] * (in->ref[25] - theta);
+    a2 += c->gpc_ke[26] * (in->ref[26] - theta);
+    a3 += c->gpc_ke[27] * (in->ref[27] - theta);
+    a0 += c->gpc_ke[28] * (in->ref[28] - theta);
+    a1 += c->gpc_ke[29] * (in->ref[29] - theta);
+    a2 += c->gpc_ke[30] * (in->ref[30] - theta);
+    a3 += c->gpc_ke[31] * (in->ref[31] - theta);
+    a0 += c->gpc_ke[32] * (in->ref[32] - theta);
+    a1 += c->gpc_ke[33] * (in->ref[33] - theta);
+    a2 += c->gpc_ke[34] * (in->ref[34] - theta);
+    a3 += c->gpc_ke[35] * (in->ref[35] - theta);
+    a0 += c->gpc_ke[36] * (in->ref[36] - theta);
+    a1 += c->gpc_ke[37] * (in->ref[37] - theta);
+    a2 += c->gpc_ke[38] * (in->ref[38] - theta);
+    a3 += c->gpc_ke[39] * (in->ref[39] - theta);
+    a0 += c->gpc_ke[40] * (in->ref[40] - theta);
+    a1 += c->gpc_ke[41] * (in->ref[41] - theta);
+    a2 += c->gpc_ke[42] * (in->ref[42] - theta);
+    a3 += c->gpc_ke[43] * (in->ref[43] - theta);
+    a0 += c->gpc_ke[44] * (in->ref[44] - theta);
+    a1 += c->gpc_ke[45] * (in->ref[45] - theta);
+    a2 += c->gpc_ke[46] * (in->ref[46] - theta);
+    a3 += c->gpc_ke[47] * (in->ref[47] - theta);
+    a0 += c->gpc_ke[48] * (in->ref[48] - theta);
+    a1 += c->gpc_ke[49] * (in->ref[49] - theta);
+#else
+    unsigned i;
+#if defined(__GNUC__)
+#pragma GCC unroll 4
+#endif
+    for (i = 0u; i + 4u <= PAPER_RODLESS_HORIZON; i += 4u) {
+        a0 += c->gpc_ke[i] * (in->ref[i] - theta);
+        a1 += c->gpc_ke[i + 1u] * (in->ref[i + 1u] - theta);
+        a2 += c->gpc_ke[i + 2u] * (in->ref[i + 2u] - theta);
+        a3 += c->gpc_ke[i + 3u] * (in->ref[i + 3u] - theta);
+    }
+    a0 += c->gpc_ke[48] * (in->ref[48] - theta);
+    a1 += c->gpc_ke[49] * (in->ref[49] - theta);
+#endif
+    return (a0 + a1) + (a2 + a3);
+}
+
 /* One call with in-range sensor inputs (steps 2 to 6 above). Returns false, having written
  * nothing but the plausibility check's count, when that check rejects the call. */
 static bool paper_rodless_step_valid(paper_rodless_t *c, const paper_rodless_in_t *in, paper_rodless_out_t *out)
@@ -762,80 +1015,8 @@ static bool paper_rodless_step_valid(paper_rodless_t *c, const paper_rodless_in_
     /* 3. GPC (outer loop) */
     dp = c->dp_ref;
     if (gpc_run) {
-        /* preview sum_i ke[i] (ref[i] - theta) in four partial sums (a0 .. a3 over i mod 4). On
-         * Arm it is unrolled: two loads, a subtraction and a multiply-add per term (4 Cortex-M4
-         * instructions, no loop overhead); elsewhere a loop that gcc and clang vectorise (x86). Both
-         * add in the same order, as the Python reference does, so every build gives the same bits
-         * (the M4 and the host float builds are compared). The form sum ke[i] ref[i] - theta KE_SUM
-         * saves the subtraction (50 M4 instructions) but moves the rounding, and the high-gain-step
-         * scenario's limit cycle then saturated 7.6 % of the time instead of 4.7 % (goal 5 %). */
-        paper_rodless_real_t a0 = PAPER_RODLESS_K(0.0), a1 = PAPER_RODLESS_K(0.0), a2 = PAPER_RODLESS_K(0.0), a3 = PAPER_RODLESS_K(0.0);
         paper_rodless_real_t pv_max, pv_min;
-#if defined(__arm__) || defined(__thumb__)
-        a0 += c->gpc_ke[0] * (in->ref[0] - theta);
-        a1 += c->gpc_ke[1] * (in->ref[1] - theta);
-        a2 += c->gpc_ke[2] * (in->ref[2] - theta);
-        a3 += c->gpc_ke[3] * (in->ref[3] - theta);
-        a0 += c->gpc_ke[4] * (in->ref[4] - theta);
-        a1 += c->gpc_ke[5] * (in->ref[5] - theta);
-        a2 += c->gpc_ke[6] * (in->ref[6] - theta);
-        a3 += c->gpc_ke[7] * (in->ref[7] - theta);
-        a0 += c->gpc_ke[8] * (in->ref[8] - theta);
-        a1 += c->gpc_ke[9] * (in->ref[9] - theta);
-        a2 += c->gpc_ke[10] * (in->ref[10] - theta);
-        a3 += c->gpc_ke[11] * (in->ref[11] - theta);
-        a0 += c->gpc_ke[12] * (in->ref[12] - theta);
-        a1 += c->gpc_ke[13] * (in->ref[13] - theta);
-        a2 += c->gpc_ke[14] * (in->ref[14] - theta);
-        a3 += c->gpc_ke[15] * (in->ref[15] - theta);
-        a0 += c->gpc_ke[16] * (in->ref[16] - theta);
-        a1 += c->gpc_ke[17] * (in->ref[17] - theta);
-        a2 += c->gpc_ke[18] * (in->ref[18] - theta);
-        a3 += c->gpc_ke[19] * (in->ref[19] - theta);
-        a0 += c->gpc_ke[20] * (in->ref[20] - theta);
-        a1 += c->gpc_ke[21] * (in->ref[21] - theta);
-        a2 += c->gpc_ke[22] * (in->ref[22] - theta);
-        a3 += c->gpc_ke[23] * (in->ref[23] - theta);
-        a0 += c->gpc_ke[24] * (in->ref[24] - theta);
-        a1 += c->gpc_ke[25] * (in->ref[25] - theta);
-        a2 += c->gpc_ke[26] * (in->ref[26] - theta);
-        a3 += c->gpc_ke[27] * (in->ref[27] - theta);
-        a0 += c->gpc_ke[28] * (in->ref[28] - theta);
-        a1 += c->gpc_ke[29] * (in->ref[29] - theta);
-        a2 += c->gpc_ke[30] * (in->ref[30] - theta);
-        a3 += c->gpc_ke[31] * (in->ref[31] - theta);
-        a0 += c->gpc_ke[32] * (in->ref[32] - theta);
-        a1 += c->gpc_ke[33] * (in->ref[33] - theta);
-        a2 += c->gpc_ke[34] * (in->ref[34] - theta);
-        a3 += c->gpc_ke[35] * (in->ref[35] - theta);
-        a0 += c->gpc_ke[36] * (in->ref[36] - theta);
-        a1 += c->gpc_ke[37] * (in->ref[37] - theta);
-        a2 += c->gpc_ke[38] * (in->ref[38] - theta);
-        a3 += c->gpc_ke[39] * (in->ref[39] - theta);
-        a0 += c->gpc_ke[40] * (in->ref[40] - theta);
-        a1 += c->gpc_ke[41] * (in->ref[41] - theta);
-        a2 += c->gpc_ke[42] * (in->ref[42] - theta);
-        a3 += c->gpc_ke[43] * (in->ref[43] - theta);
-        a0 += c->gpc_ke[44] * (in->ref[44] - theta);
-        a1 += c->gpc_ke[45] * (in->ref[45] - theta);
-        a2 += c->gpc_ke[46] * (in->ref[46] - theta);
-        a3 += c->gpc_ke[47] * (in->ref[47] - theta);
-        a0 += c->gpc_ke[48] * (in->ref[48] - theta);
-        a1 += c->gpc_ke[49] * (in->ref[49] - theta);
-#else
-#if defined(__GNUC__)
-#pragma GCC unroll 4
-#endif
-        for (i = 0u; i + 4u <= PAPER_RODLESS_HORIZON; i += 4u) {
-            a0 += c->gpc_ke[i] * (in->ref[i] - theta);
-            a1 += c->gpc_ke[i + 1u] * (in->ref[i + 1u] - theta);
-            a2 += c->gpc_ke[i + 2u] * (in->ref[i + 2u] - theta);
-            a3 += c->gpc_ke[i + 3u] * (in->ref[i + 3u] - theta);
-        }
-        a0 += c->gpc_ke[48] * (in->ref[48] - theta);
-        a1 += c->gpc_ke[49] * (in->ref[49] - theta);
-#endif
-        preview = (a0 + a1) + (a2 + a3);
+        preview = paper_rodless_preview(c, in, theta);
         /* reference limit: the ke-weighted mean of the refs, theta + preview / KE_SUM, clamped to
          * +-REF_LIMIT (KE_SUM > 0, checked at generation): O(1), and for a constant preview the
          * same as clamping every ref[i]. A NaN/Inf ref (or one so large that the sum overflows)
@@ -985,18 +1166,14 @@ static bool paper_rodless_step_valid(paper_rodless_t *c, const paper_rodless_in_
 
 void paper_rodless_step(paper_rodless_t *c, const paper_rodless_in_t *in, paper_rodless_out_t *out)
 {
-    const paper_rodless_real_t theta = in->position;
-    const paper_rodless_real_t p1 = in->p1;
-    const paper_rodless_real_t p2 = in->p2;
-
     uint32_t status = PAPER_RODLESS_STATUS_BAD_INPUT;
 
-    /* 1. validation of the sensor inputs; comparisons written so that NaN fails them */
+    /* 1. validation of the sensor inputs, on their bit patterns (POS_LIM_BITS above): NaN and Inf fail */
     if (c->res_latched != 0u) {
         status = PAPER_RODLESS_STATUS_SENSOR_FAULT;
-    } else if ((theta >= -PAPER_RODLESS_POS_LIM && theta <= PAPER_RODLESS_POS_LIM) &&
-        (p1 >= PAPER_RODLESS_P_MIN && p1 <= PAPER_RODLESS_P_MAX) &&
-        (p2 >= PAPER_RODLESS_P_MIN && p2 <= PAPER_RODLESS_P_MAX)) {
+    } else if ((paper_rodless_bits(&in->position) & PAPER_RODLESS_SIGN_MASK) <= PAPER_RODLESS_POS_LIM_BITS &&
+               (paper_rodless_bits_t)(paper_rodless_bits(&in->p1) - PAPER_RODLESS_P_MIN_BITS) <= PAPER_RODLESS_P_SPAN_BITS &&
+               (paper_rodless_bits_t)(paper_rodless_bits(&in->p2) - PAPER_RODLESS_P_MIN_BITS) <= PAPER_RODLESS_P_SPAN_BITS) {
         status = paper_rodless_step_valid(c, in, out) ? PAPER_RODLESS_STATUS_OK : PAPER_RODLESS_STATUS_SENSOR_FAULT;
     }
     if (status != PAPER_RODLESS_STATUS_OK) {
