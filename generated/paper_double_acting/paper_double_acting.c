@@ -662,12 +662,15 @@ uint32_t paper_double_acting_set_payload(paper_double_acting_t *c, paper_double_
 static paper_double_acting_real_t paper_double_acting_feedforward(const paper_double_acting_in_t *in)
 {
     paper_double_acting_real_t vr = PAPER_DOUBLE_ACTING_FF_GAIN * (in->ref[1] - in->ref[0]);
-    if (vr > PAPER_DOUBLE_ACTING_K(1.0)) {
-        vr = PAPER_DOUBLE_ACTING_K(1.0);
-    } else if (vr < PAPER_DOUBLE_ACTING_K(-1.0)) {
-        vr = PAPER_DOUBLE_ACTING_K(-1.0);
-    } else if (vr != vr) {
-        vr = PAPER_DOUBLE_ACTING_K(0.0);
+    /* one compare in the usual case |vr| <= 1 (a NaN fails it) */
+    if (!(PAPER_DOUBLE_ACTING_ABS(vr) <= PAPER_DOUBLE_ACTING_K(1.0))) {
+        if (vr > PAPER_DOUBLE_ACTING_K(1.0)) {
+            vr = PAPER_DOUBLE_ACTING_K(1.0);
+        } else if (vr < PAPER_DOUBLE_ACTING_K(-1.0)) {
+            vr = PAPER_DOUBLE_ACTING_K(-1.0);
+        } else {
+            vr = PAPER_DOUBLE_ACTING_K(0.0);
+        }
     }
     return PAPER_DOUBLE_ACTING_FF_FORCE * vr;
 }
@@ -1105,7 +1108,7 @@ static bool paper_double_acting_step_valid(paper_double_acting_t *c, const paper
         dp = c->dp_ref;
         dp_in = dp + ff;
         ddp = PAPER_DOUBLE_ACTING_K(0.0);
-    } else if (u > PAPER_DOUBLE_ACTING_U_MAX || u < PAPER_DOUBLE_ACTING_U_MIN) {
+    } else if (PAPER_DOUBLE_ACTING_ABS(u) > PAPER_DOUBLE_ACTING_U_MAX) {   /* U_MIN = -U_MAX: one compare */
         /* dx_u: change of the next u_aux due to the state update */
         dx_u = PAPER_DOUBLE_ACTING_K(0.0);
         for (i = 0u; i < 1u; ++i) {
@@ -1127,7 +1130,7 @@ static bool paper_double_acting_step_valid(paper_double_acting_t *c, const paper
     /* the dy/dt the sent command achieves in the model (SINGULAR: at neutral) */
     paper_double_acting_plausibility_advance(c, (status & PAPER_DOUBLE_ACTING_STATUS_SINGULAR) != 0u ? PAPER_DOUBLE_ACTING_K(0.0) : u_eff + f2 * u_sat,
                                 true);
-    if (u_sat > PAPER_DOUBLE_ACTING_RES_SPAN || u_sat < -PAPER_DOUBLE_ACTING_RES_SPAN) {
+    if (PAPER_DOUBLE_ACTING_ABS(u_sat) > PAPER_DOUBLE_ACTING_RES_SPAN) {
         c->res_wide = PAPER_DOUBLE_ACTING_RES_SETTLE;
     } else if (c->res_wide != 0u) {
         c->res_wide -= 1u;

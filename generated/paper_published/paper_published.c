@@ -1068,7 +1068,7 @@ static bool paper_published_step_valid(paper_published_t *c, const paper_publish
         dp = c->dp_ref;
         dp_in = dp + ff;
         ddp = PAPER_PUBLISHED_K(0.0);
-    } else if (u > PAPER_PUBLISHED_U_MAX || u < PAPER_PUBLISHED_U_MIN) {
+    } else if (PAPER_PUBLISHED_ABS(u) > PAPER_PUBLISHED_U_MAX) {   /* U_MIN = -U_MAX: one compare */
         /* dx_u: change of the next u_aux due to the state update */
         dx_u = PAPER_PUBLISHED_K(0.0);
         for (i = 0u; i < 1u; ++i) {
@@ -1090,7 +1090,7 @@ static bool paper_published_step_valid(paper_published_t *c, const paper_publish
     /* the dy/dt the sent command achieves in the model (SINGULAR: at neutral) */
     paper_published_plausibility_advance(c, (status & PAPER_PUBLISHED_STATUS_SINGULAR) != 0u ? PAPER_PUBLISHED_K(0.0) : u_eff + f2 * u_sat,
                                 true);
-    if (u_sat > PAPER_PUBLISHED_RES_SPAN || u_sat < -PAPER_PUBLISHED_RES_SPAN) {
+    if (PAPER_PUBLISHED_ABS(u_sat) > PAPER_PUBLISHED_RES_SPAN) {
         c->res_wide = PAPER_PUBLISHED_RES_SETTLE;
     } else if (c->res_wide != 0u) {
         c->res_wide -= 1u;

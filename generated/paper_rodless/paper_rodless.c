@@ -655,12 +655,15 @@ uint32_t paper_rodless_set_payload(paper_rodless_t *c, paper_rodless_real_t kg)
 static paper_rodless_real_t paper_rodless_feedforward(const paper_rodless_in_t *in)
 {
     paper_rodless_real_t vr = PAPER_RODLESS_FF_GAIN * (in->ref[1] - in->ref[0]);
-    if (vr > PAPER_RODLESS_K(1.0)) {
-        vr = PAPER_RODLESS_K(1.0);
-    } else if (vr < PAPER_RODLESS_K(-1.0)) {
-        vr = PAPER_RODLESS_K(-1.0);
-    } else if (vr != vr) {
-        vr = PAPER_RODLESS_K(0.0);
+    /* one compare in the usual case |vr| <= 1 (a NaN fails it) */
+    if (!(PAPER_RODLESS_ABS(vr) <= PAPER_RODLESS_K(1.0))) {
+        if (vr > PAPER_RODLESS_K(1.0)) {
+            vr = PAPER_RODLESS_K(1.0);
+        } else if (vr < PAPER_RODLESS_K(-1.0)) {
+            vr = PAPER_RODLESS_K(-1.0);
+        } else {
+            vr = PAPER_RODLESS_K(0.0);
+        }
     }
     return PAPER_RODLESS_FF_FORCE * vr;
 }
@@ -1098,7 +1101,7 @@ static bool paper_rodless_step_valid(paper_rodless_t *c, const paper_rodless_in_
         dp = c->dp_ref;
         dp_in = dp + ff;
         ddp = PAPER_RODLESS_K(0.0);
-    } else if (u > PAPER_RODLESS_U_MAX || u < PAPER_RODLESS_U_MIN) {
+    } else if (PAPER_RODLESS_ABS(u) > PAPER_RODLESS_U_MAX) {   /* U_MIN = -U_MAX: one compare */
         /* dx_u: change of the next u_aux due to the state update */
         dx_u = PAPER_RODLESS_K(0.0);
         for (i = 0u; i < 1u; ++i) {
@@ -1120,7 +1123,7 @@ static bool paper_rodless_step_valid(paper_rodless_t *c, const paper_rodless_in_
     /* the dy/dt the sent command achieves in the model (SINGULAR: at neutral) */
     paper_rodless_plausibility_advance(c, (status & PAPER_RODLESS_STATUS_SINGULAR) != 0u ? PAPER_RODLESS_K(0.0) : u_eff + f2 * u_sat,
                                 true);
-    if (u_sat > PAPER_RODLESS_RES_SPAN || u_sat < -PAPER_RODLESS_RES_SPAN) {
+    if (PAPER_RODLESS_ABS(u_sat) > PAPER_RODLESS_RES_SPAN) {
         c->res_wide = PAPER_RODLESS_RES_SETTLE;
     } else if (c->res_wide != 0u) {
         c->res_wide -= 1u;
