@@ -1100,7 +1100,10 @@ static bool paper_double_acting_step_valid(paper_double_acting_t *c, const paper
      *    GPC move dropped. Otherwise clip u to the valve range and hold the H-infinity state
      *    when it would push u further out (u grows with u_aux when f2 > 0). */
     u_eff = u_aux - f2 * u;   /* + f2 u_sat below: f1 + f2 u_sat, the dy/dt the model expects */
-    if (!(f2 >= PAPER_DOUBLE_ACTING_F2_GUARD) || u != u) {
+    /* the usual case first: a gain above its guard and u within the valve range (a NaN fails both) */
+    if (f2 >= PAPER_DOUBLE_ACTING_F2_GUARD && PAPER_DOUBLE_ACTING_ABS(u) <= PAPER_DOUBLE_ACTING_U_MAX) {   /* U_MIN = -U_MAX */
+        u_sat = u;
+    } else if (!(f2 >= PAPER_DOUBLE_ACTING_F2_GUARD) || u != u) {
         u_sat = PAPER_DOUBLE_ACTING_K(0.0);
         u_aux = PAPER_DOUBLE_ACTING_K(0.0);
         status |= PAPER_DOUBLE_ACTING_STATUS_SINGULAR;
@@ -1108,7 +1111,8 @@ static bool paper_double_acting_step_valid(paper_double_acting_t *c, const paper
         dp = c->dp_ref;
         dp_in = dp + ff;
         ddp = PAPER_DOUBLE_ACTING_K(0.0);
-    } else if (PAPER_DOUBLE_ACTING_ABS(u) > PAPER_DOUBLE_ACTING_U_MAX) {   /* U_MIN = -U_MAX: one compare */
+    } else {
+        /* u beyond the valve range */
         /* dx_u: change of the next u_aux due to the state update */
         dx_u = PAPER_DOUBLE_ACTING_K(0.0);
         for (i = 0u; i < 1u; ++i) {
@@ -1124,8 +1128,6 @@ static bool paper_double_acting_step_valid(paper_double_acting_t *c, const paper
             hold_x = dx_u * f2 < PAPER_DOUBLE_ACTING_K(0.0);
         }
         status |= PAPER_DOUBLE_ACTING_STATUS_SATURATED;
-    } else {
-        u_sat = u;
     }
     /* the dy/dt the sent command achieves in the model (SINGULAR: at neutral) */
     paper_double_acting_plausibility_advance(c, (status & PAPER_DOUBLE_ACTING_STATUS_SINGULAR) != 0u ? PAPER_DOUBLE_ACTING_K(0.0) : u_eff + f2 * u_sat,
