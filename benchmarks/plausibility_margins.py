@@ -45,7 +45,7 @@ def residuals(cfg, scenario: str, payload_kg: float = 0.0) -> tuple[np.ndarray, 
         if self.res_skip < sp.plausibility.plaus_wait and self.res_wide == 0:
             r, pz = (y - self.res_y) - sp.step_period_s * self.res_z, sp.step_period_s * abs(self.res_z)
         if self.res_skip == 0:
-            ds = (s - self.res_s) - self.velocity * sp.step_period_s
+            ds = (s - self.s_prev) - self.velocity * sp.step_period_s
         rec.append((r, pz, ds))
         return orig(self, s, y)
 

@@ -106,7 +106,7 @@ class ReferenceController:
         self.sync, self.missed, self.gpc_skipped = sync, 0, 0
         # plausibility (NAME_plausibility*): last accepted y and s, the predicted dy/dt z and the
         # achieved u_aux of the last call q, the run of implausible calls, the waits, the latch
-        self.res_y = self.res_s = self.res_z = self.res_q = 0.0
+        self.res_y = self.res_z = self.res_q = 0.0
         self.res_count, self.res_skip, self.res_wide, self.res_latched = 0, sp.plausibility.plaus_wait, 0, False
 
     def _skip_plausibility(self) -> None:
@@ -128,7 +128,7 @@ class ReferenceController:
             bad = not abs(r) <= lim
         bad_pos = False
         if self.res_skip == 0:
-            ds = (s - self.res_s) - self.velocity * sp.step_period_s
+            ds = (s - self.s_prev) - self.velocity * sp.step_period_s
             bad_pos = not abs(ds) <= sp.plausibility.plaus_pos_thr
             bad = bad or bad_pos
         self.res_count = self.res_count + 1 if bad else 0
@@ -318,7 +318,7 @@ class ReferenceController:
                 self.res_wide = sp.plausibility.plaus_settle
             elif self.res_wide != 0:
                 self.res_wide -= 1
-            self.res_s, self.res_y = s, y
+            self.res_y = y
         if not hold_x:
             self.hinf_x = x_new
         self.velocity, self.s_prev = v, s

@@ -519,7 +519,9 @@ static uint32_t paper_double_acting_plausibility(paper_double_acting_t *c, paper
     }
     bad_pos = false;
     if (c->res_skip == 0u) {
-        const paper_double_acting_real_t ds = (s - c->res_s) - c->velocity * PAPER_DOUBLE_ACTING_RES_TS;
+        /* s_prev is the position of the last accepted call here (the resync, which moves it, runs
+         * after this check; res_skip > 0 until an accepted call has set it) */
+        const paper_double_acting_real_t ds = (s - c->s_prev) - c->velocity * PAPER_DOUBLE_ACTING_RES_TS;
         bad_pos = !(PAPER_DOUBLE_ACTING_ABS(ds) <= PAPER_DOUBLE_ACTING_RES_POS);
         bad = bad || bad_pos;
     }
@@ -574,7 +576,6 @@ static void paper_double_acting_clear(paper_double_acting_t *c, paper_double_act
     c->missed = 0u;
     c->gpc_skipped = 0u;
     c->res_y = PAPER_DOUBLE_ACTING_K(0.0);
-    c->res_s = PAPER_DOUBLE_ACTING_K(0.0);
     c->res_z = PAPER_DOUBLE_ACTING_K(0.0);
     c->res_q = PAPER_DOUBLE_ACTING_K(0.0);
     c->res_count = 0u;
@@ -1137,7 +1138,6 @@ static bool paper_double_acting_step_valid(paper_double_acting_t *c, const paper
     } else if (c->res_wide != 0u) {
         c->res_wide -= 1u;
     }
-    c->res_s = s;
     c->res_y = y;
 
     /* commit the new state */

@@ -504,7 +504,9 @@ static uint32_t paper_published_plausibility(paper_published_t *c, paper_publish
     }
     bad_pos = false;
     if (c->res_skip == 0u) {
-        const paper_published_real_t ds = (s - c->res_s) - c->velocity * PAPER_PUBLISHED_RES_TS;
+        /* s_prev is the position of the last accepted call here (the resync, which moves it, runs
+         * after this check; res_skip > 0 until an accepted call has set it) */
+        const paper_published_real_t ds = (s - c->s_prev) - c->velocity * PAPER_PUBLISHED_RES_TS;
         bad_pos = !(PAPER_PUBLISHED_ABS(ds) <= PAPER_PUBLISHED_RES_POS);
         bad = bad || bad_pos;
     }
@@ -559,7 +561,6 @@ static void paper_published_clear(paper_published_t *c, paper_published_real_t p
     c->missed = 0u;
     c->gpc_skipped = 0u;
     c->res_y = PAPER_PUBLISHED_K(0.0);
-    c->res_s = PAPER_PUBLISHED_K(0.0);
     c->res_z = PAPER_PUBLISHED_K(0.0);
     c->res_q = PAPER_PUBLISHED_K(0.0);
     c->res_count = 0u;
@@ -1097,7 +1098,6 @@ static bool paper_published_step_valid(paper_published_t *c, const paper_publish
     } else if (c->res_wide != 0u) {
         c->res_wide -= 1u;
     }
-    c->res_s = s;
     c->res_y = y;
 
     /* commit the new state */

@@ -108,7 +108,6 @@ typedef struct {
                                      0xFFFFFFFF: fill the GPC history from the next one's increment */
     /* plausibility check (SENSOR_FAULT) */
     paper_published_real_t res_y;      /* Pa, y at the last accepted call */
-    paper_published_real_t res_s;      /* m, cylinder position at the last accepted call */
     paper_published_real_t res_z;      /* Pa/s, predicted dy/dt over the next sample */
     paper_published_real_t res_q;      /* Pa/s, dy/dt the last call's command achieves in the model */
     uint32_t res_count;           /* implausible samples in a row */

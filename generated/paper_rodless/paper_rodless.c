@@ -512,7 +512,9 @@ static uint32_t paper_rodless_plausibility(paper_rodless_t *c, paper_rodless_rea
     }
     bad_pos = false;
     if (c->res_skip == 0u) {
-        const paper_rodless_real_t ds = (s - c->res_s) - c->velocity * PAPER_RODLESS_RES_TS;
+        /* s_prev is the position of the last accepted call here (the resync, which moves it, runs
+         * after this check; res_skip > 0 until an accepted call has set it) */
+        const paper_rodless_real_t ds = (s - c->s_prev) - c->velocity * PAPER_RODLESS_RES_TS;
         bad_pos = !(PAPER_RODLESS_ABS(ds) <= PAPER_RODLESS_RES_POS);
         bad = bad || bad_pos;
     }
@@ -567,7 +569,6 @@ static void paper_rodless_clear(paper_rodless_t *c, paper_rodless_real_t positio
     c->missed = 0u;
     c->gpc_skipped = 0u;
     c->res_y = PAPER_RODLESS_K(0.0);
-    c->res_s = PAPER_RODLESS_K(0.0);
     c->res_z = PAPER_RODLESS_K(0.0);
     c->res_q = PAPER_RODLESS_K(0.0);
     c->res_count = 0u;
@@ -1130,7 +1131,6 @@ static bool paper_rodless_step_valid(paper_rodless_t *c, const paper_rodless_in_
     } else if (c->res_wide != 0u) {
         c->res_wide -= 1u;
     }
-    c->res_s = s;
     c->res_y = y;
 
     /* commit the new state */
