@@ -50,6 +50,8 @@ def c_bits(value: float, precision: Precision, width: int) -> str:
     precision)`` converted to the ``width``-bit type (32: float, 64: double), as the compiler
     converts ``(NAME_real_t)(literal)``: for the integer classification of the input checks."""
     v = float(c_number(value, precision).rstrip("f"))
+    if precision == "float":
+        v = float(np.float32(v))   # the literal is a float constant: (double)(LITf) widens its float value
     if width == 32:
         return f"0x{int(np.array(v, dtype=np.float32).view(np.uint32)):08X}"
     return f"0x{int(np.array(v, dtype=np.float64).view(np.uint64)):016X}"
