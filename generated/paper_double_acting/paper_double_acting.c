@@ -46,6 +46,13 @@
 #define PAPER_DOUBLE_ACTING_PREVIEW_VLDM 0
 #endif
 
+/* Inlined into both of its callers (gcc -Os would call it: 5 more M4 instructions per call). */
+#if defined(__GNUC__)
+#define PAPER_DOUBLE_ACTING_ALWAYS_INLINE __attribute__((always_inline)) inline
+#else
+#define PAPER_DOUBLE_ACTING_ALWAYS_INLINE
+#endif
+
 /* Every constant is cast, so that the literals also compile when PAPER_DOUBLE_ACTING_USE_DOUBLE overrides the precision. */
 #define PAPER_DOUBLE_ACTING_K(x) ((paper_double_acting_real_t)(x))
 
@@ -506,26 +513,33 @@ static paper_double_acting_real_t paper_double_acting_flush(paper_double_acting_
  * reject this call) or 2 (the K-th implausible call in a row: SENSOR_FAULT is now latched). */
 static uint32_t paper_double_acting_plausibility(paper_double_acting_t *c, paper_double_acting_real_t s, paper_double_acting_real_t y)
 {
-    bool bad_pos, bad;
+    bool bad_pos = false, bad = false;
     if (c->res_skip >= PAPER_DOUBLE_ACTING_RES_WAIT) {
         return 0u;
     }
     /* written so that a NaN counts as implausible */
-    bad = false;
     if (c->res_wide == 0u) {
         const paper_double_acting_real_t r = (y - c->res_y) - PAPER_DOUBLE_ACTING_RES_TS * c->res_z;
         const paper_double_acting_real_t lim = PAPER_DOUBLE_ACTING_RES_DY_ABS + PAPER_DOUBLE_ACTING_RES_DY_REL_TS * PAPER_DOUBLE_ACTING_ABS(c->res_z);
-        bad = !(PAPER_DOUBLE_ACTING_ABS(r) <= lim);
+        if (!(PAPER_DOUBLE_ACTING_ABS(r) <= lim)) {
+            bad = true;
+        }
     }
-    bad_pos = false;
     if (c->res_skip == 0u) {
         /* s_prev is the position of the last accepted call here (the resync, which moves it, runs
          * after this check; res_skip > 0 until an accepted call has set it) */
         const paper_double_acting_real_t ds = (s - c->s_prev) - c->velocity * PAPER_DOUBLE_ACTING_RES_TS;
-        bad_pos = !(PAPER_DOUBLE_ACTING_ABS(ds) <= PAPER_DOUBLE_ACTING_RES_POS);
-        bad = bad || bad_pos;
+        if (!(PAPER_DOUBLE_ACTING_ABS(ds) <= PAPER_DOUBLE_ACTING_RES_POS)) {
+            bad_pos = true;
+            bad = true;
+        }
     }
-    c->res_count = bad ? c->res_count + 1u : 0u;
+    /* the usual case, plausible, returns first */
+    if (!bad) {
+        c->res_count = 0u;
+        return 0u;
+    }
+    c->res_count += 1u;
     if (c->res_count >= PAPER_DOUBLE_ACTING_RES_K) {
         c->res_latched = 1u;
         return 2u;
@@ -660,7 +674,7 @@ uint32_t paper_double_acting_set_payload(paper_double_acting_t *c, paper_double_
 
 /* Friction feedforward [N] along the reference velocity of in->ref; a NaN reference
  * increment counts as zero velocity. */
-static paper_double_acting_real_t paper_double_acting_feedforward(const paper_double_acting_in_t *in)
+PAPER_DOUBLE_ACTING_ALWAYS_INLINE static paper_double_acting_real_t paper_double_acting_feedforward(const paper_double_acting_in_t *in)
 {
     paper_double_acting_real_t vr = PAPER_DOUBLE_ACTING_FF_GAIN * (in->ref[1] - in->ref[0]);
     /* one compare in the usual case |vr| <= 1 (a NaN fails it) */
