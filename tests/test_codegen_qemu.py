@@ -13,7 +13,7 @@ from pneucascade.codegen import build
 from tests.support import harness, replay
 from pneucascade.codegen.reference import ReferenceController
 
-from conftest import CONFIGS, require_tool
+from conftest import CONFIGS, require_tool, shortfall
 
 FLOAT_STEP_VOLT = 5e-4  # V, as in test_codegen_numerics.py and docs/firmware.md
 
@@ -37,21 +37,51 @@ def test_m4_matches_host_bit_for_bit(config, tmp_path):
     assert np.abs(m4[:, 0] - volts).max() <= FLOAT_STEP_VOLT
 
 
-def test_m4_path_counter_sees_every_path(tmp_path):
-    """The per-path instruction counter of `make bench` (tests/support/m4_paths.py, bench_m4_paths.py):
-    every path is reached and counted; the counts are those of the calls (independent check: one
-    count per printed call, and a GPC call costs the inner call plus its 50-term preview, at
-    least 2 instructions a term, one load of each operand; a rejected call costs less than any
-    call that runs the law)."""
+@pytest.fixture(scope="module")
+def rodless_m4_paths(tmp_path_factory):
+    """(prepared config, per-path M4 counts) of paper_rodless over a 60-call closed loop, counted once."""
     from tests.support import m4_paths
 
     require_tool(build.ARM_GCC)
     require_tool("qemu-system-arm")
-    p = harness.prepare(CONFIGS / "paper_rodless.toml", tmp_path)
-    c = m4_paths.count_paths(p.spec, p.plant, p.gen_dir, tmp_path / "m4", n_steps=60)
+    tmp = tmp_path_factory.mktemp("m4_paths")
+    p = harness.prepare(CONFIGS / "paper_rodless.toml", tmp)
+    return p, m4_paths.count_paths(p.spec, p.plant, p.gen_dir, tmp / "m4", n_steps=60)
+
+
+def test_m4_path_counter_sees_every_path(rodless_m4_paths):
+    """The per-path instruction counter of `make bench` (tests/support/m4_paths.py, bench_m4_paths.py):
+    every path is reached and counted; the counts are those of the calls (independent check: one
+    count per printed call, and a GPC call costs the inner call plus its 50-term preview, at
+    least 2 instructions a term, a subtraction and a multiply-add, however the operands are
+    loaded; a rejected call costs less than any call that runs the law)."""
+    from tests.support import m4_paths
+
+    p, c = rodless_m4_paths
     for name in m4_paths.PATHS:
         assert len(c.path(name)) > 0, name
     inner, gpc = c.path("inner"), c.path("gpc")
     assert gpc.min() >= inner.min() + 2 * p.spec.horizon
     assert c.path("bad_input").max() < inner.min()          # the rejected call skips the law
     assert len(c.closed_loop) == 60 and np.all(c.per_call > 0)
+
+
+# The goal of issue 18 item 7 (the issue's text; bench_m4_paths.py's WORST_TARGET and MEAN_TARGET).
+M4_WORST_GOAL, M4_MEAN_GOAL = 400, 250
+
+
+@shortfall("measured on 2026-12-21, paper_rodless, `benchmarks/run m4_paths`: GPC call 459, saturated GPC "
+           "499, SINGULAR 509 instructions against the goal worst <= 400, and a closed-loop mean of 290.3 "
+           "against <= 250 (double-acting: 467, 507, 517, 298.7). A GPC call is the 253-instruction inner "
+           "call plus 123 for the 50-term preview and about 85 for the rest of the GPC; spreading the "
+           "preview over the inner calls changes the API's contract (docs/benchmarks.md)")
+def test_m4_worst_call_and_mean_meet_the_issue_18_goal(rodless_m4_paths):
+    """Issue 18 item 7, on the timing reference: the worst call of every path of the issue's table
+    <= 400 Cortex-M4 instructions and the closed-loop mean <= 250, N = 50, plausibility check armed.
+    paper_rodless only (the cheaper config; double-acting costs 8-9 more a call), over the
+    fixture's 60-call loop (the bench's mean is over 200 calls)."""
+    _, c = rodless_m4_paths
+    worst = {name: int(c.path(name).max()) for name in
+             ("inner", "gpc", "saturated inner", "saturated gpc", "bad_input", "singular")}
+    assert max(worst.values()) <= M4_WORST_GOAL, worst
+    assert c.closed_loop.mean() <= M4_MEAN_GOAL, c.closed_loop.mean()
