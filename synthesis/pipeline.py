@@ -68,7 +68,8 @@ def _design_for_payload(cfg: Config, inner: HinfDesign, model: CascadeModel, pay
     if spec.preview_design == "matched":
         told_model = cascade.position_model(cfg, inner, payload_kg + spec.preview_payload_kg,
                                             cfg.friction.viscous_N_s_per_m)
-        design = preview.matched_preview(design, gpc.design_gpc(told_model, spec), spec.preview_smoothing_s)
+        design = preview.matched_preview(design, gpc.design_gpc(told_model, spec), spec.preview_smoothing_s,
+                                         spec.preview_chirp_weight)
     return design
 
 

@@ -80,25 +80,29 @@ def _columns(h: np.ndarray, w: np.ndarray, N1: int, N2: int) -> np.ndarray:
     return np.stack(cols, axis=1)
 
 
-def training_references(Ts: float, smoothing_s: float) -> list[tuple[np.ndarray, np.ndarray, float]]:
+def training_references(Ts: float, smoothing_s: float, chirp_weight: float = 1.0, margin_s: float = 0.2
+                        ) -> list[tuple[np.ndarray, np.ndarray, float]]:
     """(reference, target, weight) triples, load unit: a 15 deg step held 1 s, whose target is the
-    step smoothed by a centred Gaussian of ``smoothing_s`` (at least one sample), and the paper's
-    15 deg chirp from 0.2 to 2 Hz over 10 s, whose target is itself."""
+    step smoothed by a centred Gaussian of ``smoothing_s`` (at least one sample), weight 1, and the
+    paper's 15 deg chirp from 0.2 to 2 Hz over 10 s, whose target is itself, weight
+    ``chirp_weight`` (``controller.gpc.preview_chirp_weight``). Each starts after ``margin_s`` at
+    rest (the chirp also ends ``margin_s`` before its window does); :func:`matched_preview` makes
+    it longer than the preview horizon."""
     amp = math.radians(15.0)
-    n_step = int(round(1.2 / Ts))
+    n_step = int(round((margin_s + 1.0) / Ts))
     t = np.arange(n_step) * Ts
-    step = np.where(t >= 0.2 - 1e-12, amp, 0.0)
+    step = np.where(t >= margin_s - 1e-12, amp, 0.0)
     sigma = max(smoothing_s / Ts, 1.0)
     half = int(math.ceil(4.0 * sigma))
     k = np.arange(-half, half + 1)
     g = np.exp(-0.5 * (k / sigma) ** 2)
     g /= g.sum()
     step_target = np.convolve(np.concatenate([np.zeros(half), step, np.full(half, amp)]), g, mode="valid")
-    n_chirp = int(round(10.4 / Ts))
+    n_chirp = int(round((10.0 + 2 * margin_s) / Ts))
     tc = np.arange(n_chirp) * Ts
-    tau = np.clip(tc - 0.2, 0.0, 10.0)
-    chirp = np.where(tc >= 0.2, amp * np.sin(2 * math.pi * (0.2 * tau + 1.8 * tau**2 / 20.0)), 0.0)
-    return [(step, step_target, 1.0), (chirp, chirp, 1.0)]
+    tau = np.clip(tc - margin_s, 0.0, 10.0)
+    chirp = np.where(tc >= margin_s - 1e-12, amp * np.sin(2 * math.pi * (0.2 * tau + 1.8 * tau**2 / 20.0)), 0.0)
+    return [(step, step_target, 1.0), (chirp, chirp, float(chirp_weight))]
 
 
 def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -123,14 +127,21 @@ def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return x + eliminate(a, residual)
 
 
-def matched_preview(feedback: GpcDesign, told: GpcDesign, smoothing_s: float) -> GpcDesign:
+def matched_preview(feedback: GpcDesign, told: GpcDesign, smoothing_s: float,
+                    chirp_weight: float = 1.0) -> GpcDesign:
     """``feedback`` with its preview weights ``ke`` chosen for ``told``'s model (module docstring).
 
     ``told`` is a GPC design on the model of the load the controller is told; only its CARIMA
     model and scales are used. Returns a copy of ``feedback`` whose ``ke`` sum to the same
     ``ke_sum``, so the feedback and the steady state are unchanged."""
     n_pre = feedback.N2 - feedback.N1 + 1
-    refs = training_references(feedback.Ts, smoothing_s)
+    # the lead-in before each reference moves is longer than the preview horizon, so that every
+    # weight's early action on an edge is in the fit. With a 0.2 s lead-in (< N2 Ts = 0.25 s) the
+    # weights that looked past it acted before t = 0, unseen by the fit, which put large alternating
+    # pairs there (ke[39], ke[40] = +-0.38 ke_sum): a one-sample kick of dp_ref 0.2 s ahead of each
+    # edge, and valve jumps (docs/design-notes.md, section 9, rung 17)
+    margin_s = 0.2 + feedback.N2 * feedback.Ts
+    refs = training_references(feedback.Ts, smoothing_s, chirp_weight, margin_s)
     n_max = max(len(w) for w, _, _ in refs)
     h_theta, h_dyref = _injection_response(feedback, told, n_max)
     # the increments cost what they cost in the GPC's own cost, lambda/delta in N^2 per m^2,

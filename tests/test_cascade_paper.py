@@ -154,8 +154,8 @@ def test_published_config_is_paper_rodless_but_for_the_published_design():
         d["controller"]["gpc"].pop("equivalent_mass_kg")
         d["controller"]["gpc"].pop("observer_poles")
         d["controller"]["gpc"].pop("preview_smoothing_s")
-        # and the two-degree-of-freedom GPC (docs/design-notes.md, section 9, rung 13)
-        for k in ("robust_payload_kg", "preview_design", "preview_payload_kg"):
+        # and the two-degree-of-freedom GPC (docs/design-notes.md, section 9, rungs 13 and 18)
+        for k in ("robust_payload_kg", "preview_design", "preview_payload_kg", "preview_chirp_weight"):
             d["controller"]["gpc"].pop(k)
         # and the plausibility thresholds, chosen per design from its measured residual (issue 16)
         for k in ("plausibility_dy_threshold", "plausibility_position_threshold"):

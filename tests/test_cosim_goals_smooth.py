@@ -6,9 +6,10 @@ issue's; they are never loosened. A goal the design does not meet yet carries
 ``conftest.shortfall`` with the measured value: a strict xfail, so the test still runs and
 asserts the goal everywhere and fails the day the goal is met (then the mark goes).
 
-Measured on 2026-12-18 (the two-degree-of-freedom default: feedback designed for the told payload
-+ 2.5 kg, preview matched to the told payload + 1.5 kg rodless / + 2 kg double-acting; with issue
-18's bumpless start and issue 16's plausibility check) with ``pneucascade simulate CONFIG --scenario S --json`` (``--payload-kg M``
+Measured on 2026-12-21 (the two-degree-of-freedom default, rung 18: feedback designed for the told
+payload + 2.5 kg, preview matched to the told payload + 1 kg rodless / + 1.5 kg double-acting, its
+fit's lead-in longer than the preview horizon, chirp weight 0.5; with issue 18's bumpless start and
+issue 16's plausibility check) with ``pneucascade simulate CONFIG --scenario S --json`` (``--payload-kg M``
 for told payloads, ``--set plant.added_tip_mass_kg=M`` for untold ones); the values in the
 shortfall reasons are rodless / double-acting.
 
@@ -81,27 +82,20 @@ def test_pulse_timing_and_accuracy(config):
 
 @pytest.mark.parametrize("config", CONFIG_NAMES)
 def test_pulse_overshoot(config):
-    assert _m(config, "pulse").overshoot_pct <= PULSE_OVERSHOOT_MAX_PCT   # measured 4.32 % / 3.80 %
+    assert _m(config, "pulse").overshoot_pct <= PULSE_OVERSHOOT_MAX_PCT   # measured 4.31 % / 3.91 %
 
 
 @pytest.mark.parametrize("config", CONFIG_NAMES)
 def test_pulse_valve_is_smooth(config):
-    assert _m(config, "pulse").valve_total_variation_V_per_s <= PULSE_TV_MAX_V_PER_S   # measured 73.9 / 78.0
+    assert _m(config, "pulse").valve_total_variation_V_per_s <= PULSE_TV_MAX_V_PER_S   # measured 62.5 / 59.7
 
 
-_PULSE_JUMPS = {"paper_double_acting": shortfall(
-    "jump fraction 1.20 % (goal 1 %; rodless 0.98 % meets it): the feedback designed for 2.5 kg more than the "
-    "bare arm is stiffer on it, and the double-acting arm's pressure noise reaches the valve "
-    "(docs/design-notes.md, section 9)")}
-
-
-@pytest.mark.parametrize("config", [pytest.param(c, marks=[_PULSE_JUMPS[c]] if c in _PULSE_JUMPS else [])
-                                    for c in CONFIG_NAMES])
+@pytest.mark.parametrize("config", CONFIG_NAMES)
 def test_pulse_valve_jumps_are_rare(config):
-    assert _m(config, "pulse").valve_jump_fraction <= PULSE_JUMP_MAX
+    assert _m(config, "pulse").valve_jump_fraction <= PULSE_JUMP_MAX    # measured 0.69 % / 0.62 % (1.2 % before rung 17)
 
 
-@shortfall("plateau TV 23.8 / 30.0 V/s (goal 10): each encoder count, as the arm creeps through the "
+@shortfall("plateau TV 27.8 / 33.9 V/s (goal 10): each encoder count, as the arm creeps through the "
            "smoothed friction at rest, moves yref for one GPC sample and the valve by about 0.4 V and back; "
            "the bare-arm design had 17.5 / 16.8, 3.0 V/s with a perfect encoder and no pressure noise")
 @pytest.mark.parametrize("config", CONFIG_NAMES)
@@ -112,7 +106,7 @@ def test_pulse_valve_is_quiet_on_the_plateaus(config):
 @pytest.mark.parametrize("config", CONFIG_NAMES)
 def test_pulse_air_at_most_the_sliding_modes(config):
     cascade, smc = _m(config, "pulse").air_consumption_NL, _m(config, "pulse", "sliding-mode").air_consumption_NL
-    assert 0.0 < cascade <= smc                                        # measured 6.91 vs 17.5 / 7.08 vs 27.4 NL
+    assert 0.0 < cascade <= smc                                        # measured 5.89 vs 17.5 / 5.54 vs 27.4 NL
 
 
 # --- pulse with a payload the controller is told (NAME_set_payload)
@@ -121,17 +115,17 @@ def test_pulse_air_at_most_the_sliding_modes(config):
 @pytest.mark.parametrize("config", CONFIG_NAMES)
 def test_told_payload_moves_settle_cleanly(config, kg):
     m = _m(config, "pulse", payload_kg=kg)
-    assert m.overshoot_pct <= TOLD_OVERSHOOT_MAX_PCT                   # measured at most 4.1 % / 3.5 %
-    assert m.settling_time_s <= TOLD_SETTLING_MAX_S                    # at most 0.193 / 0.173 s
+    assert m.overshoot_pct <= TOLD_OVERSHOOT_MAX_PCT                   # measured at most 4.2 % / 3.5 %
+    assert m.settling_time_s <= TOLD_SETTLING_MAX_S                    # at most 0.192 / 0.174 s
     assert m.steady_state_error_deg <= TOLD_SSE_MAX_DEG
-    assert m.valve_total_variation_V_per_s <= TOLD_TV_MAX_V_PER_S      # at most 87 / 88 V/s
-    assert m.valve_jump_fraction <= TOLD_JUMP_MAX                      # at most 1.3 % / 1.5 %
+    assert m.valve_total_variation_V_per_s <= TOLD_TV_MAX_V_PER_S      # at most 73 / 78 V/s
+    assert m.valve_jump_fraction <= TOLD_JUMP_MAX                      # at most 0.84 % / 1.4 %
 
 
 # --- pulse with a payload the controller is not told
 
-# measured, rodless / double-acting: overshoot at most 18.5 % / 15.2 % (5 kg; the bare-arm design had
-# 52 % / 53 %), settling at most 0.233 / 0.204 s
+# measured, rodless / double-acting: overshoot at most 17.2 % / 15.7 % (5 kg; the bare-arm design had
+# 52 % / 53 %), settling at most 0.235 / 0.204 s
 _UNTOLD_OVERSHOOT: dict[float, str] = {}
 _UNTOLD_SETTLING: dict[float, str] = {}
 
@@ -158,7 +152,7 @@ def test_untold_payload_settling(config, kg):
 
 @pytest.mark.parametrize("config, kg", _untold_cases({}, ""))
 def test_untold_payload_steady_state_error(config, kg):
-    assert _m(config, "pulse", untold_kg=kg).steady_state_error_deg <= UNTOLD_SSE_MAX_DEG   # at most 0.064°
+    assert _m(config, "pulse", untold_kg=kg).steady_state_error_deg <= UNTOLD_SSE_MAX_DEG   # at most 0.028°
 
 
 # --- high-gain step (paper Figs. 7-8), load step (Fig. 9), tracking (Figs. 10-11)
@@ -166,12 +160,12 @@ def test_untold_payload_steady_state_error(config, kg):
 @pytest.mark.parametrize("config", CONFIG_NAMES)
 def test_high_gain_step_accuracy(config):
     m = _m(config, "high-gain-step")
-    assert m.steady_state_error_deg <= HIGH_GAIN_SSE_MAX_DEG          # measured 0.0014° / 0.0020°
-    assert m.limit_cycle_deg <= HIGH_GAIN_LIMIT_CYCLE_MAX_DEG        # 0.0068° / 0.0057°
-    assert m.saturation_fraction <= HIGH_GAIN_SATURATION_MAX         # 2.1 % / 2.1 %
+    assert m.steady_state_error_deg <= HIGH_GAIN_SSE_MAX_DEG          # measured 0.0020° / 0.0024°
+    assert m.limit_cycle_deg <= HIGH_GAIN_LIMIT_CYCLE_MAX_DEG        # 0.0064° / 0.0043°
+    assert m.saturation_fraction <= HIGH_GAIN_SATURATION_MAX         # 2.8 % / 0.03 %
 
 
-@shortfall("valve TV 832 / 560 V/s (goal 300): with the 90 Hz spool and the 1 ms delay the -450 rad/s inner "
+@shortfall("valve TV 741 / 464 V/s (goal 300): with the 90 Hz spool and the 1 ms delay the -450 rad/s inner "
            "loop has a -5 deg phase margin (tests/test_inner_loop_margins.py) and limit-cycles rail to rail; "
            "the one-state generalized plant does not know either")
 @pytest.mark.parametrize("config", CONFIG_NAMES)
@@ -187,4 +181,4 @@ def test_high_gain_step_valve(config):
 def test_tracking_valve_quieter_than_the_sliding_modes(config, scenario):
     cascade, smc = _m(config, scenario), _m(config, scenario, "sliding-mode")
     assert _run(config, scenario, "sliding-mode").controller_impl == "python"
-    assert cascade.valve_total_variation_V_per_s <= smc.valve_total_variation_V_per_s   # 78 vs 433 V/s (chirp)
+    assert cascade.valve_total_variation_V_per_s <= smc.valve_total_variation_V_per_s   # 114 vs 433 V/s (chirp, rodless)

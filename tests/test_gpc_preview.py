@@ -71,3 +71,14 @@ def test_matched_preview_tracks_the_told_load_better(designs):
     step = linear_sim.pulse_reference(feedback.Ts)
     peak = lambda d: float(np.max(_closed_loop(d, told, step)) / np.max(step) - 1.0)       # noqa: E731
     assert peak(matched) < 0.08
+
+
+def test_matched_preview_weights_have_no_kick_pairs(designs):
+    # A pair of neighbouring weights (k, -k) adds a one-GPC-sample pulse of k times a reference step to
+    # dp_ref while the step passes that point of the horizon, ahead of the edge. The fit's training
+    # references start at rest for longer than the horizon, so no weight is left free to take such a
+    # pair; with the former 0.2 s lead-in (shorter than N2 Ts = 0.25 s) ke[39], ke[40] were
+    # +-0.38 ke_sum (docs/design-notes.md, section 9, rung 17). 0.1 ke_sum is about a 1 V valve jump.
+    _, _, matched = designs
+    steps = np.abs(np.diff(np.asarray(matched.ke))) / matched.ke_sum
+    assert float(np.max(steps)) <= 0.1

@@ -106,6 +106,8 @@ class Gpc:
     preview_smoothing_s: float = field(default=0.0, metadata=between(
         0.0, 1.0, "s", doc="sigma of the centred Gaussian that smooths the previewed reference; 0: none. With the matched "
         "preview: of the smoothed step its fit aims at"))
+    preview_chirp_weight: float = field(default=1.0, metadata=between(
+        0.0, 1e6, doc="matched preview only: weight of the chirp against the smoothed step in its fit"))
     observer_poles: tuple[float, ...] = field(default=(), metadata=spec(
         doc="z-plane poles in [0, 1) of the observer polynomial T(z^-1) at sample_time_s; empty: T = 1"))
 
