@@ -771,9 +771,10 @@ __attribute__((noinline))
 #endif
 static paper_published_real_t paper_published_preview(const paper_published_t *c, const paper_published_in_t *in, paper_published_real_t theta)
 {
-    /* preview sum_i ke[i] (ref[i] - theta) in four partial sums (a0 .. a3 over i mod 4). On
-     * Arm it is unrolled: two loads, a subtraction and a multiply-add per term (4 Cortex-M4
-     * instructions, no loop overhead); elsewhere a loop that gcc and clang vectorise (x86). Both
+    /* preview sum_i ke[i] (ref[i] - theta) in four partial sums (a0 .. a3 over i mod 4). On the
+     * Cortex-M4F by VLDM blocks (below: a subtraction and a multiply-add per term, the operands
+     * fetched 10 at a time); on other Arm targets unrolled (two loads, a subtraction and a
+     * multiply-add per term); elsewhere a loop that gcc and clang vectorise (x86). All
      * add in the same order, as the Python reference does, so every build gives the same bits
      * (the M4 and the host float builds are compared). The form sum ke[i] ref[i] - theta KE_SUM
      * saves the subtraction (50 M4 instructions) but moves the rounding, and the high-gain-step
