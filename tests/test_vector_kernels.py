@@ -10,8 +10,6 @@ import platform
 import subprocess
 import sys
 
-import pytest
-
 PROBE = (
     "import json, os, sys\n"
     "{first}\n"
@@ -43,9 +41,11 @@ def _cpu_flags() -> set[str]:
 AVX2_X86 = platform.machine().lower() in ("x86_64", "amd64") and {"avx2", "fma"} <= _cpu_flags()
 
 
-@pytest.mark.skipif(not AVX2_X86, reason="the pin only acts on x86-64 with AVX2 and FMA")
 def test_importing_pneucascade_first_pins_avx2_kernels():
     got = _probe("import pneucascade")
+    if not AVX2_X86:   # elsewhere the Haswell kernels could not run: nothing is set
+        assert got["coretype"] is None and got["npy"] is None
+        return
     assert got["coretype"] == "Haswell"
     assert got["npy"] == "X86_V4 AVX512_ICL AVX512_SPR"
     # numpy's own registry reports its AVX-512 dispatch target off (not just our variable)
