@@ -29,6 +29,8 @@ from .regress import WINDOW, first_guess, load_to_s, spool_response
 
 MAX_REL_STD = 0.5          # a relative std above this: not determined by the logs
 VALID_FRACTION = 0.3       # with one motion log, its last 30 % validates
+FIT_BUDGET_SAMPLES = 6000  # the load fit sees at most this many motion samples (windows, see _fit_windows)
+FIT_WINDOW_SAMPLES = 1500  # a window of a long motion log: 1.5 s at 1 kHz (a drift reversal or more)
 VALVE_GROUP = (I_C, I_B, I_D1, I_D2)
 MOTION_GROUP = (I_M, I_G, I_FC, I_FS, I_FV, I_VS)
 
@@ -102,6 +104,36 @@ def _split_motion(logs: list[Log]) -> tuple[list[tuple[Log, slice]], tuple[Log, 
     return [(lg, slice(0, cut))], (lg, slice(cut, lg.n))
 
 
+def _converged(status: str) -> bool:
+    return status.startswith("Solve_Succeeded") or "Acceptable" in status
+
+
+def _fit_windows(pieces: list[tuple[Log, slice]], budget: int = FIT_BUDGET_SAMPLES,
+                 window: int = FIT_WINDOW_SAMPLES) -> list[tuple[Log, slice]]:
+    """The motion data the simulation-error fit sees: ``pieces`` as they are when they hold at
+    most ``budget`` samples, else ``budget // window`` windows of ``window`` samples spread evenly
+    over them (each piece gets windows in proportion to its length, evenly spaced within it).
+
+    The fit's cost is linear in its samples (RK4 and its sensitivities over each one); a few
+    seconds of motion determine the load's parameters (docs/identification.md, Speed), and the
+    regressions and the validation still see every sample."""
+    total = sum(r.stop - r.start for _, r in pieces)
+    if total <= budget:
+        return pieces
+    n_win = max(budget // window, 1)
+    lengths = np.array([r.stop - r.start for _, r in pieces], dtype=float)
+    share = np.floor(n_win * lengths / lengths.sum()).astype(int)
+    for i in np.argsort(-(n_win * lengths / lengths.sum() - share))[: n_win - int(share.sum())]:
+        share[i] += 1
+    out = []
+    for (lg, r), m in zip(pieces, share):
+        if m == 0 or r.stop - r.start < window:
+            continue
+        for a in np.linspace(r.start, r.stop - window, m).round().astype(int):
+            out.append((lg, slice(int(a), int(a) + window)))
+    return out
+
+
 def identify(cfg: Config, logs: list[Log], K: int = 10, substeps: int = 2, valve_substeps: int = 1) -> Identification:
     """Identify the parameters of :func:`identify.model.parameters` from ``logs``. RK4 steps per
     sample: ``valve_substeps`` in the chambers' fit, ``substeps`` in the load's (its friction at
@@ -142,7 +174,7 @@ def identify(cfg: Config, logs: list[Log], K: int = 10, substeps: int = 2, valve
                          "fisher_condition": r.fisher_condition, "residuals": r.n_residuals}
         for i in np.flatnonzero(free):
             sources[i] = tuple(lg.name for lg in valve_logs)
-            if not r.status.startswith("Solve_Succeeded") and "Acceptable" not in r.status:
+            if not _converged(r.status):
                 reasons[i] = f"the valve fit did not converge ({r.status})"
     if not fit_pieces:
         for i in MOTION_GROUP:
@@ -151,25 +183,36 @@ def identify(cfg: Config, logs: list[Log], K: int = 10, substeps: int = 2, valve
     else:
         free = np.zeros(N_PARAMS, dtype=bool)
         free[list(MOTION_GROUP)] = True
-        segs = [_motion_segment(cfg, lg, rows) for lg, rows in fit_pieces]
+        windows = _fit_windows(fit_pieces)
+        segs = [_motion_segment(cfg, lg, rows) for lg, rows in windows]
         fs_ge_fc = (lambda th: th[I_FS] * params[I_FS].nominal - th[I_FC] * params[I_FC].nominal, 0.0, np.inf)
-        # two starts: the regression's guess and the config's Stribeck curve (the regression scans
-        # v_s on a coarse grid; the cost has local minima along the Fs - v_s ridge); the lower cost wins
+        ode = mechanical_ode(cfg)
+
+        def load_fit(segments, th0):
+            return fitmod.fit(ode, segments, th0, free, lower, upper, np.array([0.1, 0.1]), constraints=[fs_ge_fc],
+                              K=K, substeps=substeps)
+
+        # a pre-fit on the first window from two starts: the regression's guess and the config's
+        # Stribeck curve (the regression scans v_s on a coarse grid; the cost has local minima along
+        # the Fs - v_s ridge); the converged one of lower cost starts the fit over all the windows
+        lg0, r0 = windows[0]
+        pre_seg = [_motion_segment(cfg, lg0, slice(r0.start, min(r0.stop, r0.start + FIT_WINDOW_SAMPLES)))]
         starts = [theta, np.where(np.isin(np.arange(N_PARAMS), [I_FS, I_VS]),
                                   np.maximum(theta[I_FC], 1.0) * np.isin(np.arange(N_PARAMS), [I_FS]) + 1.0 *
                                   np.isin(np.arange(N_PARAMS), [I_VS]), theta)]
-        runs = [fitmod.fit(mechanical_ode(cfg), segs, th0, free, lower, upper, np.array([0.1, 0.1]),
-                           constraints=[fs_ge_fc], K=K, substeps=substeps) for th0 in starts]
-        r = min(runs, key=lambda x: x.cost)
-        fits["motion_starts_cost"] = [x.cost for x in runs]
+        runs = [load_fit(pre_seg, th0) for th0 in starts]
+        pre = min([x for x in runs if _converged(x.status)] or runs, key=lambda x: x.cost)   # converged first
+        r = load_fit(segs, np.where(free, pre.theta, theta))
+        fits["motion_prefit"] = {"samples": pre_seg[0].Y.shape[1], "starts_cost": [x.cost for x in runs],
+                                 "starts_iterations": [x.iterations for x in runs]}
         theta = np.where(free, r.theta, theta)
         std = np.where(free, np.sqrt(np.abs(np.diag(r.covariance))), std)
         fits["motion"] = {"logs": [lg.name for lg, _ in fit_pieces], "rms_position": float(r.rms[0]),
                           "status": r.status, "iterations": r.iterations, "fisher_condition": r.fisher_condition,
-                          "residuals": r.n_residuals}
+                          "residuals": r.n_residuals, "windows": [[lg.name, rw.start, rw.stop] for lg, rw in windows]}
         for i in np.flatnonzero(free):
             sources[i] = tuple(lg.name for lg, _ in fit_pieces)
-            if not r.status.startswith("Solve_Succeeded") and "Acceptable" not in r.status:
+            if not _converged(r.status):
                 reasons[i] = f"the motion fit did not converge ({r.status})"
     for i in range(N_PARAMS):
         if i not in reasons and theta[i] > 0 and std[i] / theta[i] > MAX_REL_STD:
