@@ -229,19 +229,23 @@ def identify(cfg: Config, logs: list[Log], K: int = 10, substeps: int = 2, valve
     return Identification(estimates=estimates, theta=final, fit=fits, validation=validation)
 
 
-def simulate_free(cfg: Config, log: Log, rows: slice, theta: np.ndarray, substeps: int = 4) -> np.ndarray:
+def free_run(cfg: Config, log: Log, rows: slice, theta: np.ndarray, substeps: int = 4) -> np.ndarray:
     """The full model run free over ``rows`` of ``log`` from the log's smoothed state at the first
-    row, driven by the logged voltage: the position [load unit] at each row."""
+    row, driven by the logged voltage: the position [load unit] and both pressures [Pa abs] at each
+    row (3 x n). A blocked log (kind "valve") runs with the piston clamped at its mean position."""
     ts = log.sample_time_s
+    blocked = log.kind == "valve"
     s = load_to_s(cfg, log.position)
     w = 4 * WINDOW + 1
     sm, v = savgol_filter(s, w, 3), savgol_filter(s, w, 3, deriv=1, delta=ts)
+    if blocked:
+        sm, v = np.full(log.n, float(np.mean(s))), np.zeros(log.n)
     p1, p2 = savgol_filter(log.p1_Pa, WINDOW, 3), savgol_filter(log.p2_Pa, WINDOW, 3)
     u = log.valve_V - cfg.valve.neutral_voltage_V
     spool = spool_response(cfg, u, ts)
     k0 = rows.start
     x0 = [sm[k0], v[k0], p1[k0], p2[k0], spool[k0]] + ([float(np.gradient(spool, ts)[k0])] if n_states(cfg) == 6 else [])
-    ode = build_ode(cfg, False)
+    ode = build_ode(cfg, blocked)
     xs, us = ca.SX.sym("x", n_states(cfg)), ca.SX.sym("u")
     h = ts / substeps
     y = xs
@@ -253,9 +257,13 @@ def simulate_free(cfg: Config, log: Log, rows: slice, theta: np.ndarray, substep
         y = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     n = rows.stop - k0
     step = ca.Function("step", [xs, us], [y]).mapaccum(n - 1)
-    traj = np.asarray(step(np.array(x0), u[k0: rows.stop - 1].reshape(1, -1)))
-    s_sim = np.concatenate([[x0[0]], traj[0]])
-    return s_sim * _load_gain(cfg)
+    traj = np.hstack([np.array(x0)[:, None], np.asarray(step(np.array(x0), u[k0: rows.stop - 1].reshape(1, -1)))])
+    return np.vstack([traj[0] * _load_gain(cfg), traj[2], traj[3]])
+
+
+def simulate_free(cfg: Config, log: Log, rows: slice, theta: np.ndarray, substeps: int = 4) -> np.ndarray:
+    """The position [load unit] of :func:`free_run` at each row."""
+    return free_run(cfg, log, rows, theta, substeps)[0]
 
 
 def validate(cfg: Config, piece: tuple[Log, slice], theta: np.ndarray) -> dict:

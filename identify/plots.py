@@ -15,7 +15,7 @@ import numpy as np  # noqa: E402
 from pneucascade.config import Config  # noqa: E402
 from pneucascade.model import valve  # noqa: E402
 
-from .estimate import Identification, simulate_free  # noqa: E402
+from .estimate import Identification, free_run  # noqa: E402
 from .logs import Log  # noqa: E402
 from .model import symbolic_config  # noqa: E402
 
@@ -30,7 +30,8 @@ def _save(fig, path: Path) -> Path:
 
 def plot_identification(cfg: Config, logs: list[Log], ident: Identification, folder: str | Path) -> list[Path]:
     """Write ``LOGSTEM_identified.png`` per log (position and both pressures, measured and the
-    identified model run free from the log's first sample) and ``valve_flow_map.png``."""
+    identified model run free from the log's first sample, driven by the logged voltage; a blocked
+    log's run has the piston clamped) and ``valve_flow_map.png``."""
     out = Path(folder)
     out.mkdir(parents=True, exist_ok=True)
     written = []
@@ -38,15 +39,17 @@ def plot_identification(cfg: Config, logs: list[Log], ident: Identification, fol
     k = 180.0 / math.pi if cfg.arm.type == "rotary" else 1.0
     for log in logs:
         fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
-        sim_pos = simulate_free(cfg, log, slice(0, log.n), ident.theta) if log.kind == "motion" else None
+        sim = free_run(cfg, log, slice(0, log.n), ident.theta)
         axes[0].plot(log.t_s, log.position * k, lw=0.8, label="measured")
-        if sim_pos is not None:
-            axes[0].plot(log.t_s, sim_pos * k, lw=0.8, label="identified, free run")
+        if log.kind == "motion":
+            axes[0].plot(log.t_s, sim[0] * k, lw=0.8, label="identified, free run")
         axes[0].set_ylabel(f"position [{unit}]")
         axes[0].legend(loc="best", fontsize=8)
-        for ax, p, name in ((axes[1], log.p1_Pa, "p1"), (axes[2], log.p2_Pa, "p2")):
+        for ax, p, q, name in ((axes[1], log.p1_Pa, sim[1], "p1"), (axes[2], log.p2_Pa, sim[2], "p2")):
             ax.plot(log.t_s, p * 1e-5, lw=0.8, label=f"{name} measured")
+            ax.plot(log.t_s, q * 1e-5, lw=0.8, label=f"{name} identified, free run")
             ax.set_ylabel(f"{name} [bar abs]")
+            ax.legend(loc="best", fontsize=8)
         axes[2].set_xlabel("t [s]")
         fig.suptitle(f"{Path(log.name).name} ({log.kind})")
         written.append(_save(fig, out / f"{Path(log.name).stem}_identified.png"))

@@ -20,6 +20,7 @@ import re
 from functools import lru_cache
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from pneucascade.config import load_config
@@ -125,7 +126,10 @@ _STRIBECK_SHORT = shortfall(
     "14 N rodless, 9.8 N double-acting) is seen through 63 um encoder counts. Raw instead of smoothed "
     "pressures as the load fit's input, inputs interpolated within a sample and a second start did not "
     "bring both within 25 % (an 8 s log with smoothed inputs gave 0.0121 rodless, 0.0209 double-acting); "
-    "the cause is not found. The Gauss-Newton std (1e-4 m/s) does not cover the error")
+    "the cause is not found. The Gauss-Newton std (1e-4 m/s) does not cover the error. Re-measured 2026-12-21 "
+    "with the windowed load fit (the same figures: 4.2 s is under its 6 s budget); fitted piece by piece in "
+    "1.5 s pieces the rodless log gives 0.0093-0.0103, and the benchmark's 27 s logs in four 1.5 s windows "
+    "+4.5 % rodless and -1.7 % double-acting (docs/identification.md)")
 
 
 @pytest.mark.parametrize("config", CONFIG_NAMES)
@@ -163,6 +167,25 @@ def test_new_toml_keeps_the_users_lines_and_names_its_sources(campaigns, config)
     e = {x.key: x for x in ident.estimates}
     assert new_cfg.friction.coulomb_N == pytest.approx(e["friction.coulomb_N"].value, rel=1e-5)
     assert new_cfg.cylinder.dead_volume_1_m3 == pytest.approx(e["cylinder.dead_volume_1_m3"].value, rel=1e-5)
+
+
+@pytest.mark.parametrize("config", CONFIG_NAMES)
+def test_identified_model_runs_free_through_the_measured_pressures(campaigns, config):
+    """What ``--plot`` draws (identify/plots.py): the identified model run free from each log's
+    first sample, driven by the logged voltage (piston clamped for a blocked log). Its pressures
+    follow the measured ones within 3 times the sensors' noise (``sensors.pressure_noise_std_Pa``,
+    150 Pa) in RMS, where the config's own values (theta = 1) miss by more than 10 kPa."""
+    from pneucascade.identify.estimate import free_run
+
+    cfg, _, ident, _, _ = campaigns[config]
+    folder = Path(campaigns._dirs[config])
+    noise = cfg.sensors.pressure_noise_std_Pa
+    for name in ("valve0.csv", "valve1.csv", "motion.csv"):
+        log = read_log(folder / name, cfg)
+        for theta, lo, hi in ((ident.theta, 0.0, 3.0 * noise), (np.ones(ident.theta.size), 1e4, np.inf)):
+            x = free_run(cfg, log, slice(0, log.n), theta)
+            for sim, meas in ((x[1], log.p1_Pa), (x[2], log.p2_Pa)):
+                assert lo <= float(np.sqrt(np.mean((sim - meas) ** 2))) <= hi, (name, theta)
 
 
 def _pulse_on_true_plant(config, campaigns):

@@ -106,3 +106,43 @@ def test_writer_keeps_comments_and_adds_missing_keys():
                                  "c.v": (5.0, "table")})
     assert out.splitlines() == ["# head", "[a]", "x = 1.5  # identified from l.csv: std 0.1", "y = 2", "", "[b]",
                                 "# only a comment", "z = 3", "w = 4.0  # new", "", "[c]", "v = 5.0  # table"]
+
+
+def test_closed_loop_plan_holds_the_arm_and_its_log_identifies_the_load(tmp_path):
+    """Item 1's closed-loop kind, end to end on the deviated testbed (friction x1.4, 1.2 kg at the
+    tip): ``simulate --open-loop`` runs the plan's P term, so the logged voltage is the plan's minus
+    ``gain * position``, clipped (recomputed here from the plan and the logged position); the P term
+    keeps the arm closer to mid-stroke than the same plan open loop; and the identifier takes the
+    closed-loop log as a motion log: mass, Coulomb and viscous friction within issue 13's 5 % and
+    10 % of the truth (the config's values times the deviations), the held-out free run <= 0.5 deg."""
+    import math
+
+    from pneucascade.cosim.openloop import closed_loop_gain
+    from pneucascade.identify.estimate import identify
+    from pneucascade.identify.logs import read_log
+
+    path = CONFIGS / "paper_double_acting.toml"
+    cfg = load_config(path)
+    true = load_config(path, ["plant.friction_scale=1.4", "plant.added_tip_mass_kg=1.2"])
+    (tmp_path / "cl.csv").write_text(plan_text(cfg, "closed-loop", 4.0))
+    (tmp_path / "ol.csv").write_text(plan_text(cfg, "motion", 4.0))
+    plan = read_plan(tmp_path / "cl.csv", true)
+    gain = closed_loop_gain(plan)
+    assert gain > 0
+    log = read_log(write_trace(open_loop_run(true, plan, "cl.csv"), tmp_path / "cl_log.csv", 1.0, "rad"), cfg)
+    assert log.kind == "motion" and log.delay_samples == 0
+    want = np.clip(plan.voltage_at(log.t_s) - gain * log.position, cfg.valve.min_voltage_V, cfg.valve.max_voltage_V)
+    assert np.max(np.abs(log.valve_V - want)) <= 1e-9
+    ol = read_log(write_trace(open_loop_run(true, read_plan(tmp_path / "ol.csv", true), "ol.csv"),
+                              tmp_path / "ol_log.csv", 1.0, "rad"), cfg)
+    assert np.ptp(log.position) < np.ptp(ol.position)
+    ident = identify(cfg, [log])
+    est = {e.key: e for e in ident.estimates}
+    f, a = cfg.friction, cfg.arm
+    tip = cfg.load.tip_mass_kg + 1.2
+    mass = cfg.cylinder.moving_mass_kg + (a.inertia_kg_m2 + tip * a.tip_distance_m**2) / a.pulley_radius_m**2
+    for key, truth, rel in (("equivalent_mass_kg", mass, 0.05), ("friction.coulomb_N", 1.4 * f.coulomb_N, 0.10),
+                            ("friction.viscous_N_s_per_m", 1.4 * f.viscous_N_s_per_m, 0.10)):
+        assert est[key].determined and est[key].value == pytest.approx(truth, rel=rel), key
+    assert not est["valve.sonic_conductance_m3_per_s_Pa"].determined        # no blocked log: kept, named
+    assert math.degrees(ident.validation["rms_position"]) <= 0.5
