@@ -104,6 +104,23 @@ def _split_motion(logs: list[Log]) -> tuple[list[tuple[Log, slice]], tuple[Log, 
     return [(lg, slice(0, cut))], (lg, slice(cut, lg.n))
 
 
+def _velocity_gap_std(cfg: Config, logs: list[Log], mass_kg: float, K: int) -> np.ndarray:
+    """The process noise of the load fit per shooting interval, ``[0 m, sigma_v m/s]``.
+
+    The load fit is driven by the logged pressures, whose noise (std ``sigma_p``, from each log's
+    second differences) is a force ``A1 n1 - A2 n2`` on the load: a white acceleration noise that
+    the fit's ODE integrates as if it were force. Over an interval of ``K`` samples, inputs
+    interpolated linearly within a sample, the velocity gathers ``h sigma_F sqrt(K - 1/2) / M`` of
+    it (``h`` the sample time); the position, a thousandth of an encoder count, is kept exactly
+    continuous. With exact continuity instead, that noise, integrated over the whole segment, is
+    part of the simulation error: an errors-in-variables bias that grew with the segment's length
+    (docs/identification.md, the Stribeck velocity)."""
+    a1, a2 = cfg.cylinder.area_1_m2, cfg.cylinder.area_2_m2
+    sig_f = float(np.mean([math.hypot(a1 * fitmod_noise(lg.p1_Pa), a2 * fitmod_noise(lg.p2_Pa)) for lg in logs]))
+    ts = logs[0].sample_time_s
+    return np.array([0.0, ts * sig_f * math.sqrt(K - 0.5) / mass_kg])
+
+
 def _converged(status: str) -> bool:
     return status.startswith("Solve_Succeeded") or "Acceptable" in status
 
@@ -190,7 +207,8 @@ def identify(cfg: Config, logs: list[Log], K: int = 10, substeps: int = 2, valve
 
         def load_fit(segments, th0):
             return fitmod.fit(ode, segments, th0, free, lower, upper, np.array([0.1, 0.1]), constraints=[fs_ge_fc],
-                              K=K, substeps=substeps)
+                              K=K, substeps=substeps, gap_std=_velocity_gap_std(cfg, [lg for lg, _ in windows],
+                                                                                th0[I_M] * params[I_M].nominal, K))
 
         # a pre-fit on the first window from two starts: the regression's guess and the config's
         # Stribeck curve (the regression scans v_s on a coarse grid; the cost has local minima along

@@ -12,6 +12,9 @@ shooting node (every ``K`` samples), scaled to O(1). Between nodes the ODE is in
 (``substeps`` per sample) with the inputs held per sample; each interval's end must equal the
 next node (continuity). The cost is half the sum of squared residuals divided by the noise
 levels (pressures: from the logs' second differences; position: the encoder's ``q / sqrt(12)``).
+A state given a process-noise std (``gap_std``) is continuous in the least-squares sense instead:
+its gaps, divided by that std, join the residuals (the load fit's velocity, whose driving
+pressures are noisy: :func:`identify.estimate._velocity_gap_std`).
 IPOPT gets the Gauss-Newton Hessian ``J'J`` (option ``hess_lag``): for a least-squares cost it
 converges like the exact one near the optimum at the cost of one Jacobian.
 
@@ -66,11 +69,15 @@ class FitResult:
 
 def fit(ode: ca.Function, segments: list[Segment], theta0: np.ndarray, free: np.ndarray,
         lower: np.ndarray, upper: np.ndarray, x_scale: np.ndarray, constraints=(), K: int = 10,
-        substeps: int = 1, max_iter: int = 60) -> FitResult:
+        substeps: int = 1, max_iter: int = 60, gap_std: np.ndarray | None = None) -> FitResult:
     """Minimise the simulation error of ``ode(x, w, theta)`` over ``segments``.
 
     ``free`` marks the estimated entries of ``theta`` (bounds ``lower``, ``upper``); ``x_scale``
-    scales the states; ``constraints`` is a list of ``(fn(theta) -> expr, lb, ub)``."""
+    scales the states; ``constraints`` is a list of ``(fn(theta) -> expr, lb, ub)``. ``gap_std``
+    (nx, in the states' units; 0 = exact continuity): the std of the process noise a shooting
+    interval accumulates per state. A state with a positive entry is continuous only in the least
+    squares sense: its gap divided by ``gap_std`` joins the residuals (the noise of measured inputs
+    acts as process noise; module docstring of :mod:`identify.estimate`)."""
     n_th = theta0.size
     idx = np.flatnonzero(free)
     tf = ca.MX.sym("theta", idx.size)
@@ -79,7 +86,9 @@ def fit(ode: ca.Function, segments: list[Segment], theta0: np.ndarray, free: np.
         theta[int(i)] = tf[j]
     xs = ca.DM(x_scale)
     w, w0, lbw, ubw = [tf], [theta0[idx]], [lower[idx]], [upper[idx]]
-    res, gaps = [], []
+    res, gaps, soft_res = [], [], []
+    gstd = np.zeros(x_scale.size) if gap_std is None else np.asarray(gap_std, dtype=float) / x_scale
+    hard, soft = [int(i) for i in np.flatnonzero(gstd <= 0)], [int(i) for i in np.flatnonzero(gstd > 0)]
     for seg in segments:
         n = seg.Y.shape[1]
         J = (n - 1) // K
@@ -93,11 +102,14 @@ def fit(ode: ca.Function, segments: list[Segment], theta0: np.ndarray, free: np.
         # map stacks the calls' inputs side by side: interval j gets the inputs at samples jK .. jK+K
         Wj = np.hstack([seg.W[:, j * K: j * K + K + 1] for j in range(J)])
         pred = F(Xp[:, :J], ca.DM(Wj), ca.repmat(theta, 1, J))   # nx x (K J)
-        gaps.append(ca.vec((pred[:, K - 1::K] - Xp[:, 1:]) / xs))
+        gap = (pred[:, K - 1::K] - Xp[:, 1:]) / xs
+        gaps.append(ca.vec(gap[hard, :]))
+        if soft:
+            soft_res.append(ca.vec(gap[soft, :] / ca.DM(gstd[soft])))
         allx = ca.horzcat(Xp[:, 0], pred)
         y = ca.mtimes(ca.DM(seg.C), allx)
         res.append(ca.vec((y - ca.DM(seg.Y[:, : J * K + 1])) / ca.DM(seg.sigma)))
-    r = ca.vertcat(*res)
+    r = ca.vertcat(*res, *soft_res)     # the outputs' residuals first (_rms_per_output reads them)
     g0 = ca.vertcat(*gaps)
     g, lbg, ubg = [g0], [np.zeros(g0.numel())], [np.zeros(g0.numel())]
     for fn, lo, hi in constraints:

@@ -119,21 +119,7 @@ def test_mass_and_friction(campaigns, config):
     assert _est(ident, "gravity_moment_N_m") == pytest.approx(moment, rel=0.05)
 
 
-_STRIBECK_SHORT = shortfall(
-    "Stribeck velocity 0.0073 m/s rodless (-27 %) and 0.0138 m/s double-acting (+38 %) against the true "
-    "0.01 (goal 25 %), measured 2026-12-18 from the 4.2 s fit segment of a 6 s motion log, while the "
-    "static, Coulomb and viscous friction land within 25 %, 10 % and 10 %. The Stribeck dip (Fs - Fc = "
-    "14 N rodless, 9.8 N double-acting) is seen through 63 um encoder counts. Raw instead of smoothed "
-    "pressures as the load fit's input, inputs interpolated within a sample and a second start did not "
-    "bring both within 25 % (an 8 s log with smoothed inputs gave 0.0121 rodless, 0.0209 double-acting); "
-    "the cause is not found. The Gauss-Newton std (1e-4 m/s) does not cover the error. Re-measured 2026-12-21 "
-    "with the windowed load fit (the same figures: 4.2 s is under its 6 s budget); fitted piece by piece in "
-    "1.5 s pieces the rodless log gives 0.0093-0.0103, and the benchmark's 27 s logs in four 1.5 s windows "
-    "+4.5 % rodless and -1.7 % double-acting (docs/identification.md)")
-
-
 @pytest.mark.parametrize("config", CONFIG_NAMES)
-@_STRIBECK_SHORT
 def test_stribeck_velocity_within_25_percent(campaigns, config):
     cfg, _, ident, _, _ = campaigns[config]
     vs = cfg.friction.stribeck_velocity_m_per_s                 # not deviated: the friction scale is on forces
