@@ -191,19 +191,13 @@ def test_controller_from_new_toml_meets_the_pulse_goals_on_the_true_plant(campai
 
 
 _JUMPS_SHORT = shortfall(
-    "double-acting: valve jumps > 1 V on 1.80 % of the samples (goal 1 %), measured 2026-12-18 after "
-    "merging main at 106a3f0 (rise 0.040 s, settling 0.186 s, overshoot 3.8 % meet their goals); the "
-    "same test passed on this branch before that merge (f1c2671), cause not yet looked at")
+    "double-acting: valve jumps > 1 V on 1.01 % of the samples (goal 1 %; rise 0.041 s, settling 0.186 s, "
+    "sse 0.017 deg meet their goals), measured 2026-12-21 after merging main at 2a0542f with the load fit's soft "
+    "velocity continuity (1.80 % on 2026-12-18); the shipped config on its own plant has 0.62 %; the rodless "
+    "controller from NEW.toml now meets the goal (0.81 %)")
 
 
-_JUMPS_SHORT_RODLESS = shortfall(
-    "rodless: valve jumps > 1 V on 1.02 % of the samples (goal 1 %; rise 0.041 s, settling 0.207 s, "
-    "overshoot 4.5 % meet their goals), measured with issue 10's two-degree-of-freedom default, whose "
-    "feedback (designed for + 2.5 kg) is stiffer on the bare arm; the shipped config itself has 0.74 %")
-
-
-@pytest.mark.parametrize("config", [pytest.param("paper_rodless", marks=_JUMPS_SHORT_RODLESS),
-                                    pytest.param("paper_double_acting", marks=_JUMPS_SHORT)])
+@pytest.mark.parametrize("config", ["paper_rodless", pytest.param("paper_double_acting", marks=_JUMPS_SHORT)])
 def test_controller_from_new_toml_has_few_valve_jumps_on_the_true_plant(campaigns, config):
     assert _pulse_on_true_plant(config, campaigns).valve_jump_fraction <= PULSE_JUMP_MAX
 
