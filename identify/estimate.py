@@ -23,7 +23,8 @@ from pneucascade.config import Config
 
 from . import fit as fitmod
 from .logs import Log
-from .model import (I_B, I_C, I_D1, I_D2, I_FC, I_FS, I_FV, I_G, I_M, I_VS, N_PARAMS, build_ode, mechanical_ode,
+from .model import (I_B, I_BW, I_C, I_D1, I_D2, I_FC, I_FS, I_FV, I_G, I_M, I_VS, N_PARAMS, build_ode,
+                    mechanical_ode,
                     n_states, parameters, pneumatic_ode)
 from .regress import WINDOW, first_guess, load_to_s, spool_response
 
@@ -31,7 +32,7 @@ MAX_REL_STD = 0.5          # a relative std above this: not determined by the lo
 VALID_FRACTION = 0.3       # with one motion log, its last 30 % validates
 FIT_BUDGET_SAMPLES = 6000  # the load fit sees at most this many motion samples (windows, see _fit_windows)
 FIT_WINDOW_SAMPLES = 1500  # a window of a long motion log: 1.5 s at 1 kHz (a drift reversal or more)
-VALVE_GROUP = (I_C, I_B, I_D1, I_D2)
+VALVE_GROUP = (I_C, I_B, I_D1, I_D2, I_BW)
 MOTION_GROUP = (I_M, I_G, I_FC, I_FS, I_FV, I_VS)
 
 
@@ -58,15 +59,19 @@ class Identification:
 
 def _valve_segments(cfg: Config, logs: list[Log]) -> list[fitmod.Segment]:
     segs = []
+    n_sp = n_states(cfg) - 4
     for log in logs:
         ts = log.sample_time_s
-        spool = spool_response(cfg, log.valve_V - cfg.valve.neutral_voltage_V, ts)
+        u = log.valve_V - cfg.valve.neutral_voltage_V
+        spool = spool_response(cfg, u, ts)           # the states' first guess: the config's spool model
         s_b = np.full(log.n, float(np.mean(load_to_s(cfg, log.position))))
-        W = np.vstack([spool, s_b, np.zeros(log.n)])
+        W = np.vstack([u, s_b, np.zeros(log.n)])
         Y = np.vstack([log.p1_Pa, log.p2_Pa])
         sig = np.array([fitmod_noise(log.p1_Pa), fitmod_noise(log.p2_Pa)])
-        X0 = np.vstack([savgol_filter(log.p1_Pa, WINDOW, 3), savgol_filter(log.p2_Pa, WINDOW, 3)])
-        segs.append(fitmod.Segment(W=W, Y=Y, C=np.eye(2), sigma=sig, X0=X0, sample_time_s=ts))
+        X0 = np.vstack([savgol_filter(log.p1_Pa, WINDOW, 3), savgol_filter(log.p2_Pa, WINDOW, 3), spool]
+                       + ([np.gradient(spool, ts)] if n_sp == 2 else []))
+        segs.append(fitmod.Segment(W=W, Y=Y, C=np.hstack([np.eye(2), np.zeros((2, n_sp))]), sigma=sig, X0=X0,
+                                   sample_time_s=ts))
     return segs
 
 
@@ -182,8 +187,9 @@ def identify(cfg: Config, logs: list[Log], K: int = 10, substeps: int = 2, valve
                 reasons[i] = ("blocked at one position only, where just conductance/volume shows: block the "
                               "piston at a second position (experiment --kind valve, # blocked_positions_m)")
             theta[[I_C, I_D1, I_D2]] = 1.0
-        r = fitmod.fit(pneumatic_ode(cfg), _valve_segments(cfg, valve_logs), theta, free, lower, upper,
-                       np.array([1e5, 1e5]), K=K, substeps=valve_substeps)
+        x_scale = np.array([1e5, 1e5, 1.0, 2.0 * math.pi * cfg.valve.spool_bandwidth_Hz][: n_states(cfg) - 2])
+        r = fitmod.fit(pneumatic_ode(cfg), _valve_segments(cfg, valve_logs), theta, free, lower, upper, x_scale,
+                       K=K, substeps=valve_substeps, held=(0,))
         theta = np.where(free, r.theta, theta)
         std = np.where(free, np.sqrt(np.abs(np.diag(r.covariance))), std)
         fits["valve"] = {"logs": [lg.name for lg in valve_logs], "rms_p1_Pa": float(r.rms[0]),

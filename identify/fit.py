@@ -69,7 +69,8 @@ class FitResult:
 
 def fit(ode: ca.Function, segments: list[Segment], theta0: np.ndarray, free: np.ndarray,
         lower: np.ndarray, upper: np.ndarray, x_scale: np.ndarray, constraints=(), K: int = 10,
-        substeps: int = 1, max_iter: int = 60, gap_std: np.ndarray | None = None) -> FitResult:
+        substeps: int = 1, max_iter: int = 60, gap_std: np.ndarray | None = None,
+        held: tuple[int, ...] = ()) -> FitResult:
     """Minimise the simulation error of ``ode(x, w, theta)`` over ``segments``.
 
     ``free`` marks the estimated entries of ``theta`` (bounds ``lower``, ``upper``); ``x_scale``
@@ -77,7 +78,8 @@ def fit(ode: ca.Function, segments: list[Segment], theta0: np.ndarray, free: np.
     (nx, in the states' units; 0 = exact continuity): the std of the process noise a shooting
     interval accumulates per state. A state with a positive entry is continuous only in the least
     squares sense: its gap divided by ``gap_std`` joins the residuals (the noise of measured inputs
-    acts as process noise; module docstring of :mod:`identify.estimate`)."""
+    acts as process noise; module docstring of :mod:`identify.estimate`). ``held``: the input rows
+    held over each sample (:func:`identify.model.interval_function`)."""
     n_th = theta0.size
     idx = np.flatnonzero(free)
     tf = ca.MX.sym("theta", idx.size)
@@ -92,7 +94,7 @@ def fit(ode: ca.Function, segments: list[Segment], theta0: np.ndarray, free: np.
     for seg in segments:
         n = seg.Y.shape[1]
         J = (n - 1) // K
-        F = interval_function(ode, K, seg.sample_time_s, substeps).map(J, "serial")
+        F = interval_function(ode, K, seg.sample_time_s, substeps, held).map(J, "serial")
         X = ca.MX.sym("X", ode.size1_in(0), J + 1)
         w.append(ca.vec(X))
         w0.append((seg.X0[:, : J * K + 1: K] / x_scale[:, None]).ravel(order="F"))

@@ -60,11 +60,12 @@ def parameters(cfg: Config) -> tuple[Parameter, ...]:
             Parameter("friction.coulomb_N", "N", f.coulomb_N, "motion"),
             Parameter("friction.static_N", "N", f.static_N, "motion"),
             Parameter("friction.viscous_N_s_per_m", "N s/m", f.viscous_N_s_per_m, "motion"),
-            Parameter("friction.stribeck_velocity_m_per_s", "m/s", f.stribeck_velocity_m_per_s, "motion"))
+            Parameter("friction.stribeck_velocity_m_per_s", "m/s", f.stribeck_velocity_m_per_s, "motion"),
+            Parameter("valve.spool_bandwidth_Hz", "Hz", v.spool_bandwidth_Hz, "valve"))
 
 
-N_PARAMS = 10
-I_C, I_B, I_D1, I_D2, I_M, I_G, I_FC, I_FS, I_FV, I_VS = range(N_PARAMS)
+N_PARAMS = 11
+I_C, I_B, I_D1, I_D2, I_M, I_G, I_FC, I_FS, I_FV, I_VS, I_BW = range(N_PARAMS)
 
 
 def n_states(cfg: Config) -> int:
@@ -81,7 +82,8 @@ def symbolic_config(cfg: Config, theta) -> Config:
     sym_valve = dataclasses.replace(
         v, sonic_conductance_m3_per_s_Pa=theta[I_C] * v.sonic_conductance_m3_per_s_Pa,
         leakage_conductance_m3_per_s_Pa=theta[I_C] * v.leakage_conductance_m3_per_s_Pa,
-        critical_pressure_ratio=theta[I_B] * v.critical_pressure_ratio)
+        critical_pressure_ratio=theta[I_B] * v.critical_pressure_ratio,
+        spool_bandwidth_Hz=theta[I_BW] * v.spool_bandwidth_Hz)
     sym_cyl = dataclasses.replace(c, dead_volume_1_m3=theta[I_D1] * c.dead_volume_1_m3,
                                   dead_volume_2_m3=theta[I_D2] * c.dead_volume_2_m3)
     sym_fric = dataclasses.replace(f, coulomb_N=theta[I_FC] * f.coulomb_N, static_N=theta[I_FS] * f.static_N,
@@ -118,24 +120,27 @@ def build_ode(cfg: Config, blocked: bool = False) -> ca.Function:
     dp1 = chamber.pressure_rate(p1, v1, a1 * sdot, q1, **_air(cfg))
     dp2 = chamber.pressure_rate(p2, v2, -a2 * sdot, q2, **_air(cfg))
     sddot = _acceleration(cfg, th, s, sdot, p1, p2)
-    rates = valve.spool_rates(cfg, spool, u)
+    rates = valve.spool_rates(sc, spool, u)
     head = [0.0 * s, 0.0 * s] if blocked else [sdot, sddot]
     return ca.Function("ident_ode", [x, u, th], [ca.vertcat(*head, dp1, dp2, *rates)], ["x", "u", "theta"], ["xdot"])
 
 
 def pneumatic_ode(cfg: Config) -> ca.Function:
-    """``ode(x, w, theta) -> xdot`` of the chambers alone: ``x = [p1, p2]`` [Pa abs], the measured
-    inputs ``w = [spool_V, s, sdot]`` ([V rel. neutral, m, m/s]); the same expressions as
-    :func:`build_ode` (ISO 6358 edges, eq. 3)."""
-    x, w, th = ca.SX.sym("x", 2), ca.SX.sym("w", 3), ca.SX.sym("theta", N_PARAMS)
+    """``ode(x, w, theta) -> xdot`` of the chambers and the spool: ``x = [p1, p2, spool...]`` ([Pa
+    abs, Pa abs, V(, V/s)]), the measured inputs ``w = [u, s, sdot]`` ([V rel. neutral, m, m/s]; the
+    fit holds ``u`` over each sample); the same expressions as :func:`build_ode` (ISO 6358 edges,
+    eq. 3, the config's spool model with the bandwidth ``theta_BW`` times the config's)."""
+    n_sp = valve.spool_state_size(cfg)
+    x, w, th = ca.SX.sym("x", 2 + n_sp), ca.SX.sym("w", 3), ca.SX.sym("theta", N_PARAMS)
     sc = symbolic_config(cfg, th)
     a1, a2 = chamber.piston_areas(cfg)
     v10, v20 = chamber.mid_stroke_volumes(sc)
     v1, v2 = chamber.chamber_volumes(w[1], a1, a2, v10, v20)
-    q1, q2 = valve.chamber_mass_flows(sc, w[0], x[0], x[1])
+    q1, q2 = valve.chamber_mass_flows(sc, x[2], x[0], x[1])
     dp1 = chamber.pressure_rate(x[0], v1, a1 * w[2], q1, **_air(cfg))
     dp2 = chamber.pressure_rate(x[1], v2, -a2 * w[2], q2, **_air(cfg))
-    return ca.Function("pneumatic_ode", [x, w, th], [ca.vertcat(dp1, dp2)], ["x", "w", "theta"], ["xdot"])
+    rates = valve.spool_rates(sc, [x[2 + i] for i in range(n_sp)], w[0])
+    return ca.Function("pneumatic_ode", [x, w, th], [ca.vertcat(dp1, dp2, *rates)], ["x", "w", "theta"], ["xdot"])
 
 
 def mechanical_ode(cfg: Config) -> ca.Function:
@@ -155,11 +160,13 @@ def _acceleration(cfg: Config, th, s, sdot, p1, p2):
     return force / (th[I_M] * mechanics.design_equivalent_mass_kg(cfg))
 
 
-def interval_function(ode: ca.Function, n_samples: int, sample_time_s: float, substeps: int) -> ca.Function:
+def interval_function(ode: ca.Function, n_samples: int, sample_time_s: float, substeps: int,
+                      held: tuple[int, ...] = ()) -> ca.Function:
     """``F(x0, W, theta) -> X``: the states after each of ``n_samples`` samples (nx x n_samples),
     RK4 with ``substeps`` steps per sample. ``W`` (nw x (n_samples + 1)) holds the inputs at the
     sample instants; each RK4 stage takes them linearly interpolated at its time (the measured
-    inputs, pressures or spool, move within a sample)."""
+    inputs, pressures or spool, move within a sample); the rows in ``held`` (a logged valve
+    command) are held over each sample at their value at its start instead."""
     nx, nw = ode.size1_in(0), ode.size1_in(1)
     x0 = ca.SX.sym("x0", nx)
     ws = ca.SX.sym("w", nw, n_samples + 1)
@@ -168,7 +175,8 @@ def interval_function(ode: ca.Function, n_samples: int, sample_time_s: float, su
     x = x0
     out = []
     for k in range(n_samples):
-        a, b = ws[:, k], ws[:, k + 1]
+        a = ws[:, k]
+        b = ca.vertcat(*[ws[i, k] if i in held else ws[i, k + 1] for i in range(nw)])
         for j in range(substeps):
             w0, wm, w1 = (a + (b - a) * ((j + f) / substeps) for f in (0.0, 0.5, 1.0))
             k1 = ode(x, w0, th)

@@ -44,7 +44,7 @@ def replacements(cfg: Config, ident: Identification) -> dict[str, tuple[float, s
         logs = ", ".join(Path(s).name for s in e.sources)
         return f"identified from {logs}: std {e.std:.3g} {e.unit}{extra} (was {old:.6g})"
 
-    for key in ("valve.critical_pressure_ratio", "cylinder.dead_volume_1_m3", "cylinder.dead_volume_2_m3",
+    for key in ("valve.critical_pressure_ratio", "valve.spool_bandwidth_Hz", "cylinder.dead_volume_1_m3", "cylinder.dead_volume_2_m3",
                 "friction.coulomb_N", "friction.static_N", "friction.viscous_N_s_per_m",
                 "friction.stribeck_velocity_m_per_s"):
         e = est[key]

@@ -102,6 +102,8 @@ def test_valve_and_volumes_within_5_percent(campaigns, config):
     assert _est(ident, "cylinder.dead_volume_2_m3") == pytest.approx(DEAD * cfg.cylinder.dead_volume_2_m3, rel=0.05)
     # the plant's critical ratio was not deviated: the estimate must find the config's
     assert _est(ident, "valve.critical_pressure_ratio") == pytest.approx(cfg.valve.critical_pressure_ratio, rel=0.05)
+    # nor the spool bandwidth (the issue names no threshold for it: the critical ratio's 5 %)
+    assert _est(ident, "valve.spool_bandwidth_Hz") == pytest.approx(cfg.valve.spool_bandwidth_Hz, rel=0.05)
 
 
 @pytest.mark.parametrize("config", CONFIG_NAMES)
@@ -143,7 +145,7 @@ def test_new_toml_keeps_the_users_lines_and_names_its_sources(campaigns, config)
     changed = [(o, n) for o, n in zip(old, new) if o != n]
     keys = {n.split("=")[0].strip() for _, n in changed}
     assert keys == {"sonic_conductance_m3_per_s_Pa", "leakage_conductance_m3_per_s_Pa", "critical_pressure_ratio",
-                    "dead_volume_1_m3", "dead_volume_2_m3", "tip_mass_kg", "coulomb_N", "static_N",
+                    "dead_volume_1_m3", "dead_volume_2_m3", "tip_mass_kg", "coulomb_N", "static_N", "spool_bandwidth_Hz",
                     "viscous_N_s_per_m", "stribeck_velocity_m_per_s", "friction_feedforward_N"}
     for _, n in changed:
         assert re.search(r"# (identified|scaled with the identified)", n), n
@@ -191,10 +193,10 @@ def test_controller_from_new_toml_meets_the_pulse_goals_on_the_true_plant(campai
 
 
 _JUMPS_SHORT = shortfall(
-    "double-acting: valve jumps > 1 V on 1.01 % of the samples (goal 1 %; rise 0.041 s, settling 0.186 s, "
-    "sse 0.017 deg meet their goals), measured 2026-12-21 after merging main at 2a0542f with the load fit's soft "
-    "velocity continuity (1.80 % on 2026-12-18); the shipped config on its own plant has 0.62 %; the rodless "
-    "controller from NEW.toml now meets the goal (0.81 %)")
+    "double-acting: valve jumps > 1 V on 1.21 % of the samples (goal 1 %; rise 0.041 s, settling 0.185 s, "
+    "sse 0.016 deg meet their goals), measured 2026-12-21 after merging main at 2a0542f, with the load fit's soft "
+    "velocity continuity and the spool bandwidth identified (1.01 % before the bandwidth, 1.80 % on 2026-12-18); "
+    "the shipped config on its own plant has 0.62 %; the rodless controller from NEW.toml meets the goal (0.88 %)")
 
 
 @pytest.mark.parametrize("config", ["paper_rodless", pytest.param("paper_double_acting", marks=_JUMPS_SHORT)])

@@ -39,7 +39,9 @@ def test_identification_model_is_the_testbeds(config):
         ref = np.asarray(g(x, u, nominal_sim_parameters(cfg))).ravel()[:6]     # model/cylinder.py
         got = np.asarray(f(x[:6], u, th)).ravel()
         assert np.allclose(got, ref, rtol=1e-12, atol=1e-9)
-        assert np.allclose(np.asarray(pn(x[2:4], [x[4], x[0], x[1]], th)).ravel(), ref[2:4], rtol=1e-12)
+        n_sp = got.size - 4
+        assert np.allclose(np.asarray(pn(x[2:4 + n_sp], [u, x[0], x[1]], th)).ravel(), ref[2:4 + n_sp],
+                           rtol=1e-12, atol=1e-9)
         assert np.allclose(np.asarray(me(x[:2], x[2:4], th)).ravel(), ref[:2], rtol=1e-12, atol=1e-9)
 
 
@@ -77,7 +79,10 @@ def test_one_blocked_position_and_no_motion_is_reported_not_hidden(tmp_path):
 
     path = CONFIGS / "paper_rodless.toml"
     cfg = load_config(path)
-    c = load_config(path, ["plant.blocked_position_m=0.105", "plant.valve_flow_scale=0.85"])
+    # the rig's spool is slower than the config says (60 Hz, told 90 Hz): its lag shows at one position
+    # (with the flow right: at one position the conductance stays the config's, and a flow error there,
+    # x0.85, pulls the bandwidth to 43 Hz; docs/identification.md)
+    c = load_config(path, ["plant.blocked_position_m=0.105", "valve.spool_bandwidth_Hz=60"])
     (tmp_path / "v.csv").write_text(plan_text(cfg, "valve"))
     log = write_trace(open_loop_run(c, read_plan(tmp_path / "v.csv", c), "v.csv"), tmp_path / "log.csv", 1.0, "rad")
     ident = identify(cfg, [read_log(log, cfg)])
@@ -91,11 +96,13 @@ def test_one_blocked_position_and_no_motion_is_reported_not_hidden(tmp_path):
     for key in ("equivalent_mass_kg", "friction.coulomb_N", "friction.stribeck_velocity_m_per_s"):
         assert not est[key].determined and "--kind motion" in est[key].note
     assert est["valve.critical_pressure_ratio"].determined    # the shape of the flow map still shows
+    assert est["valve.spool_bandwidth_Hz"].value == pytest.approx(60.0, rel=0.05)     # and the spool's lag
+    assert est["valve.spool_bandwidth_Hz"].determined
     from pneucascade.identify.writer import new_config_text, replacements
     text = path.read_text()
     new = new_config_text(text, replacements(cfg, ident))
     changed = [n for o, n in zip(text.splitlines(), new.splitlines()) if o != n]
-    assert [n.split("=")[0].strip() for n in changed] == ["critical_pressure_ratio"]
+    assert [n.split("=")[0].strip() for n in changed] == ["critical_pressure_ratio", "spool_bandwidth_Hz"]
 
 
 def test_writer_keeps_comments_and_adds_missing_keys():
