@@ -75,7 +75,8 @@ def _errors(name: str, js: dict) -> str:
              * math.sin(a.plane_inclination_rad),
              "friction.coulomb_N": 1.4 * f.coulomb_N, "friction.static_N": 1.4 * f.static_N,
              "friction.viscous_N_s_per_m": 1.4 * f.viscous_N_s_per_m,
-             "friction.stribeck_velocity_m_per_s": f.stribeck_velocity_m_per_s}
+             "friction.stribeck_velocity_m_per_s": f.stribeck_velocity_m_per_s,
+             "valve.spool_bandwidth_Hz": v.spool_bandwidth_Hz}
     out = []
     for key, t in truth.items():
         e = js["estimates"][key]

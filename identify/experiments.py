@@ -79,7 +79,8 @@ def plan_text(cfg: Config, kind: Kind, duration_s: float | None = None) -> str:
                ("blocked_positions_m", f"{a!r} {b!r}"),
                ("blocked_positions_load", f"{a * per_m!r} {b * per_m!r} {unit}"),
                ("safety", "the clamp must hold the full force A1 p_supply; the arm must not be able to move"),
-               ("determines", "valve sonic conductance, critical pressure ratio, dead volumes of both chambers")]
+               ("determines", "valve sonic conductance, critical pressure ratio, dead volumes of both chambers, "
+                              "spool bandwidth")]
     else:
         volts = motion_plan(cfg, duration_s or 8.0)
         how = [("run", "arm free, start at rest at mid-stroke, log at the sample time"),

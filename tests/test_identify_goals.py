@@ -145,8 +145,8 @@ def test_new_toml_keeps_the_users_lines_and_names_its_sources(campaigns, config)
     changed = [(o, n) for o, n in zip(old, new) if o != n]
     keys = {n.split("=")[0].strip() for _, n in changed}
     assert keys == {"sonic_conductance_m3_per_s_Pa", "leakage_conductance_m3_per_s_Pa", "critical_pressure_ratio",
-                    "dead_volume_1_m3", "dead_volume_2_m3", "tip_mass_kg", "coulomb_N", "static_N", "spool_bandwidth_Hz",
-                    "viscous_N_s_per_m", "stribeck_velocity_m_per_s", "friction_feedforward_N"}
+                    "dead_volume_1_m3", "dead_volume_2_m3", "tip_mass_kg", "coulomb_N", "static_N",
+                    "viscous_N_s_per_m", "stribeck_velocity_m_per_s", "friction_feedforward_N", "spool_bandwidth_Hz"}
     for _, n in changed:
         assert re.search(r"# (identified|scaled with the identified)", n), n
         if n.startswith(("coulomb_N", "dead_volume_1_m3", "sonic_conductance")):
