@@ -20,6 +20,7 @@ import re
 from functools import lru_cache
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from pneucascade.config import load_config
@@ -101,6 +102,8 @@ def test_valve_and_volumes_within_5_percent(campaigns, config):
     assert _est(ident, "cylinder.dead_volume_2_m3") == pytest.approx(DEAD * cfg.cylinder.dead_volume_2_m3, rel=0.05)
     # the plant's critical ratio was not deviated: the estimate must find the config's
     assert _est(ident, "valve.critical_pressure_ratio") == pytest.approx(cfg.valve.critical_pressure_ratio, rel=0.05)
+    # nor the spool bandwidth (the issue names no threshold for it: the critical ratio's 5 %)
+    assert _est(ident, "valve.spool_bandwidth_Hz") == pytest.approx(cfg.valve.spool_bandwidth_Hz, rel=0.05)
 
 
 @pytest.mark.parametrize("config", CONFIG_NAMES)
@@ -118,18 +121,7 @@ def test_mass_and_friction(campaigns, config):
     assert _est(ident, "gravity_moment_N_m") == pytest.approx(moment, rel=0.05)
 
 
-_STRIBECK_SHORT = shortfall(
-    "Stribeck velocity 0.0073 m/s rodless (-27 %) and 0.0138 m/s double-acting (+38 %) against the true "
-    "0.01 (goal 25 %), measured 2026-12-18 from the 4.2 s fit segment of a 6 s motion log, while the "
-    "static, Coulomb and viscous friction land within 25 %, 10 % and 10 %. The Stribeck dip (Fs - Fc = "
-    "14 N rodless, 9.8 N double-acting) is seen through 63 um encoder counts. Raw instead of smoothed "
-    "pressures as the load fit's input, inputs interpolated within a sample and a second start did not "
-    "bring both within 25 % (an 8 s log with smoothed inputs gave 0.0121 rodless, 0.0209 double-acting); "
-    "the cause is not found. The Gauss-Newton std (1e-4 m/s) does not cover the error")
-
-
 @pytest.mark.parametrize("config", CONFIG_NAMES)
-@_STRIBECK_SHORT
 def test_stribeck_velocity_within_25_percent(campaigns, config):
     cfg, _, ident, _, _ = campaigns[config]
     vs = cfg.friction.stribeck_velocity_m_per_s                 # not deviated: the friction scale is on forces
@@ -154,7 +146,7 @@ def test_new_toml_keeps_the_users_lines_and_names_its_sources(campaigns, config)
     keys = {n.split("=")[0].strip() for _, n in changed}
     assert keys == {"sonic_conductance_m3_per_s_Pa", "leakage_conductance_m3_per_s_Pa", "critical_pressure_ratio",
                     "dead_volume_1_m3", "dead_volume_2_m3", "tip_mass_kg", "coulomb_N", "static_N",
-                    "viscous_N_s_per_m", "stribeck_velocity_m_per_s", "friction_feedforward_N"}
+                    "viscous_N_s_per_m", "stribeck_velocity_m_per_s", "friction_feedforward_N", "spool_bandwidth_Hz"}
     for _, n in changed:
         assert re.search(r"# (identified|scaled with the identified)", n), n
         if n.startswith(("coulomb_N", "dead_volume_1_m3", "sonic_conductance")):
@@ -163,6 +155,25 @@ def test_new_toml_keeps_the_users_lines_and_names_its_sources(campaigns, config)
     e = {x.key: x for x in ident.estimates}
     assert new_cfg.friction.coulomb_N == pytest.approx(e["friction.coulomb_N"].value, rel=1e-5)
     assert new_cfg.cylinder.dead_volume_1_m3 == pytest.approx(e["cylinder.dead_volume_1_m3"].value, rel=1e-5)
+
+
+@pytest.mark.parametrize("config", CONFIG_NAMES)
+def test_identified_model_runs_free_through_the_measured_pressures(campaigns, config):
+    """What ``--plot`` draws (identify/plots.py): the identified model run free from each log's
+    first sample, driven by the logged voltage (piston clamped for a blocked log). Its pressures
+    follow the measured ones within 3 times the sensors' noise (``sensors.pressure_noise_std_Pa``,
+    150 Pa) in RMS, where the config's own values (theta = 1) miss by more than 10 kPa."""
+    from pneucascade.identify.estimate import free_run
+
+    cfg, _, ident, _, _ = campaigns[config]
+    folder = Path(campaigns._dirs[config])
+    noise = cfg.sensors.pressure_noise_std_Pa
+    for name in ("valve0.csv", "valve1.csv", "motion.csv"):
+        log = read_log(folder / name, cfg)
+        for theta, lo, hi in ((ident.theta, 0.0, 3.0 * noise), (np.ones(ident.theta.size), 1e4, np.inf)):
+            x = free_run(cfg, log, slice(0, log.n), theta)
+            for sim, meas in ((x[1], log.p1_Pa), (x[2], log.p2_Pa)):
+                assert lo <= float(np.sqrt(np.mean((sim - meas) ** 2))) <= hi, (name, theta)
 
 
 def _pulse_on_true_plant(config, campaigns):
@@ -182,19 +193,13 @@ def test_controller_from_new_toml_meets_the_pulse_goals_on_the_true_plant(campai
 
 
 _JUMPS_SHORT = shortfall(
-    "double-acting: valve jumps > 1 V on 1.80 % of the samples (goal 1 %), measured 2026-12-18 after "
-    "merging main at 106a3f0 (rise 0.040 s, settling 0.186 s, overshoot 3.8 % meet their goals); the "
-    "same test passed on this branch before that merge (f1c2671), cause not yet looked at")
+    "double-acting: valve jumps > 1 V on 1.21 % of the samples (goal 1 %; rise 0.041 s, settling 0.185 s, "
+    "sse 0.016 deg meet their goals), measured 2026-12-21 after merging main at 2a0542f, with the load fit's soft "
+    "velocity continuity and the spool bandwidth identified (1.01 % before the bandwidth, 1.80 % on 2026-12-18); "
+    "the shipped config on its own plant has 0.62 %; the rodless controller from NEW.toml meets the goal (0.88 %)")
 
 
-_JUMPS_SHORT_RODLESS = shortfall(
-    "rodless: valve jumps > 1 V on 1.02 % of the samples (goal 1 %; rise 0.041 s, settling 0.207 s, "
-    "overshoot 4.5 % meet their goals), measured with issue 10's two-degree-of-freedom default, whose "
-    "feedback (designed for + 2.5 kg) is stiffer on the bare arm; the shipped config itself has 0.74 %")
-
-
-@pytest.mark.parametrize("config", [pytest.param("paper_rodless", marks=_JUMPS_SHORT_RODLESS),
-                                    pytest.param("paper_double_acting", marks=_JUMPS_SHORT)])
+@pytest.mark.parametrize("config", ["paper_rodless", pytest.param("paper_double_acting", marks=_JUMPS_SHORT)])
 def test_controller_from_new_toml_has_few_valve_jumps_on_the_true_plant(campaigns, config):
     assert _pulse_on_true_plant(config, campaigns).valve_jump_fraction <= PULSE_JUMP_MAX
 
