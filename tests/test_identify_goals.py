@@ -33,7 +33,8 @@ from pneucascade.identify.logs import read_log
 from pneucascade.identify.writer import new_config_text, replacements
 
 from conftest import CONFIGS, shortfall
-from test_cosim_goals_smooth import (PULSE_JUMP_MAX, PULSE_RISE_MAX_S, PULSE_SETTLING_MAX_S, PULSE_SSE_MAX_DEG,
+from test_cosim_goals_smooth import (PULSE_JUMP_MAX, PULSE_OVERSHOOT_MAX_PCT, PULSE_PLATEAU_TV_MAX_V_PER_S,
+                                     PULSE_RISE_MAX_S, PULSE_SETTLING_MAX_S, PULSE_SSE_MAX_DEG,
                                      PULSE_TV_MAX_V_PER_S)
 
 CONFIG_NAMES = ("paper_rodless", "paper_double_acting")
@@ -189,7 +190,20 @@ def test_controller_from_new_toml_meets_the_pulse_goals_on_the_true_plant(campai
     assert m.rise_time_s <= PULSE_RISE_MAX_S
     assert m.settling_time_s <= PULSE_SETTLING_MAX_S
     assert m.steady_state_error_deg <= PULSE_SSE_MAX_DEG
+    assert m.overshoot_pct <= PULSE_OVERSHOOT_MAX_PCT
     assert m.valve_total_variation_V_per_s <= PULSE_TV_MAX_V_PER_S
+
+
+_PLATEAU_SHORT = shortfall(
+    "plateau valve total variation of the controller from NEW.toml on the true plant: 30.6 / 19.0 V/s, "
+    "rodless / double-acting, measured 2026-12-21 (goal 10 V/s; overshoot 4.5 / 3.8 % meets its 5 %); "
+    "the shipped designs miss the same cell on their own plants (tests/test_cosim_goals_smooth.py)")
+
+
+@pytest.mark.parametrize("config", [pytest.param(c, marks=_PLATEAU_SHORT) for c in CONFIG_NAMES])
+def test_controller_from_new_toml_has_a_quiet_plateau_on_the_true_plant(campaigns, config):
+    m = _pulse_on_true_plant(config, campaigns)
+    assert m.plateau_valve_total_variation_V_per_s <= PULSE_PLATEAU_TV_MAX_V_PER_S
 
 
 _JUMPS_SHORT = shortfall(
