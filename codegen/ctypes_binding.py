@@ -50,7 +50,8 @@ def struct_types(manifest: dict[str, Any], precision: Precision) -> tuple[type, 
     state += [("gpc_ke_sum", real), ("payload_kg", real), ("saturation", ctypes.c_uint32), ("phase", ctypes.c_uint32),
               ("sync", ctypes.c_uint32), ("missed", ctypes.c_uint32), ("gpc_skipped", ctypes.c_uint32),
               ("res_y", real), ("res_s", real), ("res_z", real), ("res_q", real),
-              ("res_count", ctypes.c_uint32), ("res_skip", ctypes.c_uint32), ("res_wide", ctypes.c_uint32), ("res_latched", ctypes.c_uint32)]
+              ("res_count", ctypes.c_uint32), ("res_skip", ctypes.c_uint32), ("res_wide", ctypes.c_uint32), ("res_latched", ctypes.c_uint32),
+              ("res_p1", real), ("res_p2", real), ("res_n1", ctypes.c_uint32), ("res_n2", ctypes.c_uint32)]
 
     class State(ctypes.Structure):
         _fields_ = state

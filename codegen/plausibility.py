@@ -18,6 +18,10 @@ plaus_samples, plaus_dy_abs, plaus_dy_rel, plaus_pos_thr, plaus_lag:
     (``valve.fit_voltage_span_V``: beyond it the valve fit extrapolates and the prediction is
     meaningless) the y check pauses; ``plaus_settle = 2 + ceil(2 tau / TS)``, the delay, the
     sample and the lag (``res_wide`` counts down from it). The position check goes on.
+plaus_frozen:
+    N (``codegen.plausibility_frozen_samples``): N bit-identical readings in a row of p1 or of p2
+    (each counted on its own, ``res_n1``/``res_n2``) flag SENSOR_FAULT on that call and reject it
+    (not latched: the first reading that moves resumes, as after a dropout). 0: off.
 """
 
 from __future__ import annotations
@@ -62,6 +66,7 @@ class Plausibility:
     plaus_wait: int = 1
     plaus_span_V: float = 0.0
     plaus_settle: int = 0
+    plaus_frozen: int = 0
 
 
 def plausibility(cfg: Config, s_per_load: float, ts: float, vel_a: float) -> Plausibility:
@@ -72,7 +77,8 @@ def plausibility(cfg: Config, s_per_load: float, ts: float, vel_a: float) -> Pla
                 plaus_dy_rel=float(cg.plausibility_dy_relative),
                 plaus_pos_thr=float(cg.plausibility_position_threshold * s_per_load), plaus_lag=_spool_lag(cfg, ts),
                 plaus_wait=_velocity_wait(vel_a), plaus_span_V=float(cfg.valve.fit_voltage_span_V),
-                plaus_settle=2 + math.ceil(2.0 * _spool_tau(cfg) / ts))
+                plaus_settle=2 + math.ceil(2.0 * _spool_tau(cfg) / ts),
+                plaus_frozen=int(cg.plausibility_frozen_samples))
 
 
 def plausibility_json(spec: Plausibility) -> dict[str, Any]:
@@ -81,5 +87,6 @@ def plausibility_json(spec: Plausibility) -> dict[str, Any]:
             "dy_relative": spec.plaus_dy_rel, "position_threshold_m": spec.plaus_pos_thr,
             "lag": spec.plaus_lag, "wait_calls": spec.plaus_wait,
             "fit_span_V": spec.plaus_span_V, "beyond_fit_pause_calls": spec.plaus_settle,
+            "frozen_samples": spec.plaus_frozen,
             "residual": "r = y(k) - y(k-1) - TS z(k); fault when |r| > dy_threshold + dy_relative TS |z| "
                         "for samples calls in a row; z+ = lag z + (1 - lag) u_eff(k-1)"}

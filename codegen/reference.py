@@ -108,12 +108,23 @@ class ReferenceController:
         # achieved u_aux of the last call q, the run of implausible calls, the waits, the latch
         self.res_y = self.res_s = self.res_z = self.res_q = 0.0
         self.res_count, self.res_skip, self.res_wide, self.res_latched = 0, sp.plausibility.plaus_wait, 0, False
+        # the frozen-reading check (NAME_frozen): the last in-range p1, p2 and their repeats in a row
+        self.res_p1 = self.res_p2 = 0.0
+        self.res_n1 = self.res_n2 = 0
 
     def _skip_plausibility(self) -> None:
         """NAME_plausibility_advance of a call at neutral (BAD_INPUT, rejected or latched)."""
         sp = self.spec
         self.res_z = flush(sp.plausibility.plaus_lag * self.res_z + (1.0 - sp.plausibility.plaus_lag) * self.res_q)
         self.res_q, self.res_skip = 0.0, sp.plausibility.plaus_wait
+
+    def _frozen(self, p1: float, p2: float) -> bool:
+        """NAME_frozen: p1 or p2 repeated the last reading N - 1 times in a row, bit for bit."""
+        cap = self.spec.plausibility.plaus_frozen - 1
+        self.res_n1 = min(self.res_n1 + 1, cap) if p1 == self.res_p1 else 0
+        self.res_n2 = min(self.res_n2 + 1, cap) if p2 == self.res_p2 else 0
+        self.res_p1, self.res_p2 = float(p1), float(p2)
+        return self.res_n1 == cap or self.res_n2 == cap
 
     def _plausibility(self, s: float, y: float) -> int:
         """NAME_plausibility: 0 plausible or unchecked, 1 a position step (reject this call),
@@ -235,6 +246,8 @@ class ReferenceController:
                 and sp.pressure_min_Pa <= p1 <= sp.pressure_max_Pa
                 and sp.pressure_min_Pa <= p2 <= sp.pressure_max_Pa):
             return self._bad(ref)
+        if sp.plausibility.plaus_frozen > 0 and self._frozen(p1, p2):
+            return self._bad(ref, STATUS_SENSOR_FAULT)
         s = sp.s_per_load * theta
         y = p1 - p2 if sp.linearized_output == "pressure_difference" else sp.y_c1 * p1 - sp.y_c2 * p2
         if sp.plausibility.plaus_samples > 0 and self._plausibility(s, y) != 0:

@@ -1,7 +1,7 @@
 /*
  * paper_double_acting_fl.c - the feedback-linearization law of config "paper_double_acting", emitted by the CasADi
  * 3.8.2 CodeGenerator (SX, no with_mem, so no heap) and wrapped by pneucascade 0.1.0
- * (config sha256 8d7f7d57fc23aaee287c2fde6bbabca1a74fae283e677b3e1ae98270463659ed). Do not edit.
+ * (config sha256 7cf19e2e4adffc6f044304e874bd51fa776fdc3c3fdffd6d0ea2799f76267875). Do not edit.
  *
  * Every floating literal CasADi wrote is cast to casadi_real (= paper_double_acting_real_t) by
  * pneucascade (codegen/casadi_law.py): a compile-time conversion, so a float build computes in

@@ -1,7 +1,7 @@
 /*
  * paper_published_fl.c - the feedback-linearization law of config "paper_published", emitted by the CasADi
  * 3.8.2 CodeGenerator (SX, no with_mem, so no heap) and wrapped by pneucascade 0.1.0
- * (config sha256 c2ceb2f0e5286c85ed580c95c5bf20d8e4057d769311386338a0862a34c32d11). Do not edit.
+ * (config sha256 59d0d9649ea8bb905d1c7c57df9a60816dfbd99c13364b97ea1236eecefe0bd6). Do not edit.
  *
  * Every floating literal CasADi wrote is cast to casadi_real (= paper_published_real_t) by
  * pneucascade (codegen/casadi_law.py): a compile-time conversion, so a float build computes in

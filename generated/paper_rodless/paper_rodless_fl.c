@@ -1,7 +1,7 @@
 /*
  * paper_rodless_fl.c - the feedback-linearization law of config "paper_rodless", emitted by the CasADi
  * 3.8.2 CodeGenerator (SX, no with_mem, so no heap) and wrapped by pneucascade 0.1.0
- * (config sha256 e7eed68bb7e3299df480cfae1eadd6b85b1c150afc2e70840435f39e15a8a684). Do not edit.
+ * (config sha256 e0a90ffb58ac8cdb3958875d1073df193a7f10d9b19b6e6e5ce306701a354e98). Do not edit.
  *
  * Every floating literal CasADi wrote is cast to casadi_real (= paper_rodless_real_t) by
  * pneucascade (codegen/casadi_law.py): a compile-time conversion, so a float build computes in

@@ -184,10 +184,18 @@ class Codegen:
         "absolute part of the y-residual threshold, in y units (Pa for the pressure difference, N for the force)")))
     plausibility_dy_relative: float = field(default=1.0, metadata=nonnegative(doc=(
         "relative part of the y-residual threshold, a fraction of the predicted change TS |z|")))
+    # Frozen reading (issue 16): a pressure sensor read through an ADC whose noise spans more than
+    # one step never gives the same raw value N times in a row; N in a row (each sensor counted on
+    # its own) is SENSOR_FAULT for that call, the call rejected, until the reading moves again.
+    plausibility_frozen_samples: int = field(default=0, metadata=between(0, 1000, doc=(
+        "N: identical raw readings in a row of p1 or p2 that flag SENSOR_FAULT (the call rejected, not latched); "
+        "0 turns the check off")))
     plausibility_position_threshold: float = field(default=1.0e-2, metadata=positive(doc=(
         "|s(k) - s(k-1) - v TS| above it [rad for an arm, m for a linear axis, load units] rejects the sample")))
 
     def validate(self) -> tuple[str, str] | None:
+        if self.plausibility_frozen_samples == 1:
+            return ("plausibility_frozen_samples", "must be 0 (off) or at least 2: one reading cannot repeat itself (got 1)")
         if self.pressure_max_Pa <= self.pressure_min_Pa:
             return ("pressure_max_Pa", f"must be > pressure_min_Pa = {self.pressure_min_Pa:g} Pa "
                     f"(got {self.pressure_max_Pa:g})")
