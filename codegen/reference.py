@@ -119,10 +119,12 @@ class ReferenceController:
         self.res_q, self.res_skip = 0.0, sp.plausibility.plaus_wait
 
     def _frozen(self, p1: float, p2: float) -> bool:
-        """NAME_frozen: p1 or p2 repeated the last reading N - 1 times in a row, bit for bit."""
+        """NAME_frozen: p1 or p2 repeated the last reading N - 1 times in a row, bit for bit, while
+        the other one moved."""
         cap = self.spec.plausibility.plaus_frozen - 1
-        self.res_n1 = min(self.res_n1 + 1, cap) if p1 == self.res_p1 else 0
-        self.res_n2 = min(self.res_n2 + 1, cap) if p2 == self.res_p2 else 0
+        same1, same2 = p1 == self.res_p1, p2 == self.res_p2    # one repeats while the other moves
+        self.res_n1 = min(self.res_n1 + 1, cap) if same1 and not same2 else 0
+        self.res_n2 = min(self.res_n2 + 1, cap) if same2 and not same1 else 0
         self.res_p1, self.res_p2 = float(p1), float(p2)
         return self.res_n1 == cap or self.res_n2 == cap
 

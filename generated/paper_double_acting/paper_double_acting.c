@@ -108,7 +108,8 @@
 #define PAPER_DOUBLE_ACTING_RES_SETTLE 7u
 
 /* Frozen reading: RES_FROZEN + 1 = 12 bit-identical readings in a row of p1 or of p2 (each
- * counted on its own) flag SENSOR_FAULT and reject the call; the first reading that moves resumes.
+ * counted on its own, while the other moves) flag SENSOR_FAULT and reject the call; the first reading
+ * that moves resumes.
  * The sensor noise spans many quantisation steps, so a live reading repeats with a small probability
  * per call (codegen.plausibility_frozen_samples, docs/firmware.md "Faults"). */
 #define PAPER_DOUBLE_ACTING_RES_FROZEN 11u
@@ -508,11 +509,16 @@ static void paper_double_acting_plausibility_advance(paper_double_acting_t *c, p
 }
 
 /* The frozen-reading check of a call with in-range readings: true when p1 or p2 has now repeated
- * the previous reading RES_FROZEN times in a row, bit for bit (the counts stop there). */
+ * the previous reading RES_FROZEN times in a row, bit for bit (the counts stop there), while the
+ * other sensor's reading moved on each of those calls: the two sensors' noises are independent, so a
+ * live pair never does that, and inputs constant in both (a bench test, a simulation without noise)
+ * are not taken for a fault. Both sensors frozen together are not detected. */
 static bool paper_double_acting_frozen(paper_double_acting_t *c, paper_double_acting_real_t p1, paper_double_acting_real_t p2)
 {
-    uint32_t n1 = p1 == c->res_p1 ? c->res_n1 + 1u : 0u;
-    uint32_t n2 = p2 == c->res_p2 ? c->res_n2 + 1u : 0u;
+    const bool same1 = p1 == c->res_p1;
+    const bool same2 = p2 == c->res_p2;
+    uint32_t n1 = same1 && !same2 ? c->res_n1 + 1u : 0u;
+    uint32_t n2 = same2 && !same1 ? c->res_n2 + 1u : 0u;
     n1 = n1 < PAPER_DOUBLE_ACTING_RES_FROZEN ? n1 : PAPER_DOUBLE_ACTING_RES_FROZEN;
     n2 = n2 < PAPER_DOUBLE_ACTING_RES_FROZEN ? n2 : PAPER_DOUBLE_ACTING_RES_FROZEN;
     c->res_p1 = p1;
