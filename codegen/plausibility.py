@@ -22,7 +22,11 @@ plaus_frozen:
     N (``codegen.plausibility_frozen_samples``): N bit-identical readings in a row of p1 or of p2
     (each counted on its own, ``res_n1``/``res_n2``, while the other reading moves) flag SENSOR_FAULT
     on that call and reject it
-    (not latched: the first reading that moves resumes, as after a dropout). 0: off.
+    (not latched: the first reading that moves resumes, as after a dropout). 0: off. With it, the
+    position: a live encoder whose last change over an accepted call was ``ds`` [m] moves at least
+    ``|ds| - q - a_max TS^2`` over the next call (``q`` one count, ``a_max = plaus_enc_a_max`` twice the
+    axis's largest deceleration), so an unchanged reading after ``|ds| > plaus_enc_ds = 2 q + a_max
+    TS^2`` is frozen: SENSOR_FAULT, rejected, until it changes.
 """
 
 from __future__ import annotations
@@ -31,7 +35,8 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from pneucascade.config import Config
+from pneucascade.config import G_ACCEL, Config
+from pneucascade.model.mechanics import atmospheric_rod_force, load_mass_kg
 
 STATUS_SENSOR_FAULT = 32   # bit of NAME_out_t.status (codegen/spec.py re-exports it with the others)
 
@@ -46,6 +51,21 @@ def _spool_tau(cfg: Config) -> float:
 def _spool_lag(cfg: Config, ts: float) -> float:
     """exp(-ts / tau): the pole at ``ts`` [s] of a first-order lag with the spool's time constant."""
     return math.exp(-ts / _spool_tau(cfg))
+
+
+def _braking_limit(cfg: Config) -> float:
+    """a_max [m/s^2]: twice the largest deceleration of the unloaded axis, the whole supply across the
+    larger piston area, the atmosphere on the rod, the static friction and the largest gravity force
+    (model/mechanics.py) over the unloaded mass. A live encoder cannot stop faster."""
+    c, a = cfg.cylinder, cfg.arm
+    g_eff = G_ACCEL * abs(math.sin(a.plane_inclination_rad))
+    if a.type == "rotary":
+        gravity = a.mass_kg * a.com_distance_m * g_eff / a.pulley_radius_m
+    else:
+        gravity = (c.moving_mass_kg + a.mass_kg) * g_eff
+    force = (max(c.area_1_m2, c.area_2_m2) * (cfg.supply.pressure_Pa - cfg.supply.atmospheric_Pa)
+             + abs(atmospheric_rod_force(cfg)) + cfg.friction.static_N + gravity)
+    return 2.0 * force / load_mass_kg(cfg, 0.0)
 
 
 def _velocity_wait(vel_a: float) -> int:
@@ -68,6 +88,8 @@ class Plausibility:
     plaus_span_V: float = 0.0
     plaus_settle: int = 0
     plaus_frozen: int = 0
+    plaus_enc_a_max: float = 0.0
+    plaus_enc_ds: float = 0.0
 
 
 def plausibility(cfg: Config, s_per_load: float, ts: float, vel_a: float) -> Plausibility:
@@ -79,7 +101,8 @@ def plausibility(cfg: Config, s_per_load: float, ts: float, vel_a: float) -> Pla
                 plaus_pos_thr=float(cg.plausibility_position_threshold * s_per_load), plaus_lag=_spool_lag(cfg, ts),
                 plaus_wait=_velocity_wait(vel_a), plaus_span_V=float(cfg.valve.fit_voltage_span_V),
                 plaus_settle=2 + math.ceil(2.0 * _spool_tau(cfg) / ts),
-                plaus_frozen=int(cg.plausibility_frozen_samples))
+                plaus_frozen=int(cg.plausibility_frozen_samples), plaus_enc_a_max=_braking_limit(cfg),
+                plaus_enc_ds=2.0 * cfg.sensors.encoder_resolution * s_per_load + _braking_limit(cfg) * ts * ts)
 
 
 def plausibility_json(spec: Plausibility) -> dict[str, Any]:
@@ -88,6 +111,7 @@ def plausibility_json(spec: Plausibility) -> dict[str, Any]:
             "dy_relative": spec.plaus_dy_rel, "position_threshold_m": spec.plaus_pos_thr,
             "lag": spec.plaus_lag, "wait_calls": spec.plaus_wait,
             "fit_span_V": spec.plaus_span_V, "beyond_fit_pause_calls": spec.plaus_settle,
-            "frozen_samples": spec.plaus_frozen,
+            "frozen_samples": spec.plaus_frozen, "frozen_position_a_max_m_per_s2": spec.plaus_enc_a_max,
+            "frozen_position_change_m": spec.plaus_enc_ds,
             "residual": "r = y(k) - y(k-1) - TS z(k); fault when |r| > dy_threshold + dy_relative TS |z| "
                         "for samples calls in a row; z+ = lag z + (1 - lag) u_eff(k-1)"}

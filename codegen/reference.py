@@ -111,6 +111,7 @@ class ReferenceController:
         # the frozen-reading check (NAME_frozen): the last in-range p1, p2 and their repeats in a row
         self.res_p1 = self.res_p2 = 0.0
         self.res_n1 = self.res_n2 = 0
+        self.res_enc, self.res_ds = float(position), 0.0
 
     def _skip_plausibility(self) -> None:
         """NAME_plausibility_advance of a call at neutral (BAD_INPUT, rejected or latched)."""
@@ -118,15 +119,18 @@ class ReferenceController:
         self.res_z = flush(sp.plausibility.plaus_lag * self.res_z + (1.0 - sp.plausibility.plaus_lag) * self.res_q)
         self.res_q, self.res_skip = 0.0, sp.plausibility.plaus_wait
 
-    def _frozen(self, p1: float, p2: float) -> bool:
+    def _frozen(self, theta: float, p1: float, p2: float) -> bool:
         """NAME_frozen: p1 or p2 repeated the last reading N - 1 times in a row, bit for bit, while
-        the other one moved."""
-        cap = self.spec.plausibility.plaus_frozen - 1
+        the other one moved; or the position unchanged over a call after a change beyond ENC_DS."""
+        pl = self.spec.plausibility
+        cap = pl.plaus_frozen - 1
         same1, same2 = p1 == self.res_p1, p2 == self.res_p2    # one repeats while the other moves
-        self.res_n1 = min(self.res_n1 + 1, cap) if same1 and not same2 else 0
-        self.res_n2 = min(self.res_n2 + 1, cap) if same2 and not same1 else 0
+        self.res_n1 = (self.res_n1 + 1) % 2**32 if same1 and not same2 else 0   # uint32, as the C
+        self.res_n2 = (self.res_n2 + 1) % 2**32 if same2 and not same1 else 0
         self.res_p1, self.res_p2 = float(p1), float(p2)
-        return self.res_n1 == cap or self.res_n2 == cap
+        bad = theta == self.res_enc and abs(self.res_ds) > pl.plaus_enc_ds   # frozen after a fast change
+        self.res_enc = float(theta)
+        return bad or self.res_n1 >= cap or self.res_n2 >= cap
 
     def _plausibility(self, s: float, y: float) -> int:
         """NAME_plausibility: 0 plausible or unchecked, 1 a position step (reject this call),
@@ -248,7 +252,7 @@ class ReferenceController:
                 and sp.pressure_min_Pa <= p1 <= sp.pressure_max_Pa
                 and sp.pressure_min_Pa <= p2 <= sp.pressure_max_Pa):
             return self._bad(ref)
-        if sp.plausibility.plaus_frozen > 0 and self._frozen(p1, p2):
+        if sp.plausibility.plaus_frozen > 0 and self._frozen(theta, p1, p2):
             return self._bad(ref, STATUS_SENSOR_FAULT)
         s = sp.s_per_load * theta
         y = p1 - p2 if sp.linearized_output == "pressure_difference" else sp.y_c1 * p1 - sp.y_c2 * p2
@@ -336,6 +340,8 @@ class ReferenceController:
             self.res_s, self.res_y = s, y
         if not hold_x:
             self.hinf_x = x_new
+        if sp.plausibility.plaus_frozen > 0:
+            self.res_ds = s - self.s_prev      # the change of s, for the frozen-position check
         self.velocity, self.s_prev = v, s
         if gpc_run:
             if self.dtheta:

@@ -113,6 +113,12 @@
  * The sensor noise spans many quantisation steps, so a live reading repeats with a small probability
  * per call (codegen.plausibility_frozen_samples, docs/firmware.md "Faults"). */
 #define PAPER_DOUBLE_ACTING_RES_FROZEN 11u
+/* Frozen position: over one call a live encoder whose last change over an accepted call was ds [m]
+ * moves at least |ds| - q - a_max TS^2 (q one count, a_max = 128.573227f m/s^2, twice the
+ * largest deceleration the actuator, friction and gravity give the unloaded axis), so its reading
+ * changes when |ds| > ENC_DS = 2 q + a_max TS^2 [m]; an unchanged reading after such a change is
+ * frozen (SENSOR_FAULT, rejected, until it changes). */
+#define PAPER_DOUBLE_ACTING_ENC_DS PAPER_DOUBLE_ACTING_K(0.000254236948f)
 
 /* Friction feedforward [N]: ff = FF_FORCE * clip(FF_GAIN * (ref[1] - ref[0]), -1, 1),
  * a Coulomb estimate along the sign of the reference velocity, ramped near zero velocity. */
@@ -509,23 +515,25 @@ static void paper_double_acting_plausibility_advance(paper_double_acting_t *c, p
 }
 
 /* The frozen-reading check of a call with in-range readings: true when p1 or p2 has now repeated
- * the previous reading RES_FROZEN times in a row, bit for bit (the counts stop there), while the
+ * the previous reading RES_FROZEN times in a row, bit for bit, while the
  * other sensor's reading moved on each of those calls: the two sensors' noises are independent, so a
  * live pair never does that, and inputs constant in both (a bench test, a simulation without noise)
  * are not taken for a fault. Both sensors frozen together are not detected. */
-static bool paper_double_acting_frozen(paper_double_acting_t *c, paper_double_acting_real_t p1, paper_double_acting_real_t p2)
+static bool paper_double_acting_frozen(paper_double_acting_t *c, paper_double_acting_real_t theta, paper_double_acting_real_t p1, paper_double_acting_real_t p2)
 {
     const bool same1 = p1 == c->res_p1;
     const bool same2 = p2 == c->res_p2;
-    uint32_t n1 = same1 && !same2 ? c->res_n1 + 1u : 0u;
-    uint32_t n2 = same2 && !same1 ? c->res_n2 + 1u : 0u;
-    n1 = n1 < PAPER_DOUBLE_ACTING_RES_FROZEN ? n1 : PAPER_DOUBLE_ACTING_RES_FROZEN;
-    n2 = n2 < PAPER_DOUBLE_ACTING_RES_FROZEN ? n2 : PAPER_DOUBLE_ACTING_RES_FROZEN;
+    bool bad;
+    /* the counts are not capped: they wrap after 2^32 frozen calls (49 days at 1 kHz), and the
+     * check then flags again RES_FROZEN calls later */
+    c->res_n1 = same1 && !same2 ? c->res_n1 + 1u : 0u;
+    c->res_n2 = same2 && !same1 ? c->res_n2 + 1u : 0u;
     c->res_p1 = p1;
     c->res_p2 = p2;
-    c->res_n1 = n1;
-    c->res_n2 = n2;
-    return n1 == PAPER_DOUBLE_ACTING_RES_FROZEN || n2 == PAPER_DOUBLE_ACTING_RES_FROZEN;
+    /* the position: unchanged over one call after a change of |ds| > ENC_DS per call */
+    bad = theta == c->res_enc && PAPER_DOUBLE_ACTING_ABS(c->res_ds) > PAPER_DOUBLE_ACTING_ENC_DS;
+    c->res_enc = theta;
+    return bad || c->res_n1 >= PAPER_DOUBLE_ACTING_RES_FROZEN || c->res_n2 >= PAPER_DOUBLE_ACTING_RES_FROZEN;
 }
 
 /* Clear the state for the payload told before: at rest at `position` [rad] with the sync
@@ -568,6 +576,8 @@ static void paper_double_acting_clear(paper_double_acting_t *c, paper_double_act
     c->res_p2 = PAPER_DOUBLE_ACTING_K(0.0);
     c->res_n1 = 0u;
     c->res_n2 = 0u;
+    c->res_enc = position;
+    c->res_ds = PAPER_DOUBLE_ACTING_K(0.0);
 }
 
 /* The plain names are defined in parentheses: paper_double_acting.h maps init and reset to their
@@ -993,6 +1003,7 @@ static bool paper_double_acting_step_valid(paper_double_acting_t *c, const paper
             c->hinf_x[i] = x_new[i];
         }
     }
+    c->res_ds = s - c->s_prev;
     c->velocity = v;
     c->s_prev = s;
     if (gpc_run) {
@@ -1037,7 +1048,7 @@ void paper_double_acting_step(paper_double_acting_t *c, const paper_double_actin
     } else if ((theta >= -PAPER_DOUBLE_ACTING_POS_LIM && theta <= PAPER_DOUBLE_ACTING_POS_LIM) &&
         (p1 >= PAPER_DOUBLE_ACTING_P_MIN && p1 <= PAPER_DOUBLE_ACTING_P_MAX) &&
         (p2 >= PAPER_DOUBLE_ACTING_P_MIN && p2 <= PAPER_DOUBLE_ACTING_P_MAX)) {
-        if (paper_double_acting_frozen(c, p1, p2)) {
+        if (paper_double_acting_frozen(c, theta, p1, p2)) {
             status = PAPER_DOUBLE_ACTING_STATUS_SENSOR_FAULT;
         } else {
             status = paper_double_acting_step_valid(c, in, out) ? PAPER_DOUBLE_ACTING_STATUS_OK : PAPER_DOUBLE_ACTING_STATUS_SENSOR_FAULT;
