@@ -25,8 +25,9 @@ plaus_frozen:
     (not latched: the first reading that moves resumes, as after a dropout). 0: off. With it, the
     position: a live encoder whose last change over an accepted call was ``ds`` [m] moves at least
     ``|ds| - q - a_max TS^2`` over the next call (``q`` one count, ``a_max = plaus_enc_a_max`` twice the
-    axis's largest deceleration), so an unchanged reading after ``|ds| > plaus_enc_ds = 2 q + a_max
-    TS^2`` is frozen: SENSOR_FAULT, rejected, until it changes.
+    axis's largest deceleration), so an unchanged reading after two changes in the same direction
+    with ``|ds| > plaus_enc_ds = 2 q + a_max TS^2`` (their product beyond ``plaus_enc_ds**2``; a
+    glitch goes back and forth) is frozen: SENSOR_FAULT, rejected, until it changes.
 """
 
 from __future__ import annotations

@@ -111,7 +111,7 @@ class ReferenceController:
         # the frozen-reading check (NAME_frozen): the last in-range p1, p2 and their repeats in a row
         self.res_p1 = self.res_p2 = 0.0
         self.res_n1 = self.res_n2 = 0
-        self.res_enc, self.res_ds = float(position), 0.0
+        self.res_enc, self.res_ds, self.res_ds2 = float(position), 0.0, 0.0
 
     def _skip_plausibility(self) -> None:
         """NAME_plausibility_advance of a call at neutral (BAD_INPUT, rejected or latched)."""
@@ -121,14 +121,16 @@ class ReferenceController:
 
     def _frozen(self, theta: float, p1: float, p2: float) -> bool:
         """NAME_frozen: p1 or p2 repeated the last reading N - 1 times in a row, bit for bit, while
-        the other one moved; or the position unchanged over a call after a change beyond ENC_DS."""
+        the other one moved; or the position unchanged over a call after two changes beyond ENC_DS
+        in the same direction."""
         pl = self.spec.plausibility
         cap = pl.plaus_frozen - 1
         same1, same2 = p1 == self.res_p1, p2 == self.res_p2    # one repeats while the other moves
         self.res_n1 = (self.res_n1 + 1) % 2**32 if same1 and not same2 else 0   # uint32, as the C
         self.res_n2 = (self.res_n2 + 1) % 2**32 if same2 and not same1 else 0
         self.res_p1, self.res_p2 = float(p1), float(p2)
-        bad = theta == self.res_enc and abs(self.res_ds) > pl.plaus_enc_ds   # frozen after a fast change
+        # frozen after two fast changes in the same direction (a glitch goes back and forth)
+        bad = theta == self.res_enc and self.res_ds * self.res_ds2 > pl.plaus_enc_ds ** 2
         self.res_enc = float(theta)
         return bad or self.res_n1 >= cap or self.res_n2 >= cap
 
@@ -341,7 +343,7 @@ class ReferenceController:
         if not hold_x:
             self.hinf_x = x_new
         if sp.plausibility.plaus_frozen > 0:
-            self.res_ds = s - self.s_prev      # the change of s, for the frozen-position check
+            self.res_ds2, self.res_ds = self.res_ds, s - self.s_prev    # for the frozen-position check
         self.velocity, self.s_prev = v, s
         if gpc_run:
             if self.dtheta:

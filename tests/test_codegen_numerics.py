@@ -348,6 +348,9 @@ def test_reference_beyond_the_stroke_is_clamped(rodless_double):
     for row in rows:
         c.step(*row)
     assert c.state.phase == 0
+    # the random run jumps: its last two position changes would make the frozen-position check
+    # (issue 16) take the constant position below for a frozen encoder; forget them, as the fuzz does
+    c.state.res_ds = c.state.res_ds2 = 0.0
     for sign in (1.0, -1.0):
         for beyond in (limit * 1.001, limit * 2.4, 1e6, 1e300):
             _copy_state(twin, c)

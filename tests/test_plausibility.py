@@ -69,14 +69,17 @@ def rig(request):
     return cfg, spec, plant, (lambda: Controller(lib, manifest, "float")), rec
 
 
-def _drive(rig, p1_add=None, pos_add=None, reset_at=None):
-    """Replay the recording (perturbed) into the C and the reference; (volts, statuses) of each."""
+def _drive(rig, p1_add=None, pos_add=None, reset_at=None, p1_hold=None, pos_hold=None):
+    """Replay the recording (perturbed) into the C and the reference; (volts, statuses) of each.
+    ``p1_hold``, ``pos_hold``: (k0, k1), the reading frozen at its value of call k0 - 1 over [k0, k1)."""
     _, spec, plant, make, rec = rig
     c, r = make(), ReferenceController(spec, plant)
     c.init()
     out = {"c": ([], []), "ref": ([], [])}
     for k in range(len(rec["position"])):
-        pos, p1 = float(rec["position"][k]), float(rec["p1"][k])
+        kp1 = p1_hold[0] - 1 if p1_hold is not None and p1_hold[0] <= k < p1_hold[1] else k
+        kpos = pos_hold[0] - 1 if pos_hold is not None and pos_hold[0] <= k < pos_hold[1] else k
+        pos, p1 = float(rec["position"][kpos]), float(rec["p1"][kp1])
         if p1_add is not None:
             p1 += p1_add[k]
         if pos_add is not None:
@@ -145,6 +148,59 @@ def test_a_position_step_is_rejected_in_the_same_call_and_not_latched(rig):
     assert not np.any(_drive(rig, pos_add=small)["c"][1] & STATUS_SENSOR_FAULT)
 
 
+def test_a_frozen_pressure_reading_is_flagged_after_n_readings_and_resumes(rig):
+    """p1 frozen for 50 calls on the plateau (the issue's p1-stuck): SENSOR_FAULT from its N-th
+    identical reading in a row (N = codegen.plausibility_frozen_samples, read from the config file;
+    the last live reading is the first of them), not latched, neutral; the first moving reading is
+    accepted. The float reference takes the same decisions."""
+    cfg, _, _, _, rec = rig
+    n_frozen = cfg.codegen.plausibility_frozen_samples
+    assert n_frozen >= 2
+    runs = _drive(rig, p1_hold=(QUIET, QUIET + 50))
+    v, st = runs["c"]
+    first = QUIET + n_frozen - 2          # readings QUIET - 1 .. first: N identical ones
+    assert not np.any(st[:first] & STATUS_SENSOR_FAULT)
+    assert np.all(st[first:QUIET + 50] == STATUS_SENSOR_FAULT)
+    assert np.all(v[first:QUIET + 50] == cfg.valve.neutral_voltage_V)
+    assert not np.any(st[QUIET + 50:] & STATUS_SENSOR_FAULT)
+    np.testing.assert_array_equal(runs["ref"][1], st)
+    assert 1e-3 * (n_frozen - 2) <= 0.020     # the issue's goal: flagged within 20 ms (1 ms calls)
+
+
+def test_a_frozen_position_is_flagged_mid_move_at_once_and_not_at_rest(rig):
+    """The encoder frozen for 20 calls at 0.49 s, mid-move (above 2 rad/s, far beyond the
+    1.24 rad/s at which a live reading must change every call): SENSOR_FAULT on its first frozen
+    call, through the window, then accepted again. Frozen at rest it cannot be told from rest: no
+    flag (docs/firmware.md, Faults)."""
+    cfg, spec, _, _, rec = rig
+    k0 = 490
+    speed = abs(rec["position"][k0 - 1] - rec["position"][k0 - 2]) * spec.s_per_load
+    assert speed > 2.0 * spec.plausibility.plaus_enc_ds        # premise: the recording moves fast there
+    runs = _drive(rig, pos_hold=(k0, k0 + 20))
+    st = runs["c"][1]
+    assert not np.any(st[:k0] & STATUS_SENSOR_FAULT)
+    assert np.all(st[k0:k0 + 20] == STATUS_SENSOR_FAULT)
+    assert not np.any(st[k0 + 20:] & STATUS_SENSOR_FAULT)
+    np.testing.assert_array_equal(runs["ref"][1], st)
+    assert not np.any(_drive(rig, pos_hold=(QUIET, QUIET + 50))["c"][1] & STATUS_SENSOR_FAULT)
+
+
+def test_the_frozen_position_bound_from_the_config_by_hand():
+    """plaus_enc_ds = 2 q + a_max TS^2 with a_max twice (full supply across the piston + static
+    friction + the arm's largest gravity force) over the unloaded mass, written out here from the
+    rodless config's own numbers (J / r^2 + carriage; A = pi d^2 / 4)."""
+    cfg = load_config(CONFIGS / "paper_rodless.toml")
+    _, _, spec = design(cfg)
+    c, a = cfg.cylinder, cfg.arm
+    force = (math.pi * c.bore_m**2 / 4 * (cfg.supply.pressure_Pa - cfg.supply.atmospheric_Pa) + cfg.friction.static_N
+             + a.mass_kg * 9.80665 * a.com_distance_m / a.pulley_radius_m)
+    a_max = 2 * force / (c.moving_mass_kg + a.inertia_kg_m2 / a.pulley_radius_m**2)
+    assert spec.plausibility.plaus_enc_a_max == pytest.approx(a_max, rel=1e-3)
+    ts = cfg.controller.inner_sample_time_s
+    want = 2 * cfg.sensors.encoder_resolution * a.pulley_radius_m + a_max * ts**2
+    assert spec.plausibility.plaus_enc_ds == pytest.approx(want, rel=1e-3)
+
+
 def test_the_check_never_changes_an_accepted_call(rig):
     """Outputs with the check active equal, bit for bit, those of an instance whose check is held
     off (res_skip at RES_WAIT or above) on every call it accepts: the check only adds rejections."""
@@ -183,6 +239,8 @@ def test_the_spool_lag_is_the_mean_delay_of_the_spool():
     ("codegen.plausibility_dy_threshold=0", "plausibility_dy_threshold"),
     ("codegen.plausibility_dy_relative=-0.1", "plausibility_dy_relative"),
     ("codegen.plausibility_position_threshold=0", "plausibility_position_threshold"),
+    ("codegen.plausibility_frozen_samples=1", "plausibility_frozen_samples"),
+    ("codegen.plausibility_frozen_samples=-2", "plausibility_frozen_samples"),
 ])
 def test_bad_plausibility_keys_are_one_line_errors(override, key):
     proc = run_cli("model", CONFIGS / "paper_rodless.toml", "--set", override)

@@ -116,9 +116,9 @@
 /* Frozen position: over one call a live encoder whose last change over an accepted call was ds [m]
  * moves at least |ds| - q - a_max TS^2 (q one count, a_max = 128.573227f m/s^2, twice the
  * largest deceleration the actuator, friction and gravity give the unloaded axis), so its reading
- * changes when |ds| > ENC_DS = 2 q + a_max TS^2 [m]; an unchanged reading after such a change is
- * frozen (SENSOR_FAULT, rejected, until it changes). */
-#define PAPER_DOUBLE_ACTING_ENC_DS PAPER_DOUBLE_ACTING_K(0.000254236948f)
+ * changes when |ds| > ENC_DS = 0.000254236948f m = 2 q + a_max TS^2; an unchanged reading after two
+ * such changes in the same direction is frozen (SENSOR_FAULT, rejected, until it changes). */
+#define PAPER_DOUBLE_ACTING_ENC_DS2 PAPER_DOUBLE_ACTING_K(6.46364171e-08f)
 
 /* Friction feedforward [N]: ff = FF_FORCE * clip(FF_GAIN * (ref[1] - ref[0]), -1, 1),
  * a Coulomb estimate along the sign of the reference velocity, ramped near zero velocity. */
@@ -526,14 +526,18 @@ static bool paper_double_acting_frozen(paper_double_acting_t *c, paper_double_ac
     bool bad;
     /* the counts are not capped: they wrap after 2^32 frozen calls (49 days at 1 kHz), and the
      * check then flags again RES_FROZEN calls later */
-    c->res_n1 = same1 && !same2 ? c->res_n1 + 1u : 0u;
-    c->res_n2 = same2 && !same1 ? c->res_n2 + 1u : 0u;
+    /* same1 > same2: p1 repeated and p2 moved (fewer M4 bytes than same1 && !same2) */
+    const uint32_t n1 = same1 > same2 ? c->res_n1 + 1u : 0u;
+    const uint32_t n2 = same2 > same1 ? c->res_n2 + 1u : 0u;
+    c->res_n1 = n1;
+    c->res_n2 = n2;
     c->res_p1 = p1;
     c->res_p2 = p2;
-    /* the position: unchanged over one call after a change of |ds| > ENC_DS per call */
-    bad = theta == c->res_enc && PAPER_DOUBLE_ACTING_ABS(c->res_ds) > PAPER_DOUBLE_ACTING_ENC_DS;
+    /* the position: unchanged over one call after two changes in the same direction beyond ENC_DS
+     * per call (their product beyond ENC_DS2 = ENC_DS^2: a glitch, back and forth, never is) */
+    bad = theta == c->res_enc && c->res_ds * c->res_ds2 > PAPER_DOUBLE_ACTING_ENC_DS2;
     c->res_enc = theta;
-    return bad || c->res_n1 >= PAPER_DOUBLE_ACTING_RES_FROZEN || c->res_n2 >= PAPER_DOUBLE_ACTING_RES_FROZEN;
+    return bad || n1 >= PAPER_DOUBLE_ACTING_RES_FROZEN || n2 >= PAPER_DOUBLE_ACTING_RES_FROZEN;
 }
 
 /* Clear the state for the payload told before: at rest at `position` [rad] with the sync
@@ -578,6 +582,7 @@ static void paper_double_acting_clear(paper_double_acting_t *c, paper_double_act
     c->res_n2 = 0u;
     c->res_enc = position;
     c->res_ds = PAPER_DOUBLE_ACTING_K(0.0);
+    c->res_ds2 = PAPER_DOUBLE_ACTING_K(0.0);
 }
 
 /* The plain names are defined in parentheses: paper_double_acting.h maps init and reset to their
@@ -1003,6 +1008,7 @@ static bool paper_double_acting_step_valid(paper_double_acting_t *c, const paper
             c->hinf_x[i] = x_new[i];
         }
     }
+    c->res_ds2 = c->res_ds;
     c->res_ds = s - c->s_prev;
     c->velocity = v;
     c->s_prev = s;

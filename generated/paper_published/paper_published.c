@@ -528,6 +528,7 @@ static void paper_published_clear(paper_published_t *c, paper_published_real_t p
     c->res_n2 = 0u;
     c->res_enc = position;
     c->res_ds = PAPER_PUBLISHED_K(0.0);
+    c->res_ds2 = PAPER_PUBLISHED_K(0.0);
 }
 
 /* The plain names are defined in parentheses: paper_published.h maps init and reset to their

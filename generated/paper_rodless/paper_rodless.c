@@ -116,9 +116,9 @@
 /* Frozen position: over one call a live encoder whose last change over an accepted call was ds [m]
  * moves at least |ds| - q - a_max TS^2 (q one count, a_max = 122.835701f m/s^2, twice the
  * largest deceleration the actuator, friction and gravity give the unloaded axis), so its reading
- * changes when |ds| > ENC_DS = 2 q + a_max TS^2 [m]; an unchanged reading after such a change is
- * frozen (SENSOR_FAULT, rejected, until it changes). */
-#define PAPER_RODLESS_ENC_DS PAPER_RODLESS_K(0.000248499418f)
+ * changes when |ds| > ENC_DS = 0.000248499418f m = 2 q + a_max TS^2; an unchanged reading after two
+ * such changes in the same direction is frozen (SENSOR_FAULT, rejected, until it changes). */
+#define PAPER_RODLESS_ENC_DS2 PAPER_RODLESS_K(6.17519547e-08f)
 
 /* Friction feedforward [Pa]: ff = FF_FORCE * clip(FF_GAIN * (ref[1] - ref[0]), -1, 1),
  * a Coulomb estimate along the sign of the reference velocity, ramped near zero velocity. */
@@ -519,14 +519,18 @@ static bool paper_rodless_frozen(paper_rodless_t *c, paper_rodless_real_t theta,
     bool bad;
     /* the counts are not capped: they wrap after 2^32 frozen calls (49 days at 1 kHz), and the
      * check then flags again RES_FROZEN calls later */
-    c->res_n1 = same1 && !same2 ? c->res_n1 + 1u : 0u;
-    c->res_n2 = same2 && !same1 ? c->res_n2 + 1u : 0u;
+    /* same1 > same2: p1 repeated and p2 moved (fewer M4 bytes than same1 && !same2) */
+    const uint32_t n1 = same1 > same2 ? c->res_n1 + 1u : 0u;
+    const uint32_t n2 = same2 > same1 ? c->res_n2 + 1u : 0u;
+    c->res_n1 = n1;
+    c->res_n2 = n2;
     c->res_p1 = p1;
     c->res_p2 = p2;
-    /* the position: unchanged over one call after a change of |ds| > ENC_DS per call */
-    bad = theta == c->res_enc && PAPER_RODLESS_ABS(c->res_ds) > PAPER_RODLESS_ENC_DS;
+    /* the position: unchanged over one call after two changes in the same direction beyond ENC_DS
+     * per call (their product beyond ENC_DS2 = ENC_DS^2: a glitch, back and forth, never is) */
+    bad = theta == c->res_enc && c->res_ds * c->res_ds2 > PAPER_RODLESS_ENC_DS2;
     c->res_enc = theta;
-    return bad || c->res_n1 >= PAPER_RODLESS_RES_FROZEN || c->res_n2 >= PAPER_RODLESS_RES_FROZEN;
+    return bad || n1 >= PAPER_RODLESS_RES_FROZEN || n2 >= PAPER_RODLESS_RES_FROZEN;
 }
 
 /* Clear the state for the payload told before: at rest at `position` [rad] with the sync
@@ -571,6 +575,7 @@ static void paper_rodless_clear(paper_rodless_t *c, paper_rodless_real_t positio
     c->res_n2 = 0u;
     c->res_enc = position;
     c->res_ds = PAPER_RODLESS_K(0.0);
+    c->res_ds2 = PAPER_RODLESS_K(0.0);
 }
 
 /* The plain names are defined in parentheses: paper_rodless.h maps init and reset to their
@@ -996,6 +1001,7 @@ static bool paper_rodless_step_valid(paper_rodless_t *c, const paper_rodless_in_
             c->hinf_x[i] = x_new[i];
         }
     }
+    c->res_ds2 = c->res_ds;
     c->res_ds = s - c->s_prev;
     c->velocity = v;
     c->s_prev = s;

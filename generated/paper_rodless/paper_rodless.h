@@ -121,6 +121,7 @@ typedef struct {
     uint32_t res_n2;              /* likewise for p2, while p1 moved */
     paper_rodless_real_t res_enc;    /* rad, the position of the last call with in-range readings */
     paper_rodless_real_t res_ds;     /* m, the change of s over the last accepted call */
+    paper_rodless_real_t res_ds2;    /* m, the change of s over the accepted call before it */
 } paper_rodless_t;
 
 /* Inputs of one call, SI units. */

@@ -40,7 +40,8 @@
  * trace but the time it took).
  * The model-based plausibility check (issue 16, SENSOR_FAULT) is held off in c and shadow (res_skip
  * at RES_WAIT or above before every call: fuzzed sequences are physically implausible and would latch
- * it) and "the state" is ctl_t up to the check's bookkeeping (res_y and after, the last fields).
+ * it; the frozen-reading check likewise, by hold_frozen_check_off) and "the state" is ctl_t up to the
+ * check's bookkeeping (res_y and after, the last fields).
  * A third instance, live, gets every call with the check active (ASan/UBSan see its code):
  *   P8 its valve_voltage is finite and within range, and SENSOR_FAULT gives the neutral voltage.
  */
@@ -182,6 +183,16 @@ static real_t make_value(bytes_t *b, unsigned kind, real_t lo, real_t hi, real_t
 
 static int finite_real(real_t v) { return isfinite((double)v) != 0; }
 
+/* The frozen-reading check (issue 16) held off on the model instance, as res_skip holds off the
+ * residual check: no repeat counted yet and no last change of the position, so this call cannot
+ * flag a frozen reading (the live instance keeps it on: P8). */
+static void hold_frozen_check_off(ctl_t *c)
+{
+    c->res_n1 = 0u;
+    c->res_n2 = 0u;
+    c->res_ds = (real_t)0.0;
+}
+
 static int in_limits(real_t v, real_t lo, real_t hi) { return finite_real(v) && v >= lo && v <= hi; }
 
 static int same_out(const out_t *a, const out_t *b)
@@ -306,6 +317,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         }
         c.res_skip = UINT32_MAX;
         shadow.res_skip = UINT32_MAX;
+        hold_frozen_check_off(&c);
+        hold_frozen_check_off(&shadow);
         before = c;
         F(_step)(&c, &in, &out);
 
@@ -364,6 +377,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         for (k = 0u; k < HORIZON; ++k) in.ref[k] = in.position;
         c.res_skip = UINT32_MAX;
         shadow.res_skip = UINT32_MAX;
+        hold_frozen_check_off(&c);
+        hold_frozen_check_off(&shadow);
         F(_step)(&c, &in, &out);
         F(_step)(&shadow, &in, &out_shadow);
         CHECK(!(out.status & ST_BAD), "recovery: valid samples after garbage are accepted");
