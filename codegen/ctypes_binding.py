@@ -51,7 +51,7 @@ def struct_types(manifest: dict[str, Any], precision: Precision) -> tuple[type, 
               ("sync", ctypes.c_uint32), ("missed", ctypes.c_uint32), ("gpc_skipped", ctypes.c_uint32),
               ("res_y", real), ("res_s", real), ("res_z", real), ("res_q", real),
               ("res_count", ctypes.c_uint32), ("res_skip", ctypes.c_uint32), ("res_wide", ctypes.c_uint32), ("res_latched", ctypes.c_uint32),
-              ("res_p1", real), ("res_p2", real), ("res_n1", ctypes.c_uint32), ("res_n2", ctypes.c_uint32),
+              ("res_p1", real), ("res_p2", real), ("res_n", ctypes.c_uint32),
               ("res_enc", real), ("res_ds", real), ("res_ds2", real)]
 
     class State(ctypes.Structure):

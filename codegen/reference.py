@@ -110,7 +110,7 @@ class ReferenceController:
         self.res_count, self.res_skip, self.res_wide, self.res_latched = 0, sp.plausibility.plaus_wait, 0, False
         # the frozen-reading check (NAME_frozen): the last in-range p1, p2 and their repeats in a row
         self.res_p1 = self.res_p2 = 0.0
-        self.res_n1 = self.res_n2 = 0
+        self.res_n = 0
         self.res_enc, self.res_ds, self.res_ds2 = float(position), 0.0, 0.0
 
     def _skip_plausibility(self) -> None:
@@ -120,19 +120,18 @@ class ReferenceController:
         self.res_q, self.res_skip = 0.0, sp.plausibility.plaus_wait
 
     def _frozen(self, theta: float, p1: float, p2: float) -> bool:
-        """NAME_frozen: p1 or p2 repeated the last reading N - 1 times in a row, bit for bit, while
-        the other one moved; or the position unchanged over a call after two changes beyond ENC_DS
+        """NAME_frozen: N - 1 calls in a row on which exactly one of p1, p2 repeated its last reading
+        bit for bit; or the position unchanged over a call after two changes beyond ENC_DS
         in the same direction."""
         pl = self.spec.plausibility
         cap = pl.plaus_frozen - 1
-        same1, same2 = p1 == self.res_p1, p2 == self.res_p2    # one repeats while the other moves
-        self.res_n1 = (self.res_n1 + 1) % 2**32 if same1 and not same2 else 0   # uint32, as the C
-        self.res_n2 = (self.res_n2 + 1) % 2**32 if same2 and not same1 else 0
+        same1, same2 = p1 == self.res_p1, p2 == self.res_p2    # exactly one repeats: uint32, as the C
+        self.res_n = (self.res_n + 1) % 2**32 if same1 != same2 else 0
         self.res_p1, self.res_p2 = float(p1), float(p2)
         # frozen after two fast changes in the same direction (a glitch goes back and forth)
         bad = theta == self.res_enc and self.res_ds * self.res_ds2 > pl.plaus_enc_ds ** 2
         self.res_enc = float(theta)
-        return bad or self.res_n1 >= cap or self.res_n2 >= cap
+        return bad or self.res_n >= cap
 
     def _plausibility(self, s: float, y: float) -> int:
         """NAME_plausibility: 0 plausible or unchecked, 1 a position step (reject this call),

@@ -44,38 +44,37 @@ STUCK_PRESSURE = tuple(f for f in REST_FAULTS + MOVE_FAULTS if f.startswith(("p1
 NAMES = ("paper_rodless", "paper_double_acting")
 
 # Goals the shipped controllers miss, measured by these tests (value in the reason). Keyed by
-# (test, config). The values were measured on 2026-12-18 with the design before issue 10's final
-# re-tune (preview matched to + 1.5 / + 2 kg), except the double-acting recovery at rest; with it the
-# rodless encoder-stuck run no longer reaches the end stop (that mark went).
-_STUCK = ("no 50 ms p1/p2-stuck (at rest 1.2 s, mid-move 0.48 s) is flagged at all: the y residual of a stuck "
-          "sensor (measured 2-4 kPa mid-move, as the loop drives the other chamber; ~0 at rest) is within the "
-          "model error the no-false-alarm thresholds must allow (up to 983 Pa beyond |predicted change| over the "
-          "sweep and robustness extremes); needs a per-chamber model (docs/firmware.md, Faults)")
-_MID = ("a 50 ms p1/p2 dropout mid-move leaves the fault-free run by {drop} deg (the valve at neutral while the "
-        "arm moves at ~240 deg/s) with a rail-to-rail kick; encoder-stuck mid-move {stuck} deg (SENSOR_FAULT "
-        "latches, neutral until reset); p2-stuck {p2}; the 30 ms encoder dropout after the edge {enc} deg")
-_SUPPLY = ("supply drop to 4 bar mid-plateau: the position moves {moved} deg (goal <= 1: met) but overshoots {ovs} % "
-           "of that displacement on the way back (goal <= 10 %)")
-_END = ("encoder-stuck@0.48+0.05: the controller drives on against a frozen reading (below RES_POS per call at "
-        "this speed) and the carriage reaches {s} m > stroke/2 = 0.15 m (end-stop contact)")
+# (test, config). Measured on 2026-12-21 with the frozen-reading checks (codegen.plausibility_frozen_samples:
+# a pressure reading repeated bit for bit N = 12 times while the other moves, or a position unchanged after
+# two fast changes, is SENSOR_FAULT, the call rejected); they met the stuck-sensor goal on both configs and
+# the end-stop goal on the double-acting one (its encoder-stuck run reached 0.1614 m).
+_MID = ("after a fault of <= 50 ms mid-move (worst, rejoin after 0.3 s, both rails, extra rail samples): "
+        "p1/p2 dropout {drop} (the valve at neutral while the arm moves at ~160 deg/s); p1-stuck {p1s}; p2-stuck "
+        "{p2s}; encoder-stuck {encs} (now flagged on its first frozen call, then as a dropout); the 30 ms encoder "
+        "dropout after the edge {enc}; dac-hold@0.48+0.03 {dac} (the controller cannot see it); goal <= 1 deg, "
+        "<= 0.1 deg, no rail-to-rail, <= 5 extra rail samples")
+_SUPPLY = ("supply drop to 4 bar mid-plateau: the position moves {moved} deg (goal <= 1: met) but on the way back "
+           "it passes the fault-free run by {ovs} % of the displacement (floored at 0.1 deg: {abs_deg} deg, "
+           "{counts} encoder counts; goal <= 10 %)")
 SHORTFALLS: dict[tuple[str, str], str] = {
-    ("stuck", "paper_rodless"): _STUCK,
-    ("stuck", "paper_double_acting"): _STUCK,
     ("recovery_rest", "paper_rodless"): (
-        "after a 50 ms dropout at rest (p1, p2 or encoder) the overshoot after recovery is 11.3 % of the "
-        "0.1 deg floor of the displacement (0.011 deg, below one encoder count of 0.018 deg); the first valve "
-        "change (0.018 V) and the error (0.063 deg after 0.3 s) meet their goals"),
+        "after a 50 ms fault at rest: encoder-stuck (not detectable at rest) gives a first valve change of "
+        "1.117 V (goal 1 V: an encoder count changes on the GPC call where it frees, 0.58 V in the fault-free "
+        "run); p1/p2-stuck (flagged after 10 ms, then neutral) overshoot 29.2/29.3 % of the 0.1 deg floor "
+        "(0.029 deg, 1.6 encoder counts); the dropouts 8.7 %; the errors after 0.3 s at most 0.057 deg"),
     ("recovery_rest", "paper_double_acting"): (
-        "after a 50 ms fault at rest the overshoot after recovery is 18.4 % (p1/p2/encoder dropout), 12.7 % "
-        "(dac-hold), 16.8 % (encoder glitch) and 10.8 % (p2-stuck) of the displacement (goal 10 %); the first "
-        "valve change (at most 0.43 V) and the error after 0.3 s (at most 0.055 deg) meet their goals; measured "
-        "with the two-degree-of-freedom GPC of issue 10 (the preview matched to + 2 kg)"),
-    ("mid_move", "paper_rodless"): _MID.format(drop=5.36, stuck=27.2, p2="1.93 deg with a kick", enc=1.44),
-    ("mid_move", "paper_double_acting"): _MID.format(drop=6.23, stuck=30.7, p2="1.71 deg with a kick", enc=1.08)
-    + "; dac-hold@0.48+0.03 1.97 deg",
-    ("supply", "paper_rodless"): _SUPPLY.format(moved=0.148, ovs=16.8),
-    ("supply", "paper_double_acting"): _SUPPLY.format(moved=0.311, ovs=88.8),
-    ("end_stop", "paper_double_acting"): _END.format(s=0.1622),
+        "after a 50 ms fault at rest the overshoot after recovery is 18.4 % (p1/p2/encoder dropout), 16.4 % "
+        "(dac-hold) and 20.9 % (encoder glitch) of the 0.1 deg floor of the displacement (0.016-0.021 deg, about "
+        "one encoder count of 0.018 deg; goal 10 %); p1/p2-stuck 6.1/7.1 %; the first valve change (at most "
+        "0.43 V) and the error after 0.3 s (at most 0.058 deg) meet their goals"),
+    ("mid_move", "paper_rodless"): _MID.format(
+        drop="1.44 deg, 0.008, no, 4", p1s="1.87 deg, 0.100, no, 6", p2s="2.04 deg, 0.090, both rails, 5",
+        encs="1.44 deg, 0.008, no, 4", enc="1.97 deg, 0.081, no, 1", dac="0.69 deg, 0.008, both rails, 6"),
+    ("mid_move", "paper_double_acting"): _MID.format(
+        drop="2.06 deg, 0.088, no, 5", p1s="1.89 deg, 0.068, no, 1", p2s="2.08 deg, 0.089, no, 2",
+        encs="2.06 deg, 0.088, no, 5", enc="0.24 deg, 0.011, no, 0", dac="3.51 deg, 0.103, both rails, 19"),
+    ("supply", "paper_rodless"): _SUPPLY.format(moved=0.138, ovs=16.3, abs_deg=0.022, counts=1.2),
+    ("supply", "paper_double_acting"): _SUPPLY.format(moved=0.120, ovs=75.4, abs_deg=0.075, counts=4.2),
 }
 
 

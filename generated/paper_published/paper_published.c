@@ -524,8 +524,7 @@ static void paper_published_clear(paper_published_t *c, paper_published_real_t p
     c->res_latched = 0u;
     c->res_p1 = PAPER_PUBLISHED_K(0.0);
     c->res_p2 = PAPER_PUBLISHED_K(0.0);
-    c->res_n1 = 0u;
-    c->res_n2 = 0u;
+    c->res_n = 0u;
     c->res_enc = position;
     c->res_ds = PAPER_PUBLISHED_K(0.0);
     c->res_ds2 = PAPER_PUBLISHED_K(0.0);

@@ -107,9 +107,8 @@
 #define PAPER_RODLESS_RES_SPAN PAPER_RODLESS_K(2.0f)
 #define PAPER_RODLESS_RES_SETTLE 7u
 
-/* Frozen reading: RES_FROZEN + 1 = 12 bit-identical readings in a row of p1 or of p2 (each
- * counted on its own, while the other moves) flag SENSOR_FAULT and reject the call; the first reading
- * that moves resumes.
+/* Frozen reading: RES_FROZEN + 1 = 12 bit-identical readings in a row of p1 or of p2 (while
+ * the other moves) flag SENSOR_FAULT and reject the call; the first reading that moves resumes.
  * The sensor noise spans many quantisation steps, so a live reading repeats with a small probability
  * per call (codegen.plausibility_frozen_samples, docs/firmware.md "Faults"). */
 #define PAPER_RODLESS_RES_FROZEN 11u
@@ -507,30 +506,27 @@ static void paper_rodless_plausibility_advance(paper_rodless_t *c, paper_rodless
     }
 }
 
-/* The frozen-reading check of a call with in-range readings: true when p1 or p2 has now repeated
- * the previous reading RES_FROZEN times in a row, bit for bit, while the
- * other sensor's reading moved on each of those calls: the two sensors' noises are independent, so a
- * live pair never does that, and inputs constant in both (a bench test, a simulation without noise)
- * are not taken for a fault. Both sensors frozen together are not detected. */
+/* The frozen-reading check of a call with in-range readings: true when, RES_FROZEN calls in a row,
+ * exactly one of p1 and p2 repeated its previous reading bit for bit (a stuck sensor beside a live
+ * one): the two sensors' noises are independent, so a live pair practically never does that, and
+ * inputs constant in both (a bench test, a simulation without noise) are not taken for a fault.
+ * Both sensors frozen together are not detected. Or the position frozen mid-move (below). */
 static bool paper_rodless_frozen(paper_rodless_t *c, paper_rodless_real_t theta, paper_rodless_real_t p1, paper_rodless_real_t p2)
 {
     const bool same1 = p1 == c->res_p1;
     const bool same2 = p2 == c->res_p2;
     bool bad;
-    /* the counts are not capped: they wrap after 2^32 frozen calls (49 days at 1 kHz), and the
-     * check then flags again RES_FROZEN calls later */
-    /* same1 > same2: p1 repeated and p2 moved (fewer M4 bytes than same1 && !same2) */
-    const uint32_t n1 = same1 > same2 ? c->res_n1 + 1u : 0u;
-    const uint32_t n2 = same2 > same1 ? c->res_n2 + 1u : 0u;
-    c->res_n1 = n1;
-    c->res_n2 = n2;
+    /* calls in a row on which exactly one of the two readings repeated; not capped: it wraps after
+     * 2^32 frozen calls (49 days at 1 kHz), and the check then flags again RES_FROZEN calls later */
+    const uint32_t n = (uint32_t)(same1 != same2) * (c->res_n + 1u);   /* branch-free: fewer M4 bytes */
+    c->res_n = n;
     c->res_p1 = p1;
     c->res_p2 = p2;
     /* the position: unchanged over one call after two changes in the same direction beyond ENC_DS
      * per call (their product beyond ENC_DS2 = ENC_DS^2: a glitch, back and forth, never is) */
     bad = theta == c->res_enc && c->res_ds * c->res_ds2 > PAPER_RODLESS_ENC_DS2;
     c->res_enc = theta;
-    return bad || n1 >= PAPER_RODLESS_RES_FROZEN || n2 >= PAPER_RODLESS_RES_FROZEN;
+    return bad || n >= PAPER_RODLESS_RES_FROZEN;
 }
 
 /* Clear the state for the payload told before: at rest at `position` [rad] with the sync
@@ -571,8 +567,7 @@ static void paper_rodless_clear(paper_rodless_t *c, paper_rodless_real_t positio
     c->res_latched = 0u;
     c->res_p1 = PAPER_RODLESS_K(0.0);
     c->res_p2 = PAPER_RODLESS_K(0.0);
-    c->res_n1 = 0u;
-    c->res_n2 = 0u;
+    c->res_n = 0u;
     c->res_enc = position;
     c->res_ds = PAPER_RODLESS_K(0.0);
     c->res_ds2 = PAPER_RODLESS_K(0.0);

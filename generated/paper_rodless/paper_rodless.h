@@ -117,8 +117,7 @@ typedef struct {
     uint32_t res_latched;         /* 1: SENSOR_FAULT latched until reset/init */
     paper_rodless_real_t res_p1;     /* Pa, p1 of the last call with in-range readings (the frozen check) */
     paper_rodless_real_t res_p2;     /* Pa, p2 likewise */
-    uint32_t res_n1;              /* calls in a row whose p1 repeated the last one bit for bit while p2 moved */
-    uint32_t res_n2;              /* likewise for p2, while p1 moved */
+    uint32_t res_n;               /* calls in a row on which exactly one of p1, p2 repeated its last reading */
     paper_rodless_real_t res_enc;    /* rad, the position of the last call with in-range readings */
     paper_rodless_real_t res_ds;     /* m, the change of s over the last accepted call */
     paper_rodless_real_t res_ds2;    /* m, the change of s over the accepted call before it */

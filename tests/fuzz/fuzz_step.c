@@ -188,8 +188,7 @@ static int finite_real(real_t v) { return isfinite((double)v) != 0; }
  * flag a frozen reading (the live instance keeps it on: P8). */
 static void hold_frozen_check_off(ctl_t *c)
 {
-    c->res_n1 = 0u;
-    c->res_n2 = 0u;
+    c->res_n = 0u;
     c->res_ds = (real_t)0.0;
 }
 
