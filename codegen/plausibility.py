@@ -20,8 +20,8 @@ plaus_samples, plaus_dy_abs, plaus_dy_rel, plaus_pos_thr, plaus_lag:
     sample and the lag (``res_wide`` counts down from it). The position check goes on.
 plaus_frozen:
     N (``codegen.plausibility_frozen_samples``): N bit-identical readings in a row of p1 or of p2
-    (each counted on its own, ``res_n1``/``res_n2``, while the other reading moves) flag SENSOR_FAULT
-    on that call and reject it
+    (``res_n`` counts the calls in a row on which exactly one of the two repeated: a stuck sensor
+    beside a live one) flag SENSOR_FAULT on that call and reject it
     (not latched: the first reading that moves resumes, as after a dropout). 0: off. With it, the
     position: a live encoder whose last change over an accepted call was ``ds`` [m] moves at least
     ``|ds| - q - a_max TS^2`` over the next call (``q`` one count, ``a_max = plaus_enc_a_max`` twice the

@@ -156,14 +156,16 @@ def loop_runs():
     return out
 
 
-_RECOVERY_SHORT = {
+_RECOVERY_SHORT = {   # re-measured 2026-12-21 with the frozen-reading checks of issue 16
     "paper_rodless": shortfall(
-        "30 ms encoder dropout just after the 0.5 s edge: 2.28 deg from the fault-free run at most (bound "
-        "1.5; 1.05 deg before issue 10's two-degree-of-freedom re-tune): the valve holds neutral through the gap "
-        "while the arm moves, and the stiffer feedback (designed for + 2.5 kg) catches up harder"),
+        "30 ms encoder dropout just after the 0.5 s edge: 2.42 deg from the fault-free run at most (bound "
+        "1.5; 1.05 deg before issue 10's two-degree-of-freedom re-tune) and 0.146 deg over 1.25-2.4 s (bound "
+        "0.1): the valve holds neutral through the gap while the arm moves, and the stiffer feedback "
+        "(designed for + 2.5 kg) catches up harder"),
     "paper_double_acting": shortfall(
-        "30 ms encoder dropout just after the 0.5 s edge: back within 0.245 deg of the fault-free run over "
-        "1.25-2.4 s (bound 0.1 deg; met before issue 10's two-degree-of-freedom re-tune)"),
+        "50 ms encoder dropout at rest (1.2 s): the first valve change after it is 0.246 V (bound 0.1 V; the "
+        "issue's goal, 1 V, is met); the mid-move dropout meets its bounds (1.37 deg at most, 0.069 deg over "
+        "1.25-2.4 s)"),
 }
 
 
