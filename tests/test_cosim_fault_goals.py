@@ -53,9 +53,9 @@ _MID = ("after a fault of <= 50 ms mid-move (worst, rejoin after 0.3 s, both rai
         "{p2s}; encoder-stuck {encs} (now flagged on its first frozen call, then as a dropout); the 30 ms encoder "
         "dropout after the edge {enc}; dac-hold@0.48+0.03 {dac} (the controller cannot see it); goal <= 1 deg, "
         "<= 0.1 deg, no rail-to-rail, <= 5 extra rail samples")
-_SUPPLY = ("supply drop to 4 bar mid-plateau: the position moves {moved} deg (goal <= 1: met) but on the way back "
-           "it passes the fault-free run by {ovs} % of the displacement (floored at 0.1 deg: {abs_deg} deg, "
-           "{counts} encoder counts; goal <= 10 %)")
+_SUPPLY = ("supply drop to 4 bar mid-plateau: the position moves {moved} deg (goal <= 1: met); its largest gap to "
+           "the fault-free run during the drop is {d} deg, and on the way back it passes that run by {ovs} % of the "
+           "0.1 deg floor ({abs_deg} deg, {counts} encoder counts of 0.018 deg; goal <= 10 %, 0.01 deg)")
 SHORTFALLS: dict[tuple[str, str], str] = {
     ("recovery_rest", "paper_rodless"): (
         "after a 50 ms fault at rest: encoder-stuck (not detectable at rest) gives a first valve change of "
@@ -73,8 +73,8 @@ SHORTFALLS: dict[tuple[str, str], str] = {
     ("mid_move", "paper_double_acting"): _MID.format(
         drop="2.06 deg, 0.088, no, 5", p1s="1.89 deg, 0.068, no, 1", p2s="2.08 deg, 0.089, no, 2",
         encs="2.06 deg, 0.088, no, 5", enc="0.24 deg, 0.011, no, 0", dac="3.51 deg, 0.103, both rails, 19"),
-    ("supply", "paper_rodless"): _SUPPLY.format(moved=0.138, ovs=16.3, abs_deg=0.022, counts=1.2),
-    ("supply", "paper_double_acting"): _SUPPLY.format(moved=0.120, ovs=75.4, abs_deg=0.075, counts=4.2),
+    ("supply", "paper_rodless"): _SUPPLY.format(moved=0.138, d=0.015, ovs=16.3, abs_deg=0.016, counts=0.9),
+    ("supply", "paper_double_acting"): _SUPPLY.format(moved=0.120, d=0.059, ovs=75.4, abs_deg=0.075, counts=4.2),
 }
 
 
