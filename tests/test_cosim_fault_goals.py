@@ -44,37 +44,38 @@ STUCK_PRESSURE = tuple(f for f in REST_FAULTS + MOVE_FAULTS if f.startswith(("p1
 NAMES = ("paper_rodless", "paper_double_acting")
 
 # Goals the shipped controllers miss, measured by these tests (value in the reason). Keyed by
-# (test, config). Measured on 2026-12-21 with the frozen-reading checks (codegen.plausibility_frozen_samples:
-# a pressure reading repeated bit for bit N = 12 times while the other moves, or a position unchanged after
-# two fast changes, is SENSOR_FAULT, the call rejected); they met the stuck-sensor goal on both configs and
-# the end-stop goal on the double-acting one (its encoder-stuck run reached 0.1614 m).
-_MID = ("after a fault of <= 50 ms mid-move (worst, rejoin after 0.3 s, both rails, extra rail samples): "
-        "p1/p2 dropout {drop} (the valve at neutral while the arm moves at ~160 deg/s); p1-stuck {p1s}; p2-stuck "
-        "{p2s}; encoder-stuck {encs} (now flagged on its first frozen call, then as a dropout); the 30 ms encoder "
-        "dropout after the edge {enc}; dac-hold@0.48+0.03 {dac} (the controller cannot see it); goal <= 1 deg, "
-        "<= 0.1 deg, no rail-to-rail, <= 5 extra rail samples")
+# (test, config). Measured on 2026-12-21 after the merge of main's preview re-tune (+ 1.0 / + 1.5 kg, chirp weight
+# 0.5), with the frozen-reading checks (codegen.plausibility_frozen_samples = 6: a pressure reading repeated bit
+# for bit while the other moves, or a position unchanged after two fast changes, is SENSOR_FAULT, the call
+# rejected); they met the stuck-sensor goal on both configs and the end-stop goal on the double-acting one (its
+# encoder-stuck run reached 0.1614 m before).
 _SUPPLY = ("supply drop to 4 bar mid-plateau: the position moves {moved} deg (goal <= 1: met); its largest gap to "
            "the fault-free run during the drop is {d} deg, and on the way back it passes that run by {ovs} % of the "
            "0.1 deg floor ({abs_deg} deg, {counts} encoder counts of 0.018 deg; goal <= 10 %, 0.01 deg)")
 SHORTFALLS: dict[tuple[str, str], str] = {
     ("recovery_rest", "paper_rodless"): (
-        "after a 50 ms fault at rest: encoder-stuck (not detectable at rest) gives a first valve change of "
-        "1.117 V (goal 1 V: an encoder count changes on the GPC call where it frees, 0.58 V in the fault-free "
-        "run); p1/p2-stuck (flagged after 10 ms, then neutral) overshoot 29.2/29.3 % of the 0.1 deg floor "
-        "(0.029 deg, 1.6 encoder counts); the dropouts 8.7 %; the errors after 0.3 s at most 0.057 deg"),
+        "after a 50 ms encoder-stuck at rest (not detectable at rest: the reading is constant) the first valve change "
+        "is 1.117 V (goal 1 V): the reading frees two counts on, on a GPC call (the fault-free run moved one count "
+        "at a time, 0.58 V); every other fault meets the three goals (first change <= 0.583 V, error after 0.3 s "
+        "<= 0.057 deg, overshoot <= 6.9 %)"),
     ("recovery_rest", "paper_double_acting"): (
-        "after a 50 ms fault at rest the overshoot after recovery is 18.4 % (p1/p2/encoder dropout), 16.4 % "
-        "(dac-hold) and 20.9 % (encoder glitch) of the 0.1 deg floor of the displacement (0.016-0.021 deg, about "
-        "one encoder count of 0.018 deg; goal 10 %); p1/p2-stuck 6.1/7.1 %; the first valve change (at most "
-        "0.43 V) and the error after 0.3 s (at most 0.058 deg) meet their goals"),
-    ("mid_move", "paper_rodless"): _MID.format(
-        drop="1.44 deg, 0.008, no, 4", p1s="1.87 deg, 0.100, no, 6", p2s="2.04 deg, 0.090, both rails, 5",
-        encs="1.44 deg, 0.008, no, 4", enc="1.97 deg, 0.081, no, 1", dac="0.69 deg, 0.008, both rails, 6"),
-    ("mid_move", "paper_double_acting"): _MID.format(
-        drop="2.06 deg, 0.088, no, 5", p1s="1.89 deg, 0.068, no, 1", p2s="2.08 deg, 0.089, no, 2",
-        encs="2.06 deg, 0.088, no, 5", enc="0.24 deg, 0.011, no, 0", dac="3.51 deg, 0.103, both rails, 19"),
-    ("supply", "paper_rodless"): _SUPPLY.format(moved=0.138, d=0.015, ovs=16.3, abs_deg=0.016, counts=0.9),
-    ("supply", "paper_double_acting"): _SUPPLY.format(moved=0.120, d=0.059, ovs=75.4, abs_deg=0.075, counts=4.2),
+        "after a 50 ms dac-hold at rest the overshoot after recovery is 21.8 % of the 0.1 deg floor of the "
+        "displacement (0.022 deg, 1.2 encoder counts of 0.018 deg; goal 10 %); the controller cannot see a DAC "
+        "hold; every other fault meets the three goals (first change <= 0.348 V, error <= 0.057 deg, overshoot "
+        "<= 8.0 %)"),
+    ("mid_move", "paper_rodless"): (
+        "the 30 ms encoder dropout just after the 0.5 s edge leaves the fault-free run by 1.43 deg (goal 1; the "
+        "valve at neutral while the arm moves at ~180 deg/s), rejoins within 0.040 deg, no rail; every 50 ms fault "
+        "at 0.48 s meets the goals: p1/p2 dropout and encoder-stuck (flagged at once) 0.78 deg, p1/p2-stuck "
+        "(flagged after 4 ms) 0.51/0.61 deg, dac-hold 0.44 deg, at most 5 extra rail samples, no rail-to-rail"),
+    ("mid_move", "paper_double_acting"): (
+        "after a fault of <= 50 ms mid-move (worst gap, rejoin after 0.3 s, both rails, extra rail samples): p1/p2 "
+        "dropout and encoder-stuck 1.43 deg, 0.060, no, 5 (the valve at neutral while the arm moves); p1-stuck 2.32 "
+        "deg, 0.089, both rails, 6; p2-stuck 2.36 deg, 0.090, both rails, 7; dac-hold@0.48+0.03 3.41 deg, 0.090, "
+        "both rails, 19 (the controller cannot see it); the 30 ms encoder dropout after the edge and the glitch "
+        "meet the goals (0.48, 0.16 deg); goal <= 1 deg, <= 0.1 deg, no rail-to-rail, <= 5 extra rail samples"),
+    ("supply", "paper_rodless"): _SUPPLY.format(moved=0.137, d=0.015, ovs=16.5, abs_deg=0.016, counts=0.9),
+    ("supply", "paper_double_acting"): _SUPPLY.format(moved=0.121, d=0.061, ovs=53.7, abs_deg=0.054, counts=3.0),
 }
 
 

@@ -156,16 +156,17 @@ def loop_runs():
     return out
 
 
-_RECOVERY_SHORT = {   # re-measured 2026-12-21 with the frozen-reading checks of issue 16
+_RECOVERY_SHORT = {   # re-measured 2026-12-21 after main's preview re-tune, with the frozen-reading checks
     "paper_rodless": shortfall(
-        "30 ms encoder dropout just after the 0.5 s edge: 2.42 deg from the fault-free run at most (bound "
-        "1.5; 1.05 deg before issue 10's two-degree-of-freedom re-tune) and 0.146 deg over 1.25-2.4 s (bound "
+        "30 ms encoder dropout just after the 0.5 s edge: 2.35 deg from the fault-free run at most (bound "
+        "1.5; 1.05 deg before issue 10's two-degree-of-freedom re-tune) and 0.138 deg over 1.25-2.4 s (bound "
         "0.1): the valve holds neutral through the gap while the arm moves, and the stiffer feedback "
         "(designed for + 2.5 kg) catches up harder"),
     "paper_double_acting": shortfall(
-        "50 ms encoder dropout at rest (1.2 s): the first valve change after it is 0.246 V (bound 0.1 V; the "
-        "issue's goal, 1 V, is met); the mid-move dropout meets its bounds (1.37 deg at most, 0.069 deg over "
-        "1.25-2.4 s)"),
+        "30 ms encoder dropout just after the 0.5 s edge: one sample on a valve rail after it (bound: none) and "
+        "2.36 deg from the fault-free run at most (bound 1.5; back within 0.071 deg over 1.25-2.4 s: met); the "
+        "first valve change after a 50 ms encoder dropout at rest is 0.205 V (bound 0.1 V; the issue's goal, "
+        "1 V, is met)"),
 }
 
 
