@@ -170,7 +170,7 @@ def test_a_frozen_pressure_reading_is_flagged_after_n_readings_and_resumes(rig):
 def test_a_frozen_position_is_flagged_mid_move_at_once_and_not_at_rest(rig):
     """The encoder frozen for 20 calls at 0.49 s, mid-move (above 2 rad/s, far beyond the
     1.24 rad/s at which a live reading must change every call): SENSOR_FAULT on its first frozen
-    call, through the window, then accepted again. Frozen at rest it cannot be told from rest: no
+    call, through the window, then the first moving reading accepted. Frozen at rest it cannot be told from rest: no
     flag (docs/firmware.md, Faults)."""
     cfg, spec, _, _, rec = rig
     k0 = 490
@@ -180,7 +180,10 @@ def test_a_frozen_position_is_flagged_mid_move_at_once_and_not_at_rest(rig):
     st = runs["c"][1]
     assert not np.any(st[:k0] & STATUS_SENSOR_FAULT)
     assert np.all(st[k0:k0 + 20] == STATUS_SENSOR_FAULT)
-    assert not np.any(st[k0 + 20:] & STATUS_SENSOR_FAULT)
+    # the first moving reading is accepted; later calls are not judged here: the replay is open loop,
+    # so its pressures follow the fault-free run's commands, not these (the closed loop resumes:
+    # tests/test_cosim_fault_goals.py, encoder-stuck mid-move)
+    assert not st[k0 + 20] & STATUS_SENSOR_FAULT
     np.testing.assert_array_equal(runs["ref"][1], st)
     assert not np.any(_drive(rig, pos_hold=(QUIET, QUIET + 50))["c"][1] & STATUS_SENSOR_FAULT)
 
