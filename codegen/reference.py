@@ -38,6 +38,11 @@ class StepOutput:
     status: int
 
 
+
+def _same_bits(a: float, b: float) -> bool:
+    """The C's NAME_bits(&a) == NAME_bits(&b) on finite values: equal, and the same sign (+0 and -0 differ)."""
+    return a == b and math.copysign(1.0, a) == math.copysign(1.0, b)
+
 class ReferenceController:
     """NAME_t and NAME_init / NAME_reset / NAME_step in float64.
 
@@ -125,11 +130,11 @@ class ReferenceController:
         in the same direction."""
         pl = self.spec.plausibility
         cap = pl.plaus_frozen - 1
-        same1, same2 = p1 == self.res_p1, p2 == self.res_p2    # exactly one repeats: uint32, as the C
+        same1, same2 = _same_bits(p1, self.res_p1), _same_bits(p2, self.res_p2)   # exactly one: uint32, as the C
         self.res_n = (self.res_n + 1) % 2**32 if same1 != same2 else 0
         self.res_p1, self.res_p2 = float(p1), float(p2)
         # frozen after two fast changes in the same direction (a glitch goes back and forth)
-        bad = theta == self.res_enc and self.res_ds * self.res_ds2 > pl.plaus_enc_ds ** 2
+        bad = _same_bits(theta, self.res_enc) and self.res_ds * self.res_ds2 > pl.plaus_enc_ds ** 2
         self.res_enc = float(theta)
         return bad or self.res_n >= cap
 

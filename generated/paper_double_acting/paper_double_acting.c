@@ -580,21 +580,22 @@ static void paper_double_acting_plausibility_advance(paper_double_acting_t *c, p
  * one): the two sensors' noises are independent, so a live pair practically never does that, and
  * inputs constant in both (a bench test, a simulation without noise) are not taken for a fault.
  * Both sensors frozen together are not detected. Or the position frozen mid-move (below). */
-static bool paper_double_acting_frozen(paper_double_acting_t *c, paper_double_acting_real_t theta, paper_double_acting_real_t p1, paper_double_acting_real_t p2)
+static bool paper_double_acting_frozen(paper_double_acting_t *c, const paper_double_acting_in_t *in)
 {
-    const bool same1 = p1 == c->res_p1;
-    const bool same2 = p2 == c->res_p2;
+    /* bit patterns (NAME_bits): integer compares, cheaper than float ones on the M4 */
+    const bool same1 = paper_double_acting_bits(&in->p1) == paper_double_acting_bits(&c->res_p1);
+    const bool same2 = paper_double_acting_bits(&in->p2) == paper_double_acting_bits(&c->res_p2);
     bool bad;
     /* calls in a row on which exactly one of the two readings repeated; not capped: it wraps after
      * 2^32 frozen calls (49 days at 1 kHz), and the check then flags again RES_FROZEN calls later */
     const uint32_t n = (uint32_t)(same1 != same2) * (c->res_n + 1u);   /* branch-free: fewer M4 bytes */
     c->res_n = n;
-    c->res_p1 = p1;
-    c->res_p2 = p2;
+    c->res_p1 = in->p1;
+    c->res_p2 = in->p2;
     /* the position: unchanged over one call after two changes in the same direction beyond ENC_DS
      * per call (their product beyond ENC_DS2 = ENC_DS^2: a glitch, back and forth, never is) */
-    bad = theta == c->res_enc && c->res_ds * c->res_ds2 > PAPER_DOUBLE_ACTING_ENC_DS2;
-    c->res_enc = theta;
+    bad = paper_double_acting_bits(&in->position) == paper_double_acting_bits(&c->res_enc) && c->res_ds * c->res_ds2 > PAPER_DOUBLE_ACTING_ENC_DS2;
+    c->res_enc = in->position;
     return bad || n >= PAPER_DOUBLE_ACTING_RES_FROZEN;
 }
 
@@ -1246,7 +1247,7 @@ void paper_double_acting_step(paper_double_acting_t *c, const paper_double_actin
     } else if ((paper_double_acting_bits(&in->position) & PAPER_DOUBLE_ACTING_SIGN_MASK) <= PAPER_DOUBLE_ACTING_POS_LIM_BITS &&
                (paper_double_acting_bits_t)(paper_double_acting_bits(&in->p1) - PAPER_DOUBLE_ACTING_P_MIN_BITS) <= PAPER_DOUBLE_ACTING_P_SPAN_BITS &&
                (paper_double_acting_bits_t)(paper_double_acting_bits(&in->p2) - PAPER_DOUBLE_ACTING_P_MIN_BITS) <= PAPER_DOUBLE_ACTING_P_SPAN_BITS) {
-        if (paper_double_acting_frozen(c, in->position, in->p1, in->p2)) {
+        if (paper_double_acting_frozen(c, in)) {
             status = PAPER_DOUBLE_ACTING_STATUS_SENSOR_FAULT;
         } else {
             status = paper_double_acting_step_valid(c, in, out) ? PAPER_DOUBLE_ACTING_STATUS_OK : PAPER_DOUBLE_ACTING_STATUS_SENSOR_FAULT;

@@ -573,21 +573,22 @@ static void paper_rodless_plausibility_advance(paper_rodless_t *c, paper_rodless
  * one): the two sensors' noises are independent, so a live pair practically never does that, and
  * inputs constant in both (a bench test, a simulation without noise) are not taken for a fault.
  * Both sensors frozen together are not detected. Or the position frozen mid-move (below). */
-static bool paper_rodless_frozen(paper_rodless_t *c, paper_rodless_real_t theta, paper_rodless_real_t p1, paper_rodless_real_t p2)
+static bool paper_rodless_frozen(paper_rodless_t *c, const paper_rodless_in_t *in)
 {
-    const bool same1 = p1 == c->res_p1;
-    const bool same2 = p2 == c->res_p2;
+    /* bit patterns (NAME_bits): integer compares, cheaper than float ones on the M4 */
+    const bool same1 = paper_rodless_bits(&in->p1) == paper_rodless_bits(&c->res_p1);
+    const bool same2 = paper_rodless_bits(&in->p2) == paper_rodless_bits(&c->res_p2);
     bool bad;
     /* calls in a row on which exactly one of the two readings repeated; not capped: it wraps after
      * 2^32 frozen calls (49 days at 1 kHz), and the check then flags again RES_FROZEN calls later */
     const uint32_t n = (uint32_t)(same1 != same2) * (c->res_n + 1u);   /* branch-free: fewer M4 bytes */
     c->res_n = n;
-    c->res_p1 = p1;
-    c->res_p2 = p2;
+    c->res_p1 = in->p1;
+    c->res_p2 = in->p2;
     /* the position: unchanged over one call after two changes in the same direction beyond ENC_DS
      * per call (their product beyond ENC_DS2 = ENC_DS^2: a glitch, back and forth, never is) */
-    bad = theta == c->res_enc && c->res_ds * c->res_ds2 > PAPER_RODLESS_ENC_DS2;
-    c->res_enc = theta;
+    bad = paper_rodless_bits(&in->position) == paper_rodless_bits(&c->res_enc) && c->res_ds * c->res_ds2 > PAPER_RODLESS_ENC_DS2;
+    c->res_enc = in->position;
     return bad || n >= PAPER_RODLESS_RES_FROZEN;
 }
 
@@ -1239,7 +1240,7 @@ void paper_rodless_step(paper_rodless_t *c, const paper_rodless_in_t *in, paper_
     } else if ((paper_rodless_bits(&in->position) & PAPER_RODLESS_SIGN_MASK) <= PAPER_RODLESS_POS_LIM_BITS &&
                (paper_rodless_bits_t)(paper_rodless_bits(&in->p1) - PAPER_RODLESS_P_MIN_BITS) <= PAPER_RODLESS_P_SPAN_BITS &&
                (paper_rodless_bits_t)(paper_rodless_bits(&in->p2) - PAPER_RODLESS_P_MIN_BITS) <= PAPER_RODLESS_P_SPAN_BITS) {
-        if (paper_rodless_frozen(c, in->position, in->p1, in->p2)) {
+        if (paper_rodless_frozen(c, in)) {
             status = PAPER_RODLESS_STATUS_SENSOR_FAULT;
         } else {
             status = paper_rodless_step_valid(c, in, out) ? PAPER_RODLESS_STATUS_OK : PAPER_RODLESS_STATUS_SENSOR_FAULT;
