@@ -70,11 +70,12 @@ def test_m4_path_counter_sees_every_path(rodless_m4_paths):
 M4_WORST_GOAL, M4_MEAN_GOAL = 400, 250
 
 
-@shortfall("measured on 2026-12-21, paper_rodless, `benchmarks/run m4_paths`: GPC call 459, saturated GPC "
-           "499, SINGULAR 509 instructions against the goal worst <= 400, and a closed-loop mean of 290.3 "
-           "against <= 250 (double-acting: 467, 507, 517, 298.7). A GPC call is the 253-instruction inner "
-           "call plus 123 for the 50-term preview and about 85 for the rest of the GPC; spreading the "
-           "preview over the inner calls changes the API's contract (docs/benchmarks.md)")
+@shortfall("measured on 2026-12-21, paper_rodless, `benchmarks/run m4_paths`, with issue 16's frozen-reading "
+           "check (about 24 per call): GPC call 482, saturated GPC 528, SINGULAR 541 instructions against the "
+           "goal worst <= 400, and a closed-loop mean of 314.5 against <= 250 (double-acting: 493, 540, 552, "
+           "324.9). A GPC call is the 277-instruction inner call plus 123 for the 50-term preview and about 85 "
+           "for the rest of the GPC; spreading the preview over the inner calls changes the API's contract "
+           "(docs/benchmarks.md)")
 def test_m4_worst_call_and_mean_meet_the_issue_18_goal(rodless_m4_paths):
     """Issue 18 item 7, on the timing reference: the worst call of every path of the issue's table
     <= 400 Cortex-M4 instructions and the closed-loop mean <= 250, N = 50, plausibility check armed.
