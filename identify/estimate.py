@@ -23,13 +23,16 @@ from pneucascade.config import Config
 
 from . import fit as fitmod
 from .logs import Log
-from .model import (I_B, I_C, I_D1, I_D2, I_FC, I_FS, I_FV, I_G, I_M, I_VS, N_PARAMS, build_ode, mechanical_ode,
+from .model import (I_B, I_BW, I_C, I_D1, I_D2, I_FC, I_FS, I_FV, I_G, I_M, I_VS, N_PARAMS, build_ode,
+                    mechanical_ode,
                     n_states, parameters, pneumatic_ode)
 from .regress import WINDOW, first_guess, load_to_s, spool_response
 
 MAX_REL_STD = 0.5          # a relative std above this: not determined by the logs
 VALID_FRACTION = 0.3       # with one motion log, its last 30 % validates
-VALVE_GROUP = (I_C, I_B, I_D1, I_D2)
+FIT_BUDGET_SAMPLES = 6000  # the load fit sees at most this many motion samples (windows, see _fit_windows)
+FIT_WINDOW_SAMPLES = 1500  # a window of a long motion log: 1.5 s at 1 kHz (a drift reversal or more)
+VALVE_GROUP = (I_C, I_B, I_D1, I_D2, I_BW)
 MOTION_GROUP = (I_M, I_G, I_FC, I_FS, I_FV, I_VS)
 
 
@@ -56,15 +59,19 @@ class Identification:
 
 def _valve_segments(cfg: Config, logs: list[Log]) -> list[fitmod.Segment]:
     segs = []
+    n_sp = n_states(cfg) - 4
     for log in logs:
         ts = log.sample_time_s
-        spool = spool_response(cfg, log.valve_V - cfg.valve.neutral_voltage_V, ts)
+        u = log.valve_V - cfg.valve.neutral_voltage_V
+        spool = spool_response(cfg, u, ts)           # the states' first guess: the config's spool model
         s_b = np.full(log.n, float(np.mean(load_to_s(cfg, log.position))))
-        W = np.vstack([spool, s_b, np.zeros(log.n)])
+        W = np.vstack([u, s_b, np.zeros(log.n)])
         Y = np.vstack([log.p1_Pa, log.p2_Pa])
         sig = np.array([fitmod_noise(log.p1_Pa), fitmod_noise(log.p2_Pa)])
-        X0 = np.vstack([savgol_filter(log.p1_Pa, WINDOW, 3), savgol_filter(log.p2_Pa, WINDOW, 3)])
-        segs.append(fitmod.Segment(W=W, Y=Y, C=np.eye(2), sigma=sig, X0=X0, sample_time_s=ts))
+        X0 = np.vstack([savgol_filter(log.p1_Pa, WINDOW, 3), savgol_filter(log.p2_Pa, WINDOW, 3), spool]
+                       + ([np.gradient(spool, ts)] if n_sp == 2 else []))
+        segs.append(fitmod.Segment(W=W, Y=Y, C=np.hstack([np.eye(2), np.zeros((2, n_sp))]), sigma=sig, X0=X0,
+                                   sample_time_s=ts))
     return segs
 
 
@@ -102,6 +109,53 @@ def _split_motion(logs: list[Log]) -> tuple[list[tuple[Log, slice]], tuple[Log, 
     return [(lg, slice(0, cut))], (lg, slice(cut, lg.n))
 
 
+def _velocity_gap_std(cfg: Config, logs: list[Log], mass_kg: float, K: int) -> np.ndarray:
+    """The process noise of the load fit per shooting interval, ``[0 m, sigma_v m/s]``.
+
+    The load fit is driven by the logged pressures, whose noise (std ``sigma_p``, from each log's
+    second differences) is a force ``A1 n1 - A2 n2`` on the load: a white acceleration noise that
+    the fit's ODE integrates as if it were force. Over an interval of ``K`` samples, inputs
+    interpolated linearly within a sample, the velocity gathers ``h sigma_F sqrt(K - 1/2) / M`` of
+    it (``h`` the sample time); the position, a thousandth of an encoder count, is kept exactly
+    continuous. With exact continuity instead, that noise, integrated over the whole segment, is
+    part of the simulation error: an errors-in-variables bias that grew with the segment's length
+    (docs/identification.md, the Stribeck velocity)."""
+    a1, a2 = cfg.cylinder.area_1_m2, cfg.cylinder.area_2_m2
+    sig_f = float(np.mean([math.hypot(a1 * fitmod_noise(lg.p1_Pa), a2 * fitmod_noise(lg.p2_Pa)) for lg in logs]))
+    ts = logs[0].sample_time_s
+    return np.array([0.0, ts * sig_f * math.sqrt(K - 0.5) / mass_kg])
+
+
+def _converged(status: str) -> bool:
+    return status.startswith("Solve_Succeeded") or "Acceptable" in status
+
+
+def _fit_windows(pieces: list[tuple[Log, slice]], budget: int = FIT_BUDGET_SAMPLES,
+                 window: int = FIT_WINDOW_SAMPLES) -> list[tuple[Log, slice]]:
+    """The motion data the simulation-error fit sees: ``pieces`` as they are when they hold at
+    most ``budget`` samples, else ``budget // window`` windows of ``window`` samples spread evenly
+    over them (each piece gets windows in proportion to its length, evenly spaced within it).
+
+    The fit's cost is linear in its samples (RK4 and its sensitivities over each one); a few
+    seconds of motion determine the load's parameters (docs/identification.md, Speed), and the
+    regressions and the validation still see every sample."""
+    total = sum(r.stop - r.start for _, r in pieces)
+    if total <= budget:
+        return pieces
+    n_win = max(budget // window, 1)
+    lengths = np.array([r.stop - r.start for _, r in pieces], dtype=float)
+    share = np.floor(n_win * lengths / lengths.sum()).astype(int)
+    for i in np.argsort(-(n_win * lengths / lengths.sum() - share))[: n_win - int(share.sum())]:
+        share[i] += 1
+    out = []
+    for (lg, r), m in zip(pieces, share):
+        if m == 0 or r.stop - r.start < window:
+            continue
+        for a in np.linspace(r.start, r.stop - window, m).round().astype(int):
+            out.append((lg, slice(int(a), int(a) + window)))
+    return out
+
+
 def identify(cfg: Config, logs: list[Log], K: int = 10, substeps: int = 2, valve_substeps: int = 1) -> Identification:
     """Identify the parameters of :func:`identify.model.parameters` from ``logs``. RK4 steps per
     sample: ``valve_substeps`` in the chambers' fit, ``substeps`` in the load's (its friction at
@@ -133,8 +187,9 @@ def identify(cfg: Config, logs: list[Log], K: int = 10, substeps: int = 2, valve
                 reasons[i] = ("blocked at one position only, where just conductance/volume shows: block the "
                               "piston at a second position (experiment --kind valve, # blocked_positions_m)")
             theta[[I_C, I_D1, I_D2]] = 1.0
-        r = fitmod.fit(pneumatic_ode(cfg), _valve_segments(cfg, valve_logs), theta, free, lower, upper,
-                       np.array([1e5, 1e5]), K=K, substeps=valve_substeps)
+        x_scale = np.array([1e5, 1e5, 1.0, 2.0 * math.pi * cfg.valve.spool_bandwidth_Hz][: n_states(cfg) - 2])
+        r = fitmod.fit(pneumatic_ode(cfg), _valve_segments(cfg, valve_logs), theta, free, lower, upper, x_scale,
+                       K=K, substeps=valve_substeps, held=(0,))
         theta = np.where(free, r.theta, theta)
         std = np.where(free, np.sqrt(np.abs(np.diag(r.covariance))), std)
         fits["valve"] = {"logs": [lg.name for lg in valve_logs], "rms_p1_Pa": float(r.rms[0]),
@@ -142,7 +197,7 @@ def identify(cfg: Config, logs: list[Log], K: int = 10, substeps: int = 2, valve
                          "fisher_condition": r.fisher_condition, "residuals": r.n_residuals}
         for i in np.flatnonzero(free):
             sources[i] = tuple(lg.name for lg in valve_logs)
-            if not r.status.startswith("Solve_Succeeded") and "Acceptable" not in r.status:
+            if not _converged(r.status):
                 reasons[i] = f"the valve fit did not converge ({r.status})"
     if not fit_pieces:
         for i in MOTION_GROUP:
@@ -151,25 +206,37 @@ def identify(cfg: Config, logs: list[Log], K: int = 10, substeps: int = 2, valve
     else:
         free = np.zeros(N_PARAMS, dtype=bool)
         free[list(MOTION_GROUP)] = True
-        segs = [_motion_segment(cfg, lg, rows) for lg, rows in fit_pieces]
+        windows = _fit_windows(fit_pieces)
+        segs = [_motion_segment(cfg, lg, rows) for lg, rows in windows]
         fs_ge_fc = (lambda th: th[I_FS] * params[I_FS].nominal - th[I_FC] * params[I_FC].nominal, 0.0, np.inf)
-        # two starts: the regression's guess and the config's Stribeck curve (the regression scans
-        # v_s on a coarse grid; the cost has local minima along the Fs - v_s ridge); the lower cost wins
+        ode = mechanical_ode(cfg)
+
+        def load_fit(segments, th0):
+            return fitmod.fit(ode, segments, th0, free, lower, upper, np.array([0.1, 0.1]), constraints=[fs_ge_fc],
+                              K=K, substeps=substeps, gap_std=_velocity_gap_std(cfg, [lg for lg, _ in windows],
+                                                                                th0[I_M] * params[I_M].nominal, K))
+
+        # a pre-fit on the first window from two starts: the regression's guess and the config's
+        # Stribeck curve (the regression scans v_s on a coarse grid; the cost has local minima along
+        # the Fs - v_s ridge); the converged one of lower cost starts the fit over all the windows
+        lg0, r0 = windows[0]
+        pre_seg = [_motion_segment(cfg, lg0, slice(r0.start, min(r0.stop, r0.start + FIT_WINDOW_SAMPLES)))]
         starts = [theta, np.where(np.isin(np.arange(N_PARAMS), [I_FS, I_VS]),
                                   np.maximum(theta[I_FC], 1.0) * np.isin(np.arange(N_PARAMS), [I_FS]) + 1.0 *
                                   np.isin(np.arange(N_PARAMS), [I_VS]), theta)]
-        runs = [fitmod.fit(mechanical_ode(cfg), segs, th0, free, lower, upper, np.array([0.1, 0.1]),
-                           constraints=[fs_ge_fc], K=K, substeps=substeps) for th0 in starts]
-        r = min(runs, key=lambda x: x.cost)
-        fits["motion_starts_cost"] = [x.cost for x in runs]
+        runs = [load_fit(pre_seg, th0) for th0 in starts]
+        pre = min([x for x in runs if _converged(x.status)] or runs, key=lambda x: x.cost)   # converged first
+        r = load_fit(segs, np.where(free, pre.theta, theta))
+        fits["motion_prefit"] = {"samples": pre_seg[0].Y.shape[1], "starts_cost": [x.cost for x in runs],
+                                 "starts_iterations": [x.iterations for x in runs]}
         theta = np.where(free, r.theta, theta)
         std = np.where(free, np.sqrt(np.abs(np.diag(r.covariance))), std)
         fits["motion"] = {"logs": [lg.name for lg, _ in fit_pieces], "rms_position": float(r.rms[0]),
                           "status": r.status, "iterations": r.iterations, "fisher_condition": r.fisher_condition,
-                          "residuals": r.n_residuals}
+                          "residuals": r.n_residuals, "windows": [[lg.name, rw.start, rw.stop] for lg, rw in windows]}
         for i in np.flatnonzero(free):
             sources[i] = tuple(lg.name for lg, _ in fit_pieces)
-            if not r.status.startswith("Solve_Succeeded") and "Acceptable" not in r.status:
+            if not _converged(r.status):
                 reasons[i] = f"the motion fit did not converge ({r.status})"
     for i in range(N_PARAMS):
         if i not in reasons and theta[i] > 0 and std[i] / theta[i] > MAX_REL_STD:
@@ -186,19 +253,23 @@ def identify(cfg: Config, logs: list[Log], K: int = 10, substeps: int = 2, valve
     return Identification(estimates=estimates, theta=final, fit=fits, validation=validation)
 
 
-def simulate_free(cfg: Config, log: Log, rows: slice, theta: np.ndarray, substeps: int = 4) -> np.ndarray:
+def free_run(cfg: Config, log: Log, rows: slice, theta: np.ndarray, substeps: int = 4) -> np.ndarray:
     """The full model run free over ``rows`` of ``log`` from the log's smoothed state at the first
-    row, driven by the logged voltage: the position [load unit] at each row."""
+    row, driven by the logged voltage: the position [load unit] and both pressures [Pa abs] at each
+    row (3 x n). A blocked log (kind "valve") runs with the piston clamped at its mean position."""
     ts = log.sample_time_s
+    blocked = log.kind == "valve"
     s = load_to_s(cfg, log.position)
     w = 4 * WINDOW + 1
     sm, v = savgol_filter(s, w, 3), savgol_filter(s, w, 3, deriv=1, delta=ts)
+    if blocked:
+        sm, v = np.full(log.n, float(np.mean(s))), np.zeros(log.n)
     p1, p2 = savgol_filter(log.p1_Pa, WINDOW, 3), savgol_filter(log.p2_Pa, WINDOW, 3)
     u = log.valve_V - cfg.valve.neutral_voltage_V
     spool = spool_response(cfg, u, ts)
     k0 = rows.start
     x0 = [sm[k0], v[k0], p1[k0], p2[k0], spool[k0]] + ([float(np.gradient(spool, ts)[k0])] if n_states(cfg) == 6 else [])
-    ode = build_ode(cfg, False)
+    ode = build_ode(cfg, blocked)
     xs, us = ca.SX.sym("x", n_states(cfg)), ca.SX.sym("u")
     h = ts / substeps
     y = xs
@@ -210,9 +281,13 @@ def simulate_free(cfg: Config, log: Log, rows: slice, theta: np.ndarray, substep
         y = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     n = rows.stop - k0
     step = ca.Function("step", [xs, us], [y]).mapaccum(n - 1)
-    traj = np.asarray(step(np.array(x0), u[k0: rows.stop - 1].reshape(1, -1)))
-    s_sim = np.concatenate([[x0[0]], traj[0]])
-    return s_sim * _load_gain(cfg)
+    traj = np.hstack([np.array(x0)[:, None], np.asarray(step(np.array(x0), u[k0: rows.stop - 1].reshape(1, -1)))])
+    return np.vstack([traj[0] * _load_gain(cfg), traj[2], traj[3]])
+
+
+def simulate_free(cfg: Config, log: Log, rows: slice, theta: np.ndarray, substeps: int = 4) -> np.ndarray:
+    """The position [load unit] of :func:`free_run` at each row."""
+    return free_run(cfg, log, rows, theta, substeps)[0]
 
 
 def validate(cfg: Config, piece: tuple[Log, slice], theta: np.ndarray) -> dict:
