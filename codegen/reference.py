@@ -38,6 +38,11 @@ class StepOutput:
     status: int
 
 
+
+def _same_bits(a: float, b: float) -> bool:
+    """The C's NAME_bits(&a) == NAME_bits(&b) on finite values: equal, and the same sign (+0 and -0 differ)."""
+    return a == b and math.copysign(1.0, a) == math.copysign(1.0, b)
+
 class ReferenceController:
     """NAME_t and NAME_init / NAME_reset / NAME_step in float64.
 
@@ -108,12 +113,30 @@ class ReferenceController:
         # achieved u_aux of the last call q, the run of implausible calls, the waits, the latch
         self.res_y = self.res_z = self.res_q = 0.0
         self.res_count, self.res_skip, self.res_wide, self.res_latched = 0, sp.plausibility.plaus_wait, 0, False
+        # the frozen-reading check (NAME_frozen): the last in-range p1, p2 and their repeats in a row
+        self.res_p1 = self.res_p2 = 0.0
+        self.res_n = 0
+        self.res_enc, self.res_ds, self.res_ds2 = float(position), 0.0, 0.0
 
     def _skip_plausibility(self) -> None:
         """NAME_plausibility_advance of a call at neutral (BAD_INPUT, rejected or latched)."""
         sp = self.spec
         self.res_z = flush(sp.plausibility.plaus_lag * self.res_z + (1.0 - sp.plausibility.plaus_lag) * self.res_q)
         self.res_q, self.res_skip = 0.0, sp.plausibility.plaus_wait
+
+    def _frozen(self, theta: float, p1: float, p2: float) -> bool:
+        """NAME_frozen: N - 1 calls in a row on which exactly one of p1, p2 repeated its last reading
+        bit for bit; or the position unchanged over a call after two changes beyond ENC_DS
+        in the same direction."""
+        pl = self.spec.plausibility
+        cap = pl.plaus_frozen - 1
+        same1, same2 = _same_bits(p1, self.res_p1), _same_bits(p2, self.res_p2)   # exactly one: uint32, as the C
+        self.res_n = (self.res_n + 1) % 2**32 if same1 != same2 else 0
+        self.res_p1, self.res_p2 = float(p1), float(p2)
+        # frozen after two fast changes in the same direction (a glitch goes back and forth)
+        bad = _same_bits(theta, self.res_enc) and self.res_ds * self.res_ds2 > pl.plaus_enc_ds ** 2
+        self.res_enc = float(theta)
+        return bad or self.res_n >= cap
 
     def _plausibility(self, s: float, y: float) -> int:
         """NAME_plausibility: 0 plausible or unchecked, 1 a position step (reject this call),
@@ -235,6 +258,8 @@ class ReferenceController:
                 and sp.pressure_min_Pa <= p1 <= sp.pressure_max_Pa
                 and sp.pressure_min_Pa <= p2 <= sp.pressure_max_Pa):
             return self._bad(ref)
+        if sp.plausibility.plaus_frozen > 0 and self._frozen(theta, p1, p2):
+            return self._bad(ref, STATUS_SENSOR_FAULT)
         s = sp.s_per_load * theta
         y = p1 - p2 if sp.linearized_output == "pressure_difference" else sp.y_c1 * p1 - sp.y_c2 * p2
         if sp.plausibility.plaus_samples > 0 and self._plausibility(s, y) != 0:
@@ -321,6 +346,8 @@ class ReferenceController:
             self.res_y = y
         if not hold_x:
             self.hinf_x = x_new
+        if sp.plausibility.plaus_frozen > 0:
+            self.res_ds2, self.res_ds = self.res_ds, s - self.s_prev    # for the frozen-position check
         self.velocity, self.s_prev = v, s
         if gpc_run:
             if self.dtheta:

@@ -44,38 +44,38 @@ STUCK_PRESSURE = tuple(f for f in REST_FAULTS + MOVE_FAULTS if f.startswith(("p1
 NAMES = ("paper_rodless", "paper_double_acting")
 
 # Goals the shipped controllers miss, measured by these tests (value in the reason). Keyed by
-# (test, config). The values were measured on 2026-12-18 with the design before issue 10's final
-# re-tune (preview matched to + 1.5 / + 2 kg), except the double-acting recovery at rest; with it the
-# rodless encoder-stuck run no longer reaches the end stop (that mark went).
-_STUCK = ("no 50 ms p1/p2-stuck (at rest 1.2 s, mid-move 0.48 s) is flagged at all: the y residual of a stuck "
-          "sensor (measured 2-4 kPa mid-move, as the loop drives the other chamber; ~0 at rest) is within the "
-          "model error the no-false-alarm thresholds must allow (up to 983 Pa beyond |predicted change| over the "
-          "sweep and robustness extremes); needs a per-chamber model (docs/firmware.md, Faults)")
-_MID = ("a 50 ms p1/p2 dropout mid-move leaves the fault-free run by {drop} deg (the valve at neutral while the "
-        "arm moves at ~240 deg/s) with a rail-to-rail kick; encoder-stuck mid-move {stuck} deg (SENSOR_FAULT "
-        "latches, neutral until reset); p2-stuck {p2}; the 30 ms encoder dropout after the edge {enc} deg")
-_SUPPLY = ("supply drop to 4 bar mid-plateau: the position moves {moved} deg (goal <= 1: met) but overshoots {ovs} % "
-           "of that displacement on the way back (goal <= 10 %)")
-_END = ("encoder-stuck@0.48+0.05: the controller drives on against a frozen reading (below RES_POS per call at "
-        "this speed) and the carriage reaches {s} m > stroke/2 = 0.15 m (end-stop contact)")
+# (test, config). Measured on 2026-12-21 after the merge of main's preview re-tune (+ 1.0 / + 1.5 kg, chirp weight
+# 0.5), with the frozen-reading checks (codegen.plausibility_frozen_samples = 6: a pressure reading repeated bit
+# for bit while the other moves, or a position unchanged after two fast changes, is SENSOR_FAULT, the call
+# rejected); they met the stuck-sensor goal on both configs and the end-stop goal on the double-acting one (its
+# encoder-stuck run reached 0.1614 m before).
+_SUPPLY = ("supply drop to 4 bar mid-plateau: the position moves {moved} deg (goal <= 1: met); its largest gap to "
+           "the fault-free run during the drop is {d} deg, and on the way back it passes that run by {ovs} % of the "
+           "0.1 deg floor ({abs_deg} deg, {counts} encoder counts of 0.018 deg; goal <= 10 %, 0.01 deg)")
 SHORTFALLS: dict[tuple[str, str], str] = {
-    ("stuck", "paper_rodless"): _STUCK,
-    ("stuck", "paper_double_acting"): _STUCK,
     ("recovery_rest", "paper_rodless"): (
-        "after a 50 ms dropout at rest (p1, p2 or encoder) the overshoot after recovery is 11.3 % of the "
-        "0.1 deg floor of the displacement (0.011 deg, below one encoder count of 0.018 deg); the first valve "
-        "change (0.018 V) and the error (0.063 deg after 0.3 s) meet their goals"),
+        "after a 50 ms encoder-stuck at rest (not detectable at rest: the reading is constant) the first valve change "
+        "is 1.117 V (goal 1 V): the reading frees two counts on, on a GPC call (the fault-free run moved one count "
+        "at a time, 0.58 V); every other fault meets the three goals (first change <= 0.583 V, error after 0.3 s "
+        "<= 0.057 deg, overshoot <= 6.9 %)"),
     ("recovery_rest", "paper_double_acting"): (
-        "after a 50 ms fault at rest the overshoot after recovery is 18.4 % (p1/p2/encoder dropout), 12.7 % "
-        "(dac-hold), 16.8 % (encoder glitch) and 10.8 % (p2-stuck) of the displacement (goal 10 %); the first "
-        "valve change (at most 0.43 V) and the error after 0.3 s (at most 0.055 deg) meet their goals; measured "
-        "with the two-degree-of-freedom GPC of issue 10 (the preview matched to + 2 kg)"),
-    ("mid_move", "paper_rodless"): _MID.format(drop=5.36, stuck=27.2, p2="1.93 deg with a kick", enc=1.44),
-    ("mid_move", "paper_double_acting"): _MID.format(drop=6.23, stuck=30.7, p2="1.71 deg with a kick", enc=1.08)
-    + "; dac-hold@0.48+0.03 1.97 deg",
-    ("supply", "paper_rodless"): _SUPPLY.format(moved=0.148, ovs=16.8),
-    ("supply", "paper_double_acting"): _SUPPLY.format(moved=0.311, ovs=88.8),
-    ("end_stop", "paper_double_acting"): _END.format(s=0.1622),
+        "after a 50 ms dac-hold at rest the overshoot after recovery is 21.8 % of the 0.1 deg floor of the "
+        "displacement (0.022 deg, 1.2 encoder counts of 0.018 deg; goal 10 %); the controller cannot see a DAC "
+        "hold; every other fault meets the three goals (first change <= 0.348 V, error <= 0.057 deg, overshoot "
+        "<= 8.0 %)"),
+    ("mid_move", "paper_rodless"): (
+        "the 30 ms encoder dropout just after the 0.5 s edge leaves the fault-free run by 1.43 deg (goal 1; the "
+        "valve at neutral while the arm moves at ~180 deg/s), rejoins within 0.040 deg, no rail; every 50 ms fault "
+        "at 0.48 s meets the goals: p1/p2 dropout and encoder-stuck (flagged at once) 0.78 deg, p1/p2-stuck "
+        "(flagged after 4 ms) 0.51/0.61 deg, dac-hold 0.44 deg, at most 5 extra rail samples, no rail-to-rail"),
+    ("mid_move", "paper_double_acting"): (
+        "after a fault of <= 50 ms mid-move (worst gap, rejoin after 0.3 s, both rails, extra rail samples): p1/p2 "
+        "dropout and encoder-stuck 1.43 deg, 0.060, no, 5 (the valve at neutral while the arm moves); p1-stuck 2.32 "
+        "deg, 0.089, both rails, 6; p2-stuck 2.36 deg, 0.090, both rails, 7; dac-hold@0.48+0.03 3.41 deg, 0.090, "
+        "both rails, 19 (the controller cannot see it); the 30 ms encoder dropout after the edge and the glitch "
+        "meet the goals (0.48, 0.16 deg); goal <= 1 deg, <= 0.1 deg, no rail-to-rail, <= 5 extra rail samples"),
+    ("supply", "paper_rodless"): _SUPPLY.format(moved=0.137, d=0.015, ovs=16.5, abs_deg=0.016, counts=0.9),
+    ("supply", "paper_double_acting"): _SUPPLY.format(moved=0.121, d=0.061, ovs=53.7, abs_deg=0.054, counts=3.0),
 }
 
 
