@@ -27,7 +27,7 @@ from . import build
 from .casadi_law import casadi_sources
 from .render import render
 from .spec import (FLUSH_TINY, STATUS_BAD_INPUT, STATUS_GPC_RAN, STATUS_REF_LIMITED, STATUS_SATURATED,
-                   STATUS_SENSOR_FAULT, STATUS_SINGULAR, SYNC_GAP, GPC_INTERP_MAX, SYNC_POSITION, SYNC_REF,
+                   STATUS_POSITION_HELD, STATUS_SENSOR_FAULT, STATUS_SINGULAR, SYNC_GAP, GPC_INTERP_MAX, SYNC_POSITION, SYNC_REF,
                    ControllerSpec, controller_spec)
 
 
@@ -117,7 +117,8 @@ def manifest(cfg: Config, spec: ControllerSpec, plant: Any, synthesis: Any, file
         "UNAME_HORIZON": spec.horizon, "horizon": spec.horizon, "Ts": spec.step_period_s,
         "outer_Ts": spec.outer_period_s, "inner_rate_multiple": spec.inner_rate_multiple,
         "status_flags": {"SATURATED": STATUS_SATURATED, "BAD_INPUT": STATUS_BAD_INPUT, "SINGULAR": STATUS_SINGULAR,
-                         "REF_LIMITED": STATUS_REF_LIMITED, "GPC_RAN": STATUS_GPC_RAN, "SENSOR_FAULT": STATUS_SENSOR_FAULT},
+                         "REF_LIMITED": STATUS_REF_LIMITED, "GPC_RAN": STATUS_GPC_RAN, "SENSOR_FAULT": STATUS_SENSOR_FAULT,
+                         "POSITION_HELD": STATUS_POSITION_HELD},
         "sizes": {"cortex_m4_float": sizes,
                   "struct_bytes": {**structs, "note": f"{spec.precision} build, 4-byte int32 alignment: "
                                    "the same on x86-64 and the Cortex-M4"}},

@@ -28,6 +28,11 @@ plaus_frozen:
     axis's largest deceleration), so an unchanged reading after two changes in the same direction
     with ``|ds| > plaus_enc_ds = 2 q + a_max TS^2`` (their product beyond ``plaus_enc_ds**2``; a
     glitch goes back and forth) is frozen: SENSOR_FAULT, rejected, until it changes.
+plaus_hold:
+    ``round(codegen.encoder_hold_s / TS)`` calls (0: off): a call whose only bad reading is the
+    position (out of range, frozen, a position step) runs the inner loop on the held ``dp_ref``
+    with the last accepted position extrapolated by the held velocity, while fewer than
+    ``plaus_hold`` calls were rejected since the last accepted one (STATUS_POSITION_HELD).
 """
 
 from __future__ import annotations
@@ -40,6 +45,7 @@ from pneucascade.config import G_ACCEL, Config
 from pneucascade.model.mechanics import atmospheric_rod_force, load_mass_kg
 
 STATUS_SENSOR_FAULT = 32   # bit of NAME_out_t.status (codegen/spec.py re-exports it with the others)
+STATUS_POSITION_HELD = 64  # the encoder hold ran the inner loop on an extrapolated position (with BAD_INPUT or SENSOR_FAULT)
 
 def _spool_tau(cfg: Config) -> float:
     """The spool's time constant tau [s]: 2 zeta / wn for a second-order spool (its group delay at
@@ -91,6 +97,7 @@ class Plausibility:
     plaus_frozen: int = 0
     plaus_enc_a_max: float = 0.0
     plaus_enc_ds: float = 0.0
+    plaus_hold: int = 0
 
 
 def plausibility(cfg: Config, s_per_load: float, ts: float, vel_a: float) -> Plausibility:
@@ -103,7 +110,8 @@ def plausibility(cfg: Config, s_per_load: float, ts: float, vel_a: float) -> Pla
                 plaus_wait=_velocity_wait(vel_a), plaus_span_V=float(cfg.valve.fit_voltage_span_V),
                 plaus_settle=2 + math.ceil(2.0 * _spool_tau(cfg) / ts),
                 plaus_frozen=int(cg.plausibility_frozen_samples), plaus_enc_a_max=_braking_limit(cfg),
-                plaus_enc_ds=2.0 * cfg.sensors.encoder_resolution * s_per_load + _braking_limit(cfg) * ts * ts)
+                plaus_enc_ds=2.0 * cfg.sensors.encoder_resolution * s_per_load + _braking_limit(cfg) * ts * ts,
+                plaus_hold=int(round(cg.encoder_hold_s / ts)))
 
 
 def plausibility_json(spec: Plausibility) -> dict[str, Any]:
@@ -113,6 +121,6 @@ def plausibility_json(spec: Plausibility) -> dict[str, Any]:
             "lag": spec.plaus_lag, "wait_calls": spec.plaus_wait,
             "fit_span_V": spec.plaus_span_V, "beyond_fit_pause_calls": spec.plaus_settle,
             "frozen_samples": spec.plaus_frozen, "frozen_position_a_max_m_per_s2": spec.plaus_enc_a_max,
-            "frozen_position_change_m": spec.plaus_enc_ds,
+            "frozen_position_change_m": spec.plaus_enc_ds, "encoder_hold_calls": spec.plaus_hold,
             "residual": "r = y(k) - y(k-1) - TS z(k); fault when |r| > dy_threshold + dy_relative TS |z| "
                         "for samples calls in a row; z+ = lag z + (1 - lag) u_eff(k-1)"}

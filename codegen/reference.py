@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from .spec import (FLUSH_TINY, STATUS_BAD_INPUT, STATUS_GPC_RAN, STATUS_REF_LIMITED, STATUS_SATURATED,
+from .spec import (FLUSH_TINY, STATUS_BAD_INPUT, STATUS_GPC_RAN, STATUS_POSITION_HELD, STATUS_REF_LIMITED, STATUS_SATURATED,
                    STATUS_SENSOR_FAULT, STATUS_SINGULAR, SYNC_GAP, SYNC_POSITION, SYNC_REF, GPC_FILL, GPC_INTERP_MAX,
                    ControllerSpec)
 
@@ -124,10 +124,10 @@ class ReferenceController:
         self.res_z = flush(sp.plausibility.plaus_lag * self.res_z + (1.0 - sp.plausibility.plaus_lag) * self.res_q)
         self.res_q, self.res_skip = 0.0, sp.plausibility.plaus_wait
 
-    def _frozen(self, theta: float, p1: float, p2: float) -> bool:
-        """NAME_frozen: N - 1 calls in a row on which exactly one of p1, p2 repeated its last reading
-        bit for bit; or the position unchanged over a call after two changes beyond ENC_DS
-        in the same direction."""
+    def _frozen(self, theta: float, p1: float, p2: float) -> int:
+        """NAME_frozen: 2 when N - 1 calls in a row exactly one of p1, p2 repeated its last reading
+        bit for bit; else 1 when the position is unchanged over a call after two changes beyond
+        ENC_DS in the same direction (the position alone is bad); else 0."""
         pl = self.spec.plausibility
         cap = pl.plaus_frozen - 1
         same1, same2 = _same_bits(p1, self.res_p1), _same_bits(p2, self.res_p2)   # exactly one: uint32, as the C
@@ -136,7 +136,7 @@ class ReferenceController:
         # frozen after two fast changes in the same direction (a glitch goes back and forth)
         bad = _same_bits(theta, self.res_enc) and self.res_ds * self.res_ds2 > pl.plaus_enc_ds ** 2
         self.res_enc = float(theta)
-        return bad or self.res_n >= cap
+        return 2 if self.res_n >= cap else int(bad)
 
     def _plausibility(self, s: float, y: float) -> int:
         """NAME_plausibility: 0 plausible or unchecked, 1 a position step (reject this call),
@@ -174,15 +174,32 @@ class ReferenceController:
         sp = self.spec
         if sp.plausibility.plaus_samples > 0:
             self._skip_plausibility()
-        # NAME_miss: the gap counts, for the resync of the first plausible sample
-        self.sync |= SYNC_GAP
-        self.missed = min(self.missed + 1, MISSED_MAX)
-        if self.phase == 0:
-            self._gpc_skip()
+        self._miss()
         dp_out = self.dp_ref + self._feedforward(ref)
         if sp.inner_rate_multiple > 1:   # the phase counts calls, BAD_INPUT ones included, as the C
             self.phase = 0 if self.phase + 1 >= sp.inner_rate_multiple else self.phase + 1
         return StepOutput(sp.neutral_V, dp_out, 0.0, status)
+
+    def _miss(self) -> None:
+        """NAME_miss: the gap counts, for the resync of the first plausible sample."""
+        self.sync |= SYNC_GAP
+        self.missed = min(self.missed + 1, MISSED_MAX)
+        if self.phase == 0:
+            self._gpc_skip()
+
+    def _can_hold(self) -> bool:
+        """NAME_can_hold: the encoder hold may run this call (fewer than plaus_hold calls rejected
+        since the last accepted one, and nothing but the gap to re-synchronise)."""
+        return self.missed < self.spec.plausibility.plaus_hold and (self.sync & ~SYNC_GAP) == 0
+
+    def _held_position(self) -> float:
+        """A held call (NAME_miss first): the last accepted s [m] extrapolated by the held velocity
+        over the calls since, clamped to the plausible stroke."""
+        sp = self.spec
+        self._miss()
+        lim = abs(sp.s_per_load * sp.position_limit)
+        s = self.s_prev + self.velocity * (sp.step_period_s * float(self.missed))
+        return lim if s > lim else -lim if s < -lim else s
 
     def _feedforward(self, ref: Any) -> float:
         """NAME_feedforward: the friction feedforward [y unit] of ``ref`` (0 when disabled)."""
@@ -254,21 +271,31 @@ class ReferenceController:
         theta = float(position)
         if self.res_latched:
             return self._bad(ref, STATUS_SENSOR_FAULT)
-        if not (-sp.position_limit <= theta <= sp.position_limit
-                and sp.pressure_min_Pa <= p1 <= sp.pressure_max_Pa
-                and sp.pressure_min_Pa <= p2 <= sp.pressure_max_Pa):
-            return self._bad(ref)
-        if sp.plausibility.plaus_frozen > 0 and self._frozen(theta, p1, p2):
-            return self._bad(ref, STATUS_SENSOR_FAULT)
-        s = sp.s_per_load * theta
+        p_ok = sp.pressure_min_Pa <= p1 <= sp.pressure_max_Pa and sp.pressure_min_Pa <= p2 <= sp.pressure_max_Pa
+        fault, pos_only = 0, False    # the call's fault flag; whether the position alone is bad
+        if not (p_ok and -sp.position_limit <= theta <= sp.position_limit):
+            fault, pos_only = STATUS_BAD_INPUT, p_ok
+        elif sp.plausibility.plaus_frozen > 0:
+            frozen = self._frozen(theta, p1, p2)
+            fault, pos_only = (STATUS_SENSOR_FAULT if frozen else 0), frozen == 1
+        if fault and not (pos_only and self._can_hold()):
+            return self._bad(ref, fault)
         y = p1 - p2 if sp.linearized_output == "pressure_difference" else sp.y_c1 * p1 - sp.y_c2 * p2
-        if sp.plausibility.plaus_samples > 0 and self._plausibility(s, y) != 0:
-            return self._bad(ref, STATUS_SENSOR_FAULT)
+        if fault:   # the encoder hold: the inner loop on the extrapolated position, the GPC not run
+            s = self._held_position()
+        else:
+            s = sp.s_per_load * theta
+            check = self._plausibility(s, y) if sp.plausibility.plaus_samples > 0 else 0
+            if check == 1 and self._can_hold():
+                fault, s = STATUS_SENSOR_FAULT, self._held_position()
+            elif check != 0:
+                return self._bad(ref, STATUS_SENSOR_FAULT)
+        held = fault != 0
         ff = self._feedforward(ref)
-        if self.sync:
+        if self.sync and not held:
             self._resync(theta, s, y - ff)
-        gpc_run = self.phase == 0
-        status = 0
+        gpc_run = self.phase == 0 and not held
+        status = fault | (STATUS_POSITION_HELD if held else 0)
         dp, ddp, dtheta0 = self.dp_ref, 0.0, 0.0
         if gpc_run:
             refs = np.broadcast_to(np.asarray(ref, dtype=float), (sp.horizon,))
@@ -314,7 +341,7 @@ class ReferenceController:
         u_aux = sp.hinf_dd * e + float(self._cd @ self.hinf_x)
         x_new = np.array([flush(float(x)) for x in self._bd * e + self._ad @ self.hinf_x])
         dx_u = float(self._cd @ (x_new - self.hinf_x))
-        v = flush(sp.vel_a * self.velocity + sp.vel_b * (s - self.s_prev))
+        v = self.velocity if held else flush(sp.vel_a * self.velocity + sp.vel_b * (s - self.s_prev))
         u_dm, f2_dm = self._law_and_gain(s, v, p1, p2, u_aux)
         u, f2 = float(u_dm), float(f2_dm)
         saturation, hold_x = 0, False
@@ -344,11 +371,14 @@ class ReferenceController:
             elif self.res_wide != 0:
                 self.res_wide -= 1
             self.res_y = y
+            if held:   # as a call at neutral: the check waits again
+                self.res_skip = sp.plausibility.plaus_wait
         if not hold_x:
             self.hinf_x = x_new
-        if sp.plausibility.plaus_frozen > 0:
+        if sp.plausibility.plaus_frozen > 0 and not held:
             self.res_ds2, self.res_ds = self.res_ds, s - self.s_prev    # for the frozen-position check
-        self.velocity, self.s_prev = v, s
+        if not held:
+            self.velocity, self.s_prev = v, s
         if gpc_run:
             if self.dtheta:
                 self.dtheta = [flush(dtheta0)] + self.dtheta[:-1]
