@@ -580,7 +580,7 @@ static void paper_double_acting_plausibility_advance(paper_double_acting_t *c, p
  * one): the two sensors' noises are independent, so a live pair practically never does that, and
  * inputs constant in both (a bench test, a simulation without noise) are not taken for a fault.
  * Both sensors frozen together are not detected. Or the position frozen mid-move (below). */
-static uint32_t paper_double_acting_frozen(paper_double_acting_t *c, const paper_double_acting_in_t *in)
+static bool paper_double_acting_frozen(paper_double_acting_t *c, const paper_double_acting_in_t *in)
 {
     /* bit patterns (NAME_bits): integer compares, cheaper than float ones on the M4 */
     const bool same1 = paper_double_acting_bits(&in->p1) == paper_double_acting_bits(&c->res_p1);
@@ -596,8 +596,7 @@ static uint32_t paper_double_acting_frozen(paper_double_acting_t *c, const paper
      * per call (their product beyond ENC_DS2 = ENC_DS^2: a glitch, back and forth, never is) */
     bad = paper_double_acting_bits(&in->position) == paper_double_acting_bits(&c->res_enc) && c->res_ds * c->res_ds2 > PAPER_DOUBLE_ACTING_ENC_DS2;
     c->res_enc = in->position;
-    /* 2: a pressure reading frozen; 1: the position alone (the encoder hold may run) */
-    return n >= PAPER_DOUBLE_ACTING_RES_FROZEN ? 2u : (uint32_t)bad;
+    return bad || n >= PAPER_DOUBLE_ACTING_RES_FROZEN;
 }
 
 /* Clear the state for the payload told before: at rest at `position` [rad] with the sync
@@ -1055,9 +1054,8 @@ static paper_double_acting_real_t paper_double_acting_preview(const paper_double
 }
 
 /* One call with in-range sensor inputs (steps 2 to 6 above). Returns false, having written
- * nothing but the plausibility check's count, when that check rejects the call. fault != 0
- * (BAD_INPUT or SENSOR_FAULT): the position is bad and the pressures are not. */
-static bool paper_double_acting_step_valid(paper_double_acting_t *c, const paper_double_acting_in_t *in, paper_double_acting_out_t *out, uint32_t fault)
+ * nothing but the plausibility check's count, when that check rejects the call. */
+static bool paper_double_acting_step_valid(paper_double_acting_t *c, const paper_double_acting_in_t *in, paper_double_acting_out_t *out)
 {
     const paper_double_acting_real_t theta = in->position;
     const paper_double_acting_real_t p1 = in->p1;
@@ -1067,27 +1065,22 @@ static bool paper_double_acting_step_valid(paper_double_acting_t *c, const paper
     paper_double_acting_real_t x_new[1];
     bool hold_x = false;
     uint32_t saturation = 0u;
-    uint32_t status;
+    uint32_t status = PAPER_DOUBLE_ACTING_STATUS_OK;
     unsigned i;
-    bool gpc_run;
+    /* a GPC call whose reference is usable: it updates the GPC state */
+    bool gpc_run = c->phase == 0u;
     paper_double_acting_real_t ddp = PAPER_DOUBLE_ACTING_K(0.0), dtheta0 = PAPER_DOUBLE_ACTING_K(0.0), preview = PAPER_DOUBLE_ACTING_K(0.0);
 
     /* 2. cylinder position [m], linearized output y [N], friction feedforward */
-    y = PAPER_DOUBLE_ACTING_Y_C1 * p1 - PAPER_DOUBLE_ACTING_Y_C2 * p2;
     s = PAPER_DOUBLE_ACTING_S_PER_LOAD * theta;
-    if (fault == 0u) {
-        const uint32_t check = paper_double_acting_plausibility(c, s, y);
-        if (check != 0u) {
-            return false;
-        }
+    y = PAPER_DOUBLE_ACTING_Y_C1 * p1 - PAPER_DOUBLE_ACTING_Y_C2 * p2;
+    if (paper_double_acting_plausibility(c, s, y) != 0u) {
+        return false;
     }
     ff = paper_double_acting_feedforward(in);
-    if (c->sync != 0u && fault == 0u) {
+    if (c->sync != 0u) {
         paper_double_acting_resync(c, theta, s, y - ff);
     }
-    /* a GPC call whose reference is usable (not a held call): it updates the GPC state */
-    gpc_run = c->phase == 0u && fault == 0u;
-    status = PAPER_DOUBLE_ACTING_STATUS_OK;
 
     /* 3. GPC (outer loop) */
     dp = c->dp_ref;
@@ -1149,7 +1142,7 @@ static bool paper_double_acting_step_valid(paper_double_acting_t *c, const paper
         u_aux += paper_double_acting_hinf_cd[i] * c->hinf_x[i];
     }
     /* 5. velocity estimate and feedback linearization */
-    v = fault != 0u ? c->velocity : paper_double_acting_flush(PAPER_DOUBLE_ACTING_VEL_A * c->velocity + PAPER_DOUBLE_ACTING_VEL_B * (s - c->s_prev));
+    v = paper_double_acting_flush(PAPER_DOUBLE_ACTING_VEL_A * c->velocity + PAPER_DOUBLE_ACTING_VEL_B * (s - c->s_prev));
     u = paper_double_acting_call_law(s, v, p1, p2, u_aux, &f2);
 
     /* the H-infinity state update, after the call so that fewer values live across it */
@@ -1198,7 +1191,7 @@ static bool paper_double_acting_step_valid(paper_double_acting_t *c, const paper
     }
     /* the dy/dt the sent command achieves in the model (SINGULAR: at neutral) */
     paper_double_acting_plausibility_advance(c, (status & PAPER_DOUBLE_ACTING_STATUS_SINGULAR) != 0u ? PAPER_DOUBLE_ACTING_K(0.0) : u_eff + f2 * u_sat,
-                                fault == 0u);
+                                true);
     if (PAPER_DOUBLE_ACTING_ABS(u_sat) > PAPER_DOUBLE_ACTING_RES_SPAN) {
         c->res_wide = PAPER_DOUBLE_ACTING_RES_SETTLE;
     } else if (c->res_wide != 0u) {
@@ -1212,12 +1205,10 @@ static bool paper_double_acting_step_valid(paper_double_acting_t *c, const paper
             c->hinf_x[i] = x_new[i];
         }
     }
-    if (fault == 0u) {
-        c->res_ds2 = c->res_ds;
-        c->res_ds = s - c->s_prev;
-        c->velocity = v;
-        c->s_prev = s;
-    }
+    c->res_ds2 = c->res_ds;
+    c->res_ds = s - c->s_prev;
+    c->velocity = v;
+    c->s_prev = s;
     if (gpc_run) {
         c->dtheta[2] = c->dtheta[1];
         c->dtheta[1] = c->dtheta[0];
@@ -1253,26 +1244,13 @@ void paper_double_acting_step(paper_double_acting_t *c, const paper_double_actin
     /* 1. validation of the sensor inputs, on their bit patterns (POS_LIM_BITS above): NaN and Inf fail */
     if (c->res_latched != 0u) {
         status = PAPER_DOUBLE_ACTING_STATUS_SENSOR_FAULT;
-    } else if ((paper_double_acting_bits_t)(paper_double_acting_bits(&in->p1) - PAPER_DOUBLE_ACTING_P_MIN_BITS) <= PAPER_DOUBLE_ACTING_P_SPAN_BITS &&
+    } else if ((paper_double_acting_bits(&in->position) & PAPER_DOUBLE_ACTING_SIGN_MASK) <= PAPER_DOUBLE_ACTING_POS_LIM_BITS &&
+               (paper_double_acting_bits_t)(paper_double_acting_bits(&in->p1) - PAPER_DOUBLE_ACTING_P_MIN_BITS) <= PAPER_DOUBLE_ACTING_P_SPAN_BITS &&
                (paper_double_acting_bits_t)(paper_double_acting_bits(&in->p2) - PAPER_DOUBLE_ACTING_P_MIN_BITS) <= PAPER_DOUBLE_ACTING_P_SPAN_BITS) {
-        /* the pressures are plausible: the fault, if any, is the position's alone */
-        uint32_t fault = PAPER_DOUBLE_ACTING_STATUS_OK;
-        if ((paper_double_acting_bits(&in->position) & PAPER_DOUBLE_ACTING_SIGN_MASK) > PAPER_DOUBLE_ACTING_POS_LIM_BITS) {
-            fault = PAPER_DOUBLE_ACTING_STATUS_BAD_INPUT;
+        if (paper_double_acting_frozen(c, in)) {
+            status = PAPER_DOUBLE_ACTING_STATUS_SENSOR_FAULT;
         } else {
-            const uint32_t frozen = paper_double_acting_frozen(c, in);
-            if (frozen != 0u) {
-                fault = PAPER_DOUBLE_ACTING_STATUS_SENSOR_FAULT;
-                if (frozen != 1u) {
-                    status = fault;   /* a pressure reading frozen: neutral */
-                }
-            }
-        }
-        if (fault == PAPER_DOUBLE_ACTING_STATUS_OK) {
-            /* a plausible call, or the encoder hold; a rejected plausibility check: SENSOR_FAULT */
-            status = paper_double_acting_step_valid(c, in, out, fault) ? PAPER_DOUBLE_ACTING_STATUS_OK : PAPER_DOUBLE_ACTING_STATUS_SENSOR_FAULT;
-        } else if (fault == PAPER_DOUBLE_ACTING_STATUS_SENSOR_FAULT) {
-            status = fault;
+            status = paper_double_acting_step_valid(c, in, out) ? PAPER_DOUBLE_ACTING_STATUS_OK : PAPER_DOUBLE_ACTING_STATUS_SENSOR_FAULT;
         }
     }
     if (status != PAPER_DOUBLE_ACTING_STATUS_OK) {

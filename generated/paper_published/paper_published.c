@@ -981,9 +981,8 @@ static paper_published_real_t paper_published_preview(const paper_published_t *c
 }
 
 /* One call with in-range sensor inputs (steps 2 to 6 above). Returns false, having written
- * nothing but the plausibility check's count, when that check rejects the call. fault != 0
- * (BAD_INPUT or SENSOR_FAULT): the position is bad and the pressures are not. */
-static bool paper_published_step_valid(paper_published_t *c, const paper_published_in_t *in, paper_published_out_t *out, uint32_t fault)
+ * nothing but the plausibility check's count, when that check rejects the call. */
+static bool paper_published_step_valid(paper_published_t *c, const paper_published_in_t *in, paper_published_out_t *out)
 {
     const paper_published_real_t theta = in->position;
     const paper_published_real_t p1 = in->p1;
@@ -993,27 +992,22 @@ static bool paper_published_step_valid(paper_published_t *c, const paper_publish
     paper_published_real_t x_new[1];
     bool hold_x = false;
     uint32_t saturation = 0u;
-    uint32_t status;
+    uint32_t status = PAPER_PUBLISHED_STATUS_OK;
     unsigned i;
-    bool gpc_run;
+    /* a GPC call whose reference is usable: it updates the GPC state */
+    bool gpc_run = c->phase == 0u;
     paper_published_real_t ddp = PAPER_PUBLISHED_K(0.0), dtheta0 = PAPER_PUBLISHED_K(0.0), preview = PAPER_PUBLISHED_K(0.0);
 
     /* 2. cylinder position [m], linearized output y [Pa], friction feedforward */
-    y = p1 - p2;
     s = PAPER_PUBLISHED_S_PER_LOAD * theta;
-    if (fault == 0u) {
-        const uint32_t check = paper_published_plausibility(c, s, y);
-        if (check != 0u) {
-            return false;
-        }
+    y = p1 - p2;
+    if (paper_published_plausibility(c, s, y) != 0u) {
+        return false;
     }
     ff = PAPER_PUBLISHED_K(0.0);
-    if (c->sync != 0u && fault == 0u) {
+    if (c->sync != 0u) {
         paper_published_resync(c, theta, s, y - ff);
     }
-    /* a GPC call whose reference is usable (not a held call): it updates the GPC state */
-    gpc_run = c->phase == 0u && fault == 0u;
-    status = PAPER_PUBLISHED_STATUS_OK;
 
     /* 3. GPC (outer loop) */
     dp = c->dp_ref;
@@ -1072,7 +1066,7 @@ static bool paper_published_step_valid(paper_published_t *c, const paper_publish
         u_aux += paper_published_hinf_cd[i] * c->hinf_x[i];
     }
     /* 5. velocity estimate and feedback linearization */
-    v = fault != 0u ? c->velocity : paper_published_flush(PAPER_PUBLISHED_VEL_A * c->velocity + PAPER_PUBLISHED_VEL_B * (s - c->s_prev));
+    v = paper_published_flush(PAPER_PUBLISHED_VEL_A * c->velocity + PAPER_PUBLISHED_VEL_B * (s - c->s_prev));
     u = paper_published_call_law(s, v, p1, p2, u_aux, &f2);
 
     /* the H-infinity state update, after the call so that fewer values live across it */
@@ -1121,7 +1115,7 @@ static bool paper_published_step_valid(paper_published_t *c, const paper_publish
     }
     /* the dy/dt the sent command achieves in the model (SINGULAR: at neutral) */
     paper_published_plausibility_advance(c, (status & PAPER_PUBLISHED_STATUS_SINGULAR) != 0u ? PAPER_PUBLISHED_K(0.0) : u_eff + f2 * u_sat,
-                                fault == 0u);
+                                true);
     if (PAPER_PUBLISHED_ABS(u_sat) > PAPER_PUBLISHED_RES_SPAN) {
         c->res_wide = PAPER_PUBLISHED_RES_SETTLE;
     } else if (c->res_wide != 0u) {
@@ -1135,10 +1129,8 @@ static bool paper_published_step_valid(paper_published_t *c, const paper_publish
             c->hinf_x[i] = x_new[i];
         }
     }
-    if (fault == 0u) {
-        c->velocity = v;
-        c->s_prev = s;
-    }
+    c->velocity = v;
+    c->s_prev = s;
     if (gpc_run) {
         c->dtheta[2] = c->dtheta[1];
         c->dtheta[1] = c->dtheta[0];
@@ -1171,19 +1163,10 @@ void paper_published_step(paper_published_t *c, const paper_published_in_t *in, 
     /* 1. validation of the sensor inputs, on their bit patterns (POS_LIM_BITS above): NaN and Inf fail */
     if (c->res_latched != 0u) {
         status = PAPER_PUBLISHED_STATUS_SENSOR_FAULT;
-    } else if ((paper_published_bits_t)(paper_published_bits(&in->p1) - PAPER_PUBLISHED_P_MIN_BITS) <= PAPER_PUBLISHED_P_SPAN_BITS &&
+    } else if ((paper_published_bits(&in->position) & PAPER_PUBLISHED_SIGN_MASK) <= PAPER_PUBLISHED_POS_LIM_BITS &&
+               (paper_published_bits_t)(paper_published_bits(&in->p1) - PAPER_PUBLISHED_P_MIN_BITS) <= PAPER_PUBLISHED_P_SPAN_BITS &&
                (paper_published_bits_t)(paper_published_bits(&in->p2) - PAPER_PUBLISHED_P_MIN_BITS) <= PAPER_PUBLISHED_P_SPAN_BITS) {
-        /* the pressures are plausible: the fault, if any, is the position's alone */
-        uint32_t fault = PAPER_PUBLISHED_STATUS_OK;
-        if ((paper_published_bits(&in->position) & PAPER_PUBLISHED_SIGN_MASK) > PAPER_PUBLISHED_POS_LIM_BITS) {
-            fault = PAPER_PUBLISHED_STATUS_BAD_INPUT;
-        }
-        if (fault == PAPER_PUBLISHED_STATUS_OK) {
-            /* a plausible call, or the encoder hold; a rejected plausibility check: SENSOR_FAULT */
-            status = paper_published_step_valid(c, in, out, fault) ? PAPER_PUBLISHED_STATUS_OK : PAPER_PUBLISHED_STATUS_SENSOR_FAULT;
-        } else if (fault == PAPER_PUBLISHED_STATUS_SENSOR_FAULT) {
-            status = fault;
-        }
+        status = paper_published_step_valid(c, in, out) ? PAPER_PUBLISHED_STATUS_OK : PAPER_PUBLISHED_STATUS_SENSOR_FAULT;
     }
     if (status != PAPER_PUBLISHED_STATUS_OK) {
         /* BAD_INPUT or SENSOR_FAULT: nothing of the state changes but the phase and the gap counts

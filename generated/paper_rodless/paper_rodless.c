@@ -573,7 +573,7 @@ static void paper_rodless_plausibility_advance(paper_rodless_t *c, paper_rodless
  * one): the two sensors' noises are independent, so a live pair practically never does that, and
  * inputs constant in both (a bench test, a simulation without noise) are not taken for a fault.
  * Both sensors frozen together are not detected. Or the position frozen mid-move (below). */
-static uint32_t paper_rodless_frozen(paper_rodless_t *c, const paper_rodless_in_t *in)
+static bool paper_rodless_frozen(paper_rodless_t *c, const paper_rodless_in_t *in)
 {
     /* bit patterns (NAME_bits): integer compares, cheaper than float ones on the M4 */
     const bool same1 = paper_rodless_bits(&in->p1) == paper_rodless_bits(&c->res_p1);
@@ -589,8 +589,7 @@ static uint32_t paper_rodless_frozen(paper_rodless_t *c, const paper_rodless_in_
      * per call (their product beyond ENC_DS2 = ENC_DS^2: a glitch, back and forth, never is) */
     bad = paper_rodless_bits(&in->position) == paper_rodless_bits(&c->res_enc) && c->res_ds * c->res_ds2 > PAPER_RODLESS_ENC_DS2;
     c->res_enc = in->position;
-    /* 2: a pressure reading frozen; 1: the position alone (the encoder hold may run) */
-    return n >= PAPER_RODLESS_RES_FROZEN ? 2u : (uint32_t)bad;
+    return bad || n >= PAPER_RODLESS_RES_FROZEN;
 }
 
 /* Clear the state for the payload told before: at rest at `position` [rad] with the sync
@@ -1048,9 +1047,8 @@ static paper_rodless_real_t paper_rodless_preview(const paper_rodless_t *c, cons
 }
 
 /* One call with in-range sensor inputs (steps 2 to 6 above). Returns false, having written
- * nothing but the plausibility check's count, when that check rejects the call. fault != 0
- * (BAD_INPUT or SENSOR_FAULT): the position is bad and the pressures are not. */
-static bool paper_rodless_step_valid(paper_rodless_t *c, const paper_rodless_in_t *in, paper_rodless_out_t *out, uint32_t fault)
+ * nothing but the plausibility check's count, when that check rejects the call. */
+static bool paper_rodless_step_valid(paper_rodless_t *c, const paper_rodless_in_t *in, paper_rodless_out_t *out)
 {
     const paper_rodless_real_t theta = in->position;
     const paper_rodless_real_t p1 = in->p1;
@@ -1060,27 +1058,22 @@ static bool paper_rodless_step_valid(paper_rodless_t *c, const paper_rodless_in_
     paper_rodless_real_t x_new[1];
     bool hold_x = false;
     uint32_t saturation = 0u;
-    uint32_t status;
+    uint32_t status = PAPER_RODLESS_STATUS_OK;
     unsigned i;
-    bool gpc_run;
+    /* a GPC call whose reference is usable: it updates the GPC state */
+    bool gpc_run = c->phase == 0u;
     paper_rodless_real_t ddp = PAPER_RODLESS_K(0.0), dtheta0 = PAPER_RODLESS_K(0.0), preview = PAPER_RODLESS_K(0.0);
 
     /* 2. cylinder position [m], linearized output y [Pa], friction feedforward */
-    y = p1 - p2;
     s = PAPER_RODLESS_S_PER_LOAD * theta;
-    if (fault == 0u) {
-        const uint32_t check = paper_rodless_plausibility(c, s, y);
-        if (check != 0u) {
-            return false;
-        }
+    y = p1 - p2;
+    if (paper_rodless_plausibility(c, s, y) != 0u) {
+        return false;
     }
     ff = paper_rodless_feedforward(in);
-    if (c->sync != 0u && fault == 0u) {
+    if (c->sync != 0u) {
         paper_rodless_resync(c, theta, s, y - ff);
     }
-    /* a GPC call whose reference is usable (not a held call): it updates the GPC state */
-    gpc_run = c->phase == 0u && fault == 0u;
-    status = PAPER_RODLESS_STATUS_OK;
 
     /* 3. GPC (outer loop) */
     dp = c->dp_ref;
@@ -1142,7 +1135,7 @@ static bool paper_rodless_step_valid(paper_rodless_t *c, const paper_rodless_in_
         u_aux += paper_rodless_hinf_cd[i] * c->hinf_x[i];
     }
     /* 5. velocity estimate and feedback linearization */
-    v = fault != 0u ? c->velocity : paper_rodless_flush(PAPER_RODLESS_VEL_A * c->velocity + PAPER_RODLESS_VEL_B * (s - c->s_prev));
+    v = paper_rodless_flush(PAPER_RODLESS_VEL_A * c->velocity + PAPER_RODLESS_VEL_B * (s - c->s_prev));
     u = paper_rodless_call_law(s, v, p1, p2, u_aux, &f2);
 
     /* the H-infinity state update, after the call so that fewer values live across it */
@@ -1191,7 +1184,7 @@ static bool paper_rodless_step_valid(paper_rodless_t *c, const paper_rodless_in_
     }
     /* the dy/dt the sent command achieves in the model (SINGULAR: at neutral) */
     paper_rodless_plausibility_advance(c, (status & PAPER_RODLESS_STATUS_SINGULAR) != 0u ? PAPER_RODLESS_K(0.0) : u_eff + f2 * u_sat,
-                                fault == 0u);
+                                true);
     if (PAPER_RODLESS_ABS(u_sat) > PAPER_RODLESS_RES_SPAN) {
         c->res_wide = PAPER_RODLESS_RES_SETTLE;
     } else if (c->res_wide != 0u) {
@@ -1205,12 +1198,10 @@ static bool paper_rodless_step_valid(paper_rodless_t *c, const paper_rodless_in_
             c->hinf_x[i] = x_new[i];
         }
     }
-    if (fault == 0u) {
-        c->res_ds2 = c->res_ds;
-        c->res_ds = s - c->s_prev;
-        c->velocity = v;
-        c->s_prev = s;
-    }
+    c->res_ds2 = c->res_ds;
+    c->res_ds = s - c->s_prev;
+    c->velocity = v;
+    c->s_prev = s;
     if (gpc_run) {
         c->dtheta[2] = c->dtheta[1];
         c->dtheta[1] = c->dtheta[0];
@@ -1246,26 +1237,13 @@ void paper_rodless_step(paper_rodless_t *c, const paper_rodless_in_t *in, paper_
     /* 1. validation of the sensor inputs, on their bit patterns (POS_LIM_BITS above): NaN and Inf fail */
     if (c->res_latched != 0u) {
         status = PAPER_RODLESS_STATUS_SENSOR_FAULT;
-    } else if ((paper_rodless_bits_t)(paper_rodless_bits(&in->p1) - PAPER_RODLESS_P_MIN_BITS) <= PAPER_RODLESS_P_SPAN_BITS &&
+    } else if ((paper_rodless_bits(&in->position) & PAPER_RODLESS_SIGN_MASK) <= PAPER_RODLESS_POS_LIM_BITS &&
+               (paper_rodless_bits_t)(paper_rodless_bits(&in->p1) - PAPER_RODLESS_P_MIN_BITS) <= PAPER_RODLESS_P_SPAN_BITS &&
                (paper_rodless_bits_t)(paper_rodless_bits(&in->p2) - PAPER_RODLESS_P_MIN_BITS) <= PAPER_RODLESS_P_SPAN_BITS) {
-        /* the pressures are plausible: the fault, if any, is the position's alone */
-        uint32_t fault = PAPER_RODLESS_STATUS_OK;
-        if ((paper_rodless_bits(&in->position) & PAPER_RODLESS_SIGN_MASK) > PAPER_RODLESS_POS_LIM_BITS) {
-            fault = PAPER_RODLESS_STATUS_BAD_INPUT;
+        if (paper_rodless_frozen(c, in)) {
+            status = PAPER_RODLESS_STATUS_SENSOR_FAULT;
         } else {
-            const uint32_t frozen = paper_rodless_frozen(c, in);
-            if (frozen != 0u) {
-                fault = PAPER_RODLESS_STATUS_SENSOR_FAULT;
-                if (frozen != 1u) {
-                    status = fault;   /* a pressure reading frozen: neutral */
-                }
-            }
-        }
-        if (fault == PAPER_RODLESS_STATUS_OK) {
-            /* a plausible call, or the encoder hold; a rejected plausibility check: SENSOR_FAULT */
-            status = paper_rodless_step_valid(c, in, out, fault) ? PAPER_RODLESS_STATUS_OK : PAPER_RODLESS_STATUS_SENSOR_FAULT;
-        } else if (fault == PAPER_RODLESS_STATUS_SENSOR_FAULT) {
-            status = fault;
+            status = paper_rodless_step_valid(c, in, out) ? PAPER_RODLESS_STATUS_OK : PAPER_RODLESS_STATUS_SENSOR_FAULT;
         }
     }
     if (status != PAPER_RODLESS_STATUS_OK) {
