@@ -67,13 +67,15 @@ SHORTFALLS: dict[tuple[str, str], str] = {
         "the 30 ms encoder dropout just after the 0.5 s edge leaves the fault-free run by 1.43 deg (goal 1; the "
         "valve at neutral while the arm moves at ~180 deg/s), rejoins within 0.040 deg, no rail; every 50 ms fault "
         "at 0.48 s meets the goals: p1/p2 dropout and encoder-stuck (flagged at once) 0.78 deg, p1/p2-stuck "
-        "(flagged after 4 ms) 0.51/0.61 deg, dac-hold 0.44 deg, at most 5 extra rail samples, no rail-to-rail"),
+        "(flagged after 4 ms) 0.51/0.61 deg, dac-hold 0.44 deg, at most 5 extra rail samples, no rail-to-rail; "
+        "the encoder hold (codegen.encoder_hold_s, off) gives 1.41-2.66 deg for 2-50 ms (docs/firmware.md)"),
     ("mid_move", "paper_double_acting"): (
         "after a fault of <= 50 ms mid-move (worst gap, rejoin after 0.3 s, both rails, extra rail samples): p1/p2 "
         "dropout and encoder-stuck 1.43 deg, 0.060, no, 5 (the valve at neutral while the arm moves); p1-stuck 2.32 "
         "deg, 0.089, both rails, 6; p2-stuck 2.36 deg, 0.090, both rails, 7; dac-hold@0.48+0.03 3.41 deg, 0.090, "
         "both rails, 19 (the controller cannot see it); the 30 ms encoder dropout after the edge and the glitch "
-        "meet the goals (0.48, 0.16 deg); goal <= 1 deg, <= 0.1 deg, no rail-to-rail, <= 5 extra rail samples"),
+        "meet the goals (0.48, 0.16 deg); goal <= 1 deg, <= 0.1 deg, no rail-to-rail, <= 5 extra rail samples; "
+        "the encoder hold (codegen.encoder_hold_s, off) makes encoder-stuck worse, 1.92-7.70 deg for 2-50 ms"),
     ("supply", "paper_rodless"): _SUPPLY.format(moved=0.137, d=0.015, ovs=16.5, abs_deg=0.016, counts=0.9),
     ("supply", "paper_double_acting"): _SUPPLY.format(moved=0.121, d=0.061, ovs=53.7, abs_deg=0.054, counts=3.0),
 }

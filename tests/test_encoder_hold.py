@@ -40,6 +40,9 @@ def _rows_with_position_faults(spec, n, seed):
             rows[k0 + j] = [bads[(k0 + j) % len(bads)], *rows[k0 + j][1:]]
         if k0 % 3 == 0:
             rows[k0 + 1] = [rows[k0 + 1][0], math.nan, *rows[k0 + 1][2:]]
+    for k0 in range(2500, 2900, 100):   # a fast ramp (2e-3 rad per call), then the encoder frozen for 6 calls
+        for j in range(20):
+            rows[k0 + j] = [0.05 + 2e-3 * min(j, 13), *rows[k0 + j][1:]]
     return rows
 
 
@@ -50,14 +53,16 @@ def test_hold_matches_the_reference_and_stays_in_range(held):
     _compare(c, r, rows, 1e-12, (1.0, 1.0, 1.0))
     c.init()
     lo, hi = held.spec.neutral_V + held.spec.u_min_V, held.spec.neutral_V + held.spec.u_max_V
-    n_held = 0
+    n_held, n_sensor = 0, 0
     for row in rows:
         v, dp, ua, st = c.step(*row)
         assert math.isfinite(v) and lo <= v <= hi and math.isfinite(dp) and math.isfinite(ua), (row, v)
         if st & STATUS_POSITION_HELD:
             n_held += 1
+            n_sensor += bool(st & STATUS_SENSOR_FAULT)
             assert st & (STATUS_BAD_INPUT | STATUS_SENSOR_FAULT) and not st & STATUS_GPC_RAN, st
-    assert n_held > 150   # the hold path ran (276 held calls on this seed)
+    # the hold path ran, on dropouts and on the plausibility checks (frozen, position steps)
+    assert n_held > 150 and n_sensor > 10, (n_held, n_sensor)
 
 
 def test_a_held_call_moves_the_inner_loop_only(held):

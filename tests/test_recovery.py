@@ -161,7 +161,8 @@ _RECOVERY_SHORT = {   # re-measured 2026-12-21 after main's preview re-tune, wit
         "30 ms encoder dropout just after the 0.5 s edge: 2.35 deg from the fault-free run at most (bound "
         "1.5; 1.05 deg before issue 10's two-degree-of-freedom re-tune) and 0.138 deg over 1.25-2.4 s (bound "
         "0.1): the valve holds neutral through the gap while the arm moves, and the stiffer feedback "
-        "(designed for + 2.5 kg) catches up harder"),
+        "(designed for + 2.5 kg) catches up harder; the encoder hold (codegen.encoder_hold_s, off) gives "
+        "1.48 deg at 30 ms, but 0.175 deg late, and worse mid-move goals (docs/firmware.md)"),
     "paper_double_acting": shortfall(
         "30 ms encoder dropout just after the 0.5 s edge: one sample on a valve rail after it (bound: none) and "
         "2.36 deg from the fault-free run at most (bound 1.5; back within 0.071 deg over 1.25-2.4 s: met); the "

@@ -69,7 +69,8 @@ typedef float paper_rodless_real_t;
 /* Bit flags of paper_rodless_out_t.status. */
 #define PAPER_RODLESS_STATUS_OK 0u
 #define PAPER_RODLESS_STATUS_SATURATED 1u  /* the valve command was clipped to [MIN_V, MAX_V] */
-#define PAPER_RODLESS_STATUS_BAD_INPUT 2u  /* NaN, Inf or implausible sensor input: neutral output, state unchanged but the phase */
+#define PAPER_RODLESS_STATUS_BAD_INPUT 2u  /* NaN, Inf or implausible sensor input: neutral output, state unchanged but the phase
+                                        (with POSITION_HELD: the encoder hold) */
 #define PAPER_RODLESS_STATUS_SINGULAR 4u   /* linearizing gain f2 below its guard (one-sided: a negative f2 too): neutral output */
 #define PAPER_RODLESS_STATUS_REF_LIMITED 8u  /* GPC call: the reference reached beyond the usable stroke and
                                         was clamped to +-REF_LIMIT, or a ref[i] was NaN/Inf and this GPC

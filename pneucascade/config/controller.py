@@ -196,7 +196,7 @@ class Codegen:
     # (BAD_INPUT or SENSOR_FAULT on the position, both pressures plausible), the inner pressure loop
     # runs on the held dp_ref with the last accepted position extrapolated by the held velocity, for
     # at most this long since the last accepted call; beyond it, neutral.
-    encoder_hold_s: float = field(default=0.0, metadata=between(0.0, 0.05, doc=(
+    encoder_hold_s: float = field(default=0.0, metadata=between(0.0, 0.05, doc=(  # 0: measured worse, docs/firmware.md
         "s: how long the inner loop runs on through a bad position reading (extrapolated position, held dp_ref; "
         "STATUS_POSITION_HELD) before the neutral response; 0 turns the hold off")))
     plausibility_position_threshold: float = field(default=1.0e-2, metadata=positive(doc=(
