@@ -1,7 +1,7 @@
 /*
  * paper_published_fl.c - the feedback-linearization law of config "paper_published", emitted by the CasADi
  * 3.8.2 CodeGenerator (SX, no with_mem, so no heap) and wrapped by pneucascade 0.1.0
- * (config sha256 8b16fca996ef7b891c50849e0213f172e10cf1a38aad12959142c880e3ff2e58). Do not edit.
+ * (config sha256 ef693c666119311c11a97cadc21609be1f4079280b1dff9446cae37ce250f086). Do not edit.
  *
  * Every floating literal CasADi wrote is cast to casadi_real (= paper_published_real_t) by
  * pneucascade (codegen/casadi_law.py): a compile-time conversion, so a float build computes in
