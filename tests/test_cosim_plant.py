@@ -91,7 +91,7 @@ def test_shipped_step_matches_cvodes(runs):
     _, rk4, ref = runs
     d = np.abs(rk4[SHIPPED_SUBSTEPS] - ref)
     assert np.max(d[:, 0]) < POS_TOL_M
-    # pressures within the sensor noise (150 Pa std); measured 64 Pa and 126 Pa
+    # pressures within the sensor noise (150 Pa std); measured 46.4 Pa and 70.1 Pa (64 / 126 Pa before issue 15)
     assert np.max(d[:, 2:4]) < 150.0
 
 
