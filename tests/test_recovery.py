@@ -190,9 +190,10 @@ def test_closed_loop_recovery_without_a_kick(loop_runs, name):
     assert np.all((mid.volts[after] > vmin) & (mid.volts[after] < vmax))
     ref_lim = np.abs(r0.y_ref).max() * 10
     assert np.abs(mid.y_ref[after]).max() < ref_lim
-    # measured: 1.05 / 1.31 deg at most (most of it while the valve is at neutral during the
-    # dropout: the fault response, issue 16), back within 0.1 deg at 1.15 / 0.94 s (on the
-    # plateau's slow stick-slip the two runs part by up to 0.15 deg again near 2.46 s)
+    # measured 2026-12-21: 2.35 / 2.36 deg at most, and 0.138 / 0.071 deg over 1.25-2.4 s (the
+    # shortfall marks above; most of it while the valve is at neutral during the dropout: the fault
+    # response, issue 16). Before issue 10's re-tune: 1.05 / 1.31 deg, back within 0.1 deg at
+    # 1.15 / 0.94 s (on the plateau's slow stick-slip the two runs parted by up to 0.15 deg near 2.46 s)
     assert np.degrees(np.abs(mid.theta - r0.theta)).max() <= 1.5
     assert np.degrees(np.abs(mid.theta[1250:2400] - r0.theta[1250:2400])).max() <= 0.1
     # a dropout at rest: the first valve change after it is small
