@@ -40,7 +40,9 @@
 #endif
 
 
-/* The GPC preview sum by VLDM blocks (below): the Cortex-M4F float build with gcc or clang. */
+/* The GPC preview sum by VLDM blocks (below): the float build with gcc or clang on any Thumb-2 target with a
+ * single-precision VFP (the Cortex-M4F, the timing reference and the one run in the tests; also the M7,
+ * M33 and A-profile cores in Thumb state, where VSUB/VMLA round the same way). Others: the C. */
 #if defined(__GNUC__) && (defined(__arm__) || defined(__thumb__)) && defined(__thumb2__) && defined(__ARM_FP) && \
     ((__ARM_FP & 4) != 0) && !PAPER_DOUBLE_ACTING_USE_DOUBLE && PAPER_DOUBLE_ACTING_HORIZON >= 10u
 #define PAPER_DOUBLE_ACTING_PREVIEW_VLDM 1
@@ -853,9 +855,9 @@ __attribute__((noinline))
 static paper_double_acting_real_t paper_double_acting_preview(const paper_double_acting_t *c, const paper_double_acting_in_t *in, paper_double_acting_real_t theta)
 {
     /* preview sum_i ke[i] (ref[i] - theta) in four partial sums (a0 .. a3 over i mod 4). On the
-     * Cortex-M4F by VLDM blocks (below: a subtraction and a multiply-add per term, the operands
-     * fetched 10 at a time); on other Arm targets unrolled (two loads, a subtraction and a
-     * multiply-add per term); elsewhere a loop that gcc and clang vectorise (x86). All
+     * Cortex-M4F (any Thumb-2 single-precision VFP, NAME_PREVIEW_VLDM) by VLDM blocks (below: a
+     * subtraction and a multiply-add per term, the operands fetched 10 at a time); on other Arm
+     * targets unrolled (two loads, a subtraction and a multiply-add per term); elsewhere a loop that gcc and clang vectorise (x86). All
      * add in the same order, as the Python reference does, so every build gives the same bits
      * (the M4 and the host float builds are compared). The form sum ke[i] ref[i] - theta KE_SUM
      * saves the subtraction (50 M4 instructions) but moves the rounding, and the high-gain-step
