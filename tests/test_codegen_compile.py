@@ -1,6 +1,6 @@
 """The generated C compiles warning-free (gcc, clang; float, double), is prefixed, needs no
-libc, cross-builds for the Cortex-M4F without double-precision helpers, and drops into Make,
-CMake and C++ projects. References: the compilers' return codes under -Werror, nm(1) symbol
+libc, cross-builds for the Cortex-M4F without double-precision helpers (and for other Arm targets,
+with the VLDM preview only where its guard says), and drops into Make, CMake and C++ projects. References: the compilers' return codes under -Werror, nm(1) symbol
 tables, arm-none-eabi-size(1)."""
 
 from __future__ import annotations
@@ -126,3 +126,39 @@ def test_makefile_fragment_and_cmake(tmp_path):
     subprocess.run([cmake, "-S", str(proj), "-B", str(proj / "b")], check=True, capture_output=True)
     subprocess.run([cmake, "--build", str(proj / "b")], check=True, capture_output=True)
     assert subprocess.run([str(proj / "b" / "fw")]).returncode == 0
+
+
+# (flags, precision, whether NAME_PREVIEW_VLDM must be on): the guard's rule, from the Arm C Language
+# Extensions' macros (__thumb2__; bit 2 of __ARM_FP = single-precision VFP), not from the template
+VLDM_TARGETS = [
+    (("-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16"), "float", True),
+    (("-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16"), "double", False),
+    (("-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=soft"), "float", False),
+    (("-mcpu=cortex-m0", "-mthumb"), "float", False),
+]
+
+
+@pytest.mark.parametrize("flags, precision, vldm", VLDM_TARGETS)
+def test_the_vldm_preview_is_taken_only_where_its_guard_says(flags, precision, vldm, tmp_path):
+    """NAME_preview's inline assembly (VLDM/VSUB/VMLA) is compiled in only for a Thumb-2 float build
+    with a single-precision VFP; every other Arm build keeps the C sum. Each build compiles under the
+    strict flags (-Werror), and the macro's value is read back from the preprocessor (-dM)."""
+    gcc = require_tool(build.ARM_GCC)
+    gen = REPO / "generated" / "paper_rodless"
+    try:
+        build.compile_objects(gen, tmp_path, cc=build.ARM_GCC, precision=precision, flags=(*flags, "-Os"))
+    except subprocess.CalledProcessError as err:
+        pytest.fail(f"{flags} {precision}: {err.stderr}")
+    macros = subprocess.run([gcc, "-std=c99", *flags, build.precision_define(gen, precision), "-I", str(gen),
+                             "-E", "-dM", str(gen / "paper_rodless.c")], capture_output=True, text=True, check=True)
+    assert f"#define PAPER_RODLESS_PREVIEW_VLDM {int(vldm)}" in macros.stdout.splitlines()
+
+
+def test_the_vldm_preview_compiles_as_cplusplus(tmp_path):
+    """The M4F build of NAME.c with the inline assembly, compiled as C++ under -Werror."""
+    gxx = require_tool("arm-none-eabi-g++")
+    gen = REPO / "generated" / "paper_rodless"
+    strict = [f for f in build.STRICT_FLAGS if not f.startswith("-std=")]
+    out = subprocess.run([gxx, "-x", "c++", "-std=c++11", *strict, *build.M4_FLAGS, "-I", str(gen), "-c",
+                          str(gen / "paper_rodless.c"), "-o", str(tmp_path / "a.o")], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
