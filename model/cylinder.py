@@ -145,17 +145,6 @@ def _rest_pressure(cfg: Config) -> ca.Function:
     return ca.Function("p_rest", [ps, fs], [0.5 * (lo + hi)])
 
 
-def rest_pressure_loop(cfg: Config, ps: float, fs: float) -> float:
-    """The rest pressure [Pa] by the bisection written as a Python loop over :func:`_rest_flow`
-    (one CasADi call per halving): the reference that :func:`_rest_pressure` must reproduce."""
-    q = _rest_flow(cfg)
-    lo, hi = cfg.supply.atmospheric_Pa, ps
-    for _ in range(REST_BISECTIONS):
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if float(q(mid, ps, fs)) > 0 else (lo, mid)
-    return 0.5 * (lo + hi)
-
-
 def sim_rest_state(cfg: Config, s: float = 0.0, p_vector: np.ndarray | None = None) -> np.ndarray:
     """A testbed state at position ``s`` [m], at rest, spool centred, both chambers at the
     pressure where the centre leakage in from supply balances the leakage out to exhaust, and

@@ -87,9 +87,23 @@ def _old_rest_pressure(cfg, ps: float, fs: float) -> float:
     return 0.5 * (lo + hi)
 
 
+def _rest_pressure_loop(cfg, ps: float, fs: float) -> float:
+    """The rest pressure [Pa] by the bisection written as a Python loop over the cached flow
+    function (one CasADi call per halving): the reference that model.cylinder._rest_pressure, the
+    same bisection as one SX function, must reproduce bit for bit."""
+    from pneucascade.model.cylinder import REST_BISECTIONS, _rest_flow
+
+    q = _rest_flow(cfg)
+    lo, hi = cfg.supply.atmospheric_Pa, ps
+    for _ in range(REST_BISECTIONS):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if float(q(mid, ps, fs)) > 0 else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
 def test_cached_rest_flow_gives_the_old_rest_states():
     from pneucascade.cosim.robustness import draw_samples
-    from pneucascade.model.cylinder import _rest_flow, rest_pressure_loop, sim_rest_state
+    from pneucascade.model.cylinder import _rest_flow, sim_rest_state
 
     cfg = load_config(RODLESS)
     q = _rest_flow(cfg)
@@ -105,7 +119,7 @@ def test_cached_rest_flow_gives_the_old_rest_states():
         pv[1], pv[3] = ps, fs
         new = sim_rest_state(cfg, 0.0, pv)[2]
         ref = _old_rest_pressure(cfg, ps, fs)
-        assert new == rest_pressure_loop(cfg, ps, fs)     # one SX function = the loop, bit for bit
+        assert new == _rest_pressure_loop(cfg, ps, fs)    # one SX function = the loop, bit for bit
         assert new == pytest.approx(ref, rel=1e-15)
         same += new == ref
     assert same >= 10        # measured: 12 of 12 bit for bit (the bisection only reads the flow's sign)
