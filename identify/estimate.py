@@ -153,7 +153,8 @@ def _fit_windows(pieces: list[tuple[Log, slice]], budget: int = FIT_BUDGET_SAMPL
             continue
         for a in np.linspace(r.start, r.stop - window, m).round().astype(int):
             out.append((lg, slice(int(a), int(a) + window)))
-    return out
+    # every piece shorter than a window (many short motion logs): no window fits, the fit sees them all
+    return out or pieces
 
 
 def identify(cfg: Config, logs: list[Log], K: int = 10, substeps: int = 2, valve_substeps: int = 1) -> Identification:

@@ -153,3 +153,20 @@ def test_closed_loop_plan_holds_the_arm_and_its_log_identifies_the_load(tmp_path
         assert est[key].determined and est[key].value == pytest.approx(truth, rel=rel), key
     assert not est["valve.sonic_conductance_m3_per_s_Pa"].determined        # no blocked log: kept, named
     assert math.degrees(ident.validation["rms_position"]) <= 0.5
+
+
+def test_fit_windows_never_leave_the_load_fit_without_data():
+    """identify.estimate._fit_windows: a long piece is cut into FIT_WINDOW_SAMPLES windows within the
+    FIT_BUDGET_SAMPLES budget; pieces that are all shorter than a window (several short motion logs
+    over the budget together) are kept whole, not dropped (the fit then had no segment: IndexError)."""
+    from pneucascade.identify.estimate import FIT_BUDGET_SAMPLES, FIT_WINDOW_SAMPLES, _fit_windows
+
+    short = FIT_WINDOW_SAMPLES - 100
+    pieces = [(name, slice(0, short)) for name in "abcde"]
+    assert 5 * short > FIT_BUDGET_SAMPLES                     # premise: over the budget together
+    assert _fit_windows(pieces) == pieces
+    long = [("a", slice(100, 100 + 3 * FIT_BUDGET_SAMPLES))]
+    got = _fit_windows(long)
+    assert len(got) == FIT_BUDGET_SAMPLES // FIT_WINDOW_SAMPLES
+    assert all(r.stop - r.start == FIT_WINDOW_SAMPLES and 100 <= r.start and r.stop <= long[0][1].stop for _, r in got)
+    assert _fit_windows(pieces[:2]) == pieces[:2]               # within the budget: as they are
