@@ -22,8 +22,8 @@ from conftest import CONFIGS
 TS = 0.005
 N_SAMPLES = 300          # 1.5 s
 SHIPPED_SUBSTEPS = 20    # configs' simulation.plant_substeps
-# Tolerance on position against CVODES: 1/3 of an encoder count at the cylinder
-# (3.14e-4 rad x 0.1 m = 3.1e-5 m per count), in this bang-bang run (the PD saturates the valve);
+# Tolerance on position against CVODES: about 1/6 of an encoder count at the cylinder
+# (3.14e-4 rad x r = 0.2 m, the configs' pulley_radius_m, = 6.3e-5 m per count), in this bang-bang run (the PD saturates the valve);
 # measured 3.8e-6 m (rodless) and 7.9e-6 m (double-acting) at 20 substeps, 2.4e-7 / 1.0e-6 at 40;
 # on the testbed of issue 15 2.7e-6 / 3.9e-6 m at 20 (the same before and after its reciprocal-math
 # and pc_tanh, docs/cosim.md), 2.2e-7 / 5.1e-7 m at 40, and 4.9e-5 / 4.1e-5 m at 10: above the bound.
@@ -31,7 +31,7 @@ POS_TOL_M = 1.0e-5
 
 
 def _pd(x: np.ndarray, k: int) -> float:
-    """Valve command [V rel. neutral]: PD on the true state to +-26 mm steps (15 deg at r = 0.1 m)."""
+    """Valve command [V rel. neutral]: PD on the true state to +-26 mm steps (7.4 deg at r = 0.2 m)."""
     s_ref = 0.026 if (k // 100) % 2 == 0 else -0.026
     return float(np.clip(60.0 * (s_ref - x[0]) - 4.0 * x[1], -5.0, 5.0))
 
