@@ -164,7 +164,7 @@ def test_a_frozen_pressure_reading_is_flagged_after_n_readings_and_resumes(rig):
     assert np.all(v[first:QUIET + 50] == cfg.valve.neutral_voltage_V)
     assert not np.any(st[QUIET + 50:] & STATUS_SENSOR_FAULT)
     np.testing.assert_array_equal(runs["ref"][1], st)
-    assert 1e-3 * (n_frozen - 2) <= 0.020     # the goal: flagged within 20 ms (1 ms calls)
+    assert cfg.controller.inner_sample_time_s * (n_frozen - 2) <= 0.020   # the goal: flagged within 20 ms
 
 
 def test_a_frozen_position_is_flagged_mid_move_at_once_and_not_at_rest(rig):
