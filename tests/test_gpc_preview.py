@@ -29,7 +29,7 @@ def designs(request):
     feedback = gpc.design_gpc(cascade.position_model(cfg, inner, spec.robust_payload_kg), spec)
     told = gpc.design_gpc(cascade.position_model(cfg, inner, spec.preview_payload_kg,
                                                  cfg.friction.viscous_N_s_per_m), spec)
-    matched = preview.matched_preview(feedback, told, spec.preview_smoothing_s)
+    matched = preview.matched_preview(feedback, told, spec.preview_smoothing_s, spec.preview_chirp_weight)   # as shipped
     return feedback, told, matched
 
 
