@@ -157,9 +157,11 @@ def test_published_config_is_paper_rodless_but_for_the_published_design():
         # and the two-degree-of-freedom GPC (docs/design-notes.md, section 9, rungs 13 and 18)
         for k in ("robust_payload_kg", "preview_design", "preview_payload_kg", "preview_chirp_weight"):
             d["controller"]["gpc"].pop(k)
-        # and the plausibility thresholds, chosen per design from its measured residual (issue 16)
-        for k in ("plausibility_dy_threshold", "plausibility_position_threshold"):
-            d["codegen"].pop(k)
+        # and the plausibility thresholds, chosen per design from its measured residual (issue 16),
+        # and the frozen-reading check, switched on and measured (false alarms, fault goals) for the
+        # shipped cascade designs only (paper_published generates with it off)
+        for k in ("plausibility_dy_threshold", "plausibility_position_threshold", "plausibility_frozen_samples"):
+            d["codegen"].pop(k, None)
         d["controller"]["gpc"].pop("lambda")
         d["controller"].pop("inner_sample_time_s")
         d["controller"].pop("friction_feedforward_N")
