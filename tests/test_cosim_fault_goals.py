@@ -49,6 +49,10 @@ NAMES = ("paper_rodless", "paper_double_acting")
 # for bit while the other moves, or a position unchanged after two fast changes, is SENSOR_FAULT, the call
 # rejected); they met the stuck-sensor goal on both configs and the end-stop goal on the double-acting one (its
 # encoder-stuck run reached 0.1614 m before).
+# The supply drop (2026-12-21, branch supply16): no saturation in the drop; the chambers (5.0-5.4 bar) sit above the
+# 4 bar supply, so the law loses its sign on one side; the double-acting swing back is reached inside the drop
+# (0.052 of 0.054 deg by 1.5 s), the rodless one after the return; the anti-windup variants tried are in
+# docs/firmware.md, "Why the supply drop misses".
 _SUPPLY = ("supply drop to 4 bar mid-plateau: the position moves {moved} deg (goal <= 1: met); its largest gap to "
            "the fault-free run during the drop is {d} deg, and on the way back it passes that run by {ovs} % of the "
            "0.1 deg floor ({abs_deg} deg, {counts} encoder counts of 0.018 deg; goal <= 10 %, 0.01 deg)")
