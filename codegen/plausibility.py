@@ -18,6 +18,11 @@ plaus_samples, plaus_dy_abs, plaus_dy_rel, plaus_pos_thr, plaus_lag:
     (``valve.fit_voltage_span_V``: beyond it the valve fit extrapolates and the prediction is
     meaningless) the y check pauses; ``plaus_settle = 2 + ceil(2 tau / TS)``, the delay, the
     sample and the lag (``res_wide`` counts down from it). The position check goes on.
+plaus_enc_q:
+    One encoder count [load unit] (``sensors.encoder_resolution``), for the rest-step split of the
+    GPC (docs/firmware.md "The rest-step split"): under a constant preview, a GPC update whose
+    position increment exceeds 1.5 counts after ``plaus_rest_n`` updates in a row of less than half
+    a count takes one count of it, the rest the next update. 0 (a continuous position): off.
 plaus_frozen:
     N (``codegen.plausibility_frozen_samples``): N bit-identical readings in a row of p1 or of p2
     (``res_n`` counts the calls in a row on which exactly one of the two repeated: a stuck sensor
@@ -98,6 +103,8 @@ class Plausibility:
     plaus_enc_a_max: float = 0.0
     plaus_enc_ds: float = 0.0
     plaus_hold: int = 0
+    plaus_enc_q: float = 0.0
+    plaus_rest_n: int = 4
 
 
 def plausibility(cfg: Config, s_per_load: float, ts: float, vel_a: float) -> Plausibility:
@@ -111,7 +118,8 @@ def plausibility(cfg: Config, s_per_load: float, ts: float, vel_a: float) -> Pla
                 plaus_settle=2 + math.ceil(2.0 * _spool_tau(cfg) / ts),
                 plaus_frozen=int(cg.plausibility_frozen_samples), plaus_enc_a_max=_braking_limit(cfg),
                 plaus_enc_ds=2.0 * cfg.sensors.encoder_resolution * s_per_load + _braking_limit(cfg) * ts * ts,
-                plaus_hold=int(round(cg.encoder_hold_s / ts)))
+                plaus_hold=int(round(cg.encoder_hold_s / ts)),
+                plaus_enc_q=float(cfg.sensors.encoder_resolution))
 
 
 def plausibility_json(spec: Plausibility) -> dict[str, Any]:
@@ -122,5 +130,6 @@ def plausibility_json(spec: Plausibility) -> dict[str, Any]:
             "fit_span_V": spec.plaus_span_V, "beyond_fit_pause_calls": spec.plaus_settle,
             "frozen_samples": spec.plaus_frozen, "frozen_position_a_max_m_per_s2": spec.plaus_enc_a_max,
             "frozen_position_change_m": spec.plaus_enc_ds, "encoder_hold_calls": spec.plaus_hold,
+            "rest_step_count": spec.plaus_enc_q, "rest_quiet_updates": spec.plaus_rest_n,
             "residual": "r = y(k) - y(k-1) - TS z(k); fault when |r| > dy_threshold + dy_relative TS |z| "
                         "for samples calls in a row; z+ = lag z + (1 - lag) u_eff(k-1)"}

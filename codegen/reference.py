@@ -116,7 +116,7 @@ class ReferenceController:
         # the frozen-reading check (NAME_frozen): the last in-range p1, p2 and their repeats in a row
         self.res_p1 = self.res_p2 = 0.0
         self.res_n = 0
-        self.res_enc, self.res_ds, self.res_ds2 = float(position), 0.0, 0.0
+        self.res_enc, self.res_ds, self.res_ds2, self.gpc_quiet = float(position), 0.0, 0.0, 0
 
     def _skip_plausibility(self) -> None:
         """NAME_plausibility_advance of a call at neutral (BAD_INPUT, rejected or latched)."""
@@ -188,13 +188,11 @@ class ReferenceController:
             self._gpc_skip()
 
     def _can_hold(self) -> bool:
-        """NAME_can_hold: the encoder hold may run this call (fewer than plaus_hold calls rejected
-        since the last accepted one, and nothing but the gap to re-synchronise)."""
+        """NAME_can_hold: fewer than plaus_hold calls rejected, nothing but the gap to resync."""
         return self.missed < self.spec.plausibility.plaus_hold and (self.sync & ~SYNC_GAP) == 0
 
     def _held_position(self) -> float:
-        """A held call (NAME_miss first): the last accepted s [m] extrapolated by the held velocity
-        over the calls since, clamped to the plausible stroke."""
+        """A held call (NAME_miss first): the last s [m] + held velocity x time, within the stroke."""
         sp = self.spec
         self._miss()
         lim = abs(sp.s_per_load * sp.position_limit)
@@ -235,9 +233,7 @@ class ReferenceController:
         self.gpc_skipped = GPC_INTERP_MAX + 1 if self.gpc_skipped >= GPC_INTERP_MAX else self.gpc_skipped + 1
 
     def _gpc_resync(self, theta: float) -> bool:
-        """NAME_gpc_resync: after at most GPC_INTERP_MAX skipped samples, the gap's motion split
-        into equal increments; after more, anchor theta_prev and skip, then fill the history with
-        the steady motion of the one measured increment (GPC_FILL). Whether the GPC runs now."""
+        """NAME_gpc_resync (the C's comment says how). Whether the GPC runs now."""
         sp = self.spec
         if self.gpc_skipped > GPC_INTERP_MAX and self.gpc_skipped != GPC_FILL:
             self.theta_prev, self.gpc_skipped = theta, GPC_FILL
@@ -318,8 +314,13 @@ class ReferenceController:
                 status, preview = status | STATUS_REF_LIMITED, pv_min
         if gpc_run and self.gpc_skipped:
             gpc_run = self._gpc_resync(theta)
+        theta_g, inc, q, n_q = theta, 0.0, sp.plausibility.plaus_enc_q, sp.plausibility.plaus_rest_n
         if gpc_run:
-            dtheta0 = theta - self.theta_prev
+            inc = theta - self.theta_prev   # the rest-step split (docs/firmware.md "The rest-step split")
+            if q > 0 and self.gpc_quiet >= n_q and abs(inc) > 1.5 * q and refs[0] == refs[-1]:
+                theta_g = self.theta_prev + (q if inc > 0 else -q)
+                preview += self.gpc_ke_sum * (theta - theta_g)
+            dtheta0 = theta_g - self.theta_prev
             for tk, dth in zip(sp.gpc_t, self.dtheta):  # filtered increment dtheta / T
                 dtheta0 -= tk * dth
             past = self.gpc_c[0] * dtheta0
@@ -386,7 +387,7 @@ class ReferenceController:
                 for tk, d in zip(sp.gpc_t, self.ddp):  # filtered move ddp / T
                     ddp -= tk * d
                 self.ddp = [flush(ddp)] + self.ddp[:-1]
-            self.theta_prev, self.dp_ref = theta, dp
+            self.theta_prev, self.dp_ref, self.gpc_quiet = theta_g, dp, min(self.gpc_quiet + 1, n_q) if abs(inc) < 0.5 * q else 0
             self.saturation = saturation      # a new GPC period starts with this call
             status |= STATUS_GPC_RAN
         else:

@@ -53,11 +53,6 @@ _SUPPLY = ("supply drop to 4 bar mid-plateau: the position moves {moved} deg (go
            "the fault-free run during the drop is {d} deg, and on the way back it passes that run by {ovs} % of the "
            "0.1 deg floor ({abs_deg} deg, {counts} encoder counts of 0.018 deg; goal <= 10 %, 0.01 deg)")
 SHORTFALLS: dict[tuple[str, str], str] = {
-    ("recovery_rest", "paper_rodless"): (
-        "after a 50 ms encoder-stuck at rest (not detectable at rest: the reading is constant) the first valve change "
-        "is 1.117 V (goal 1 V): the reading frees two counts on, on a GPC call (the fault-free run moved one count "
-        "at a time, 0.58 V); every other fault meets the three goals (first change <= 0.583 V, error after 0.3 s "
-        "<= 0.057 deg, overshoot <= 6.9 %)"),
     ("recovery_rest", "paper_double_acting"): (
         "after a 50 ms dac-hold at rest the overshoot after recovery is 21.8 % of the 0.1 deg floor of the "
         "displacement (0.022 deg, 1.2 encoder counts of 0.018 deg; goal 10 %); the controller cannot see a DAC "

@@ -156,6 +156,12 @@ typedef uint32_t paper_double_acting_bits_t;
  * such changes in the same direction is frozen (SENSOR_FAULT, rejected, until it changes). */
 #define PAPER_DOUBLE_ACTING_ENC_DS2 PAPER_DOUBLE_ACTING_K(6.46364171e-08f)
 
+/* The rest-step split (docs/firmware.md): one encoder count ENC_Q [rad], REST_INC = 1.5 ENC_Q,
+ * REST_QUIET = 0.5 ENC_Q, and REST_N quiet GPC updates (increments below REST_QUIET) in a row */
+#define PAPER_DOUBLE_ACTING_REST_N 4u
+#define PAPER_DOUBLE_ACTING_ENC_Q PAPER_DOUBLE_ACTING_K(0.000314159261f)
+#define PAPER_DOUBLE_ACTING_REST_QUIET PAPER_DOUBLE_ACTING_K(0.00015707963f)
+#define PAPER_DOUBLE_ACTING_REST_INC PAPER_DOUBLE_ACTING_K(0.000471238891f)
 /* Friction feedforward [N]: ff = FF_FORCE * clip(FF_GAIN * (ref[1] - ref[0]), -1, 1),
  * a Coulomb estimate along the sign of the reference velocity, ramped near zero velocity. */
 #define PAPER_DOUBLE_ACTING_FF_FORCE PAPER_DOUBLE_ACTING_K(12.0f)
@@ -642,6 +648,7 @@ static void paper_double_acting_clear(paper_double_acting_t *c, paper_double_act
     c->res_enc = position;
     c->res_ds = PAPER_DOUBLE_ACTING_K(0.0);
     c->res_ds2 = PAPER_DOUBLE_ACTING_K(0.0);
+    c->gpc_quiet = 0u;
 }
 
 /* The plain names are defined in parentheses: paper_double_acting.h maps init and reset to their
@@ -1072,6 +1079,7 @@ static bool paper_double_acting_step_valid(paper_double_acting_t *c, const paper
     /* a GPC call whose reference is usable: it updates the GPC state */
     bool gpc_run = c->phase == 0u;
     paper_double_acting_real_t ddp = PAPER_DOUBLE_ACTING_K(0.0), dtheta0 = PAPER_DOUBLE_ACTING_K(0.0), preview = PAPER_DOUBLE_ACTING_K(0.0);
+    paper_double_acting_real_t inc = PAPER_DOUBLE_ACTING_K(0.0), theta_g = theta;   /* the rest-step split */
 
     /* 2. cylinder position [m], linearized output y [N], friction feedforward */
     s = PAPER_DOUBLE_ACTING_S_PER_LOAD * theta;
@@ -1112,7 +1120,17 @@ static bool paper_double_acting_step_valid(paper_double_acting_t *c, const paper
     }
     if (gpc_run) {
         paper_double_acting_real_t past;
-        dtheta0 = theta - c->theta_prev;
+        /* the rest-step split: an increment beyond 1.5 counts after REST_N updates of less than
+         * half a count, under a constant preview (at rest, e.g. a reading freed after it stuck),
+         * reaches the GPC as one count now, the rest on the next update (theta_prev = theta_g);
+         * the preview on theta_g likewise */
+        inc = theta - c->theta_prev;
+        if (c->gpc_quiet >= PAPER_DOUBLE_ACTING_REST_N && PAPER_DOUBLE_ACTING_ABS(inc) > PAPER_DOUBLE_ACTING_REST_INC &&
+            in->ref[0] == in->ref[PAPER_DOUBLE_ACTING_HORIZON - 1u]) {
+            theta_g = c->theta_prev + (inc > PAPER_DOUBLE_ACTING_K(0.0) ? PAPER_DOUBLE_ACTING_ENC_Q : -PAPER_DOUBLE_ACTING_ENC_Q);
+            preview += c->gpc_ke_sum * (theta - theta_g);
+        }
+        dtheta0 = theta_g - c->theta_prev;
         /* observer polynomial T: dtheta0 becomes the filtered increment dtheta / T */
         dtheta0 -= paper_double_acting_gpc_t[0] * c->dtheta[0];
         dtheta0 -= paper_double_acting_gpc_t[1] * c->dtheta[1];
@@ -1221,7 +1239,8 @@ static bool paper_double_acting_step_valid(paper_double_acting_t *c, const paper
         c->ddp[2] = c->ddp[1];
         c->ddp[1] = c->ddp[0];
         c->ddp[0] = paper_double_acting_flush(ddp);
-        c->theta_prev = theta;
+        c->theta_prev = theta_g;
+        c->gpc_quiet = PAPER_DOUBLE_ACTING_ABS(inc) < PAPER_DOUBLE_ACTING_REST_QUIET ? (c->gpc_quiet < PAPER_DOUBLE_ACTING_REST_N ? c->gpc_quiet + 1u : c->gpc_quiet) : 0u;
         c->dp_ref = dp;
         /* a new GPC period: its saturations accumulate from this call on */
         c->saturation = saturation;

@@ -156,6 +156,12 @@ typedef uint32_t paper_published_bits_t;
  * such changes in the same direction is frozen (SENSOR_FAULT, rejected, until it changes). */
 #define PAPER_PUBLISHED_ENC_DS2 PAPER_PUBLISHED_K(1.02179711e-05f)
 
+/* The rest-step split (docs/firmware.md): one encoder count ENC_Q [rad], REST_INC = 1.5 ENC_Q,
+ * REST_QUIET = 0.5 ENC_Q, and REST_N quiet GPC updates (increments below REST_QUIET) in a row */
+#define PAPER_PUBLISHED_REST_N 4u
+#define PAPER_PUBLISHED_ENC_Q PAPER_PUBLISHED_K(0.000314159261f)
+#define PAPER_PUBLISHED_REST_QUIET PAPER_PUBLISHED_K(0.00015707963f)
+#define PAPER_PUBLISHED_REST_INC PAPER_PUBLISHED_K(0.000471238891f)
 /* H-infinity controller at TS (discretised tustin), input e = y - dp_ref [Pa],
  * output u_aux [Pa/s] (paper sign convention): x+ = Ad x + Bd e, u_aux = Cd x + Dd e.
  * Ad is row-major. */
@@ -627,6 +633,7 @@ static void paper_published_clear(paper_published_t *c, paper_published_real_t p
     c->res_enc = position;
     c->res_ds = PAPER_PUBLISHED_K(0.0);
     c->res_ds2 = PAPER_PUBLISHED_K(0.0);
+    c->gpc_quiet = 0u;
 }
 
 /* The plain names are defined in parentheses: paper_published.h maps init and reset to their
@@ -1035,6 +1042,7 @@ static bool paper_published_step_valid(paper_published_t *c, const paper_publish
     /* a GPC call whose reference is usable: it updates the GPC state */
     bool gpc_run = c->phase == 0u;
     paper_published_real_t ddp = PAPER_PUBLISHED_K(0.0), dtheta0 = PAPER_PUBLISHED_K(0.0), preview = PAPER_PUBLISHED_K(0.0);
+    paper_published_real_t inc = PAPER_PUBLISHED_K(0.0), theta_g = theta;   /* the rest-step split */
 
     /* 2. cylinder position [m], linearized output y [Pa], friction feedforward */
     s = PAPER_PUBLISHED_S_PER_LOAD * theta;
@@ -1075,7 +1083,17 @@ static bool paper_published_step_valid(paper_published_t *c, const paper_publish
     }
     if (gpc_run) {
         paper_published_real_t past;
-        dtheta0 = theta - c->theta_prev;
+        /* the rest-step split: an increment beyond 1.5 counts after REST_N updates of less than
+         * half a count, under a constant preview (at rest, e.g. a reading freed after it stuck),
+         * reaches the GPC as one count now, the rest on the next update (theta_prev = theta_g);
+         * the preview on theta_g likewise */
+        inc = theta - c->theta_prev;
+        if (c->gpc_quiet >= PAPER_PUBLISHED_REST_N && PAPER_PUBLISHED_ABS(inc) > PAPER_PUBLISHED_REST_INC &&
+            in->ref[0] == in->ref[PAPER_PUBLISHED_HORIZON - 1u]) {
+            theta_g = c->theta_prev + (inc > PAPER_PUBLISHED_K(0.0) ? PAPER_PUBLISHED_ENC_Q : -PAPER_PUBLISHED_ENC_Q);
+            preview += c->gpc_ke_sum * (theta - theta_g);
+        }
+        dtheta0 = theta_g - c->theta_prev;
         past = c->gpc_c[0] * dtheta0;
         past += c->gpc_c[1] * c->dtheta[0];
         past += c->gpc_c[2] * c->dtheta[1];
@@ -1178,7 +1196,8 @@ static bool paper_published_step_valid(paper_published_t *c, const paper_publish
         c->ddp[2] = c->ddp[1];
         c->ddp[1] = c->ddp[0];
         c->ddp[0] = paper_published_flush(ddp);
-        c->theta_prev = theta;
+        c->theta_prev = theta_g;
+        c->gpc_quiet = PAPER_PUBLISHED_ABS(inc) < PAPER_PUBLISHED_REST_QUIET ? (c->gpc_quiet < PAPER_PUBLISHED_REST_N ? c->gpc_quiet + 1u : c->gpc_quiet) : 0u;
         c->dp_ref = dp;
         /* a new GPC period: its saturations accumulate from this call on */
         c->saturation = saturation;

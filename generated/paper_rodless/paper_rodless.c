@@ -156,6 +156,12 @@ typedef uint32_t paper_rodless_bits_t;
  * such changes in the same direction is frozen (SENSOR_FAULT, rejected, until it changes). */
 #define PAPER_RODLESS_ENC_DS2 PAPER_RODLESS_K(6.17519547e-08f)
 
+/* The rest-step split (docs/firmware.md): one encoder count ENC_Q [rad], REST_INC = 1.5 ENC_Q,
+ * REST_QUIET = 0.5 ENC_Q, and REST_N quiet GPC updates (increments below REST_QUIET) in a row */
+#define PAPER_RODLESS_REST_N 4u
+#define PAPER_RODLESS_ENC_Q PAPER_RODLESS_K(0.000314159261f)
+#define PAPER_RODLESS_REST_QUIET PAPER_RODLESS_K(0.00015707963f)
+#define PAPER_RODLESS_REST_INC PAPER_RODLESS_K(0.000471238891f)
 /* Friction feedforward [Pa]: ff = FF_FORCE * clip(FF_GAIN * (ref[1] - ref[0]), -1, 1),
  * a Coulomb estimate along the sign of the reference velocity, ramped near zero velocity. */
 #define PAPER_RODLESS_FF_FORCE PAPER_RODLESS_K(24867.959f)
@@ -635,6 +641,7 @@ static void paper_rodless_clear(paper_rodless_t *c, paper_rodless_real_t positio
     c->res_enc = position;
     c->res_ds = PAPER_RODLESS_K(0.0);
     c->res_ds2 = PAPER_RODLESS_K(0.0);
+    c->gpc_quiet = 0u;
 }
 
 /* The plain names are defined in parentheses: paper_rodless.h maps init and reset to their
@@ -1065,6 +1072,7 @@ static bool paper_rodless_step_valid(paper_rodless_t *c, const paper_rodless_in_
     /* a GPC call whose reference is usable: it updates the GPC state */
     bool gpc_run = c->phase == 0u;
     paper_rodless_real_t ddp = PAPER_RODLESS_K(0.0), dtheta0 = PAPER_RODLESS_K(0.0), preview = PAPER_RODLESS_K(0.0);
+    paper_rodless_real_t inc = PAPER_RODLESS_K(0.0), theta_g = theta;   /* the rest-step split */
 
     /* 2. cylinder position [m], linearized output y [Pa], friction feedforward */
     s = PAPER_RODLESS_S_PER_LOAD * theta;
@@ -1105,7 +1113,17 @@ static bool paper_rodless_step_valid(paper_rodless_t *c, const paper_rodless_in_
     }
     if (gpc_run) {
         paper_rodless_real_t past;
-        dtheta0 = theta - c->theta_prev;
+        /* the rest-step split: an increment beyond 1.5 counts after REST_N updates of less than
+         * half a count, under a constant preview (at rest, e.g. a reading freed after it stuck),
+         * reaches the GPC as one count now, the rest on the next update (theta_prev = theta_g);
+         * the preview on theta_g likewise */
+        inc = theta - c->theta_prev;
+        if (c->gpc_quiet >= PAPER_RODLESS_REST_N && PAPER_RODLESS_ABS(inc) > PAPER_RODLESS_REST_INC &&
+            in->ref[0] == in->ref[PAPER_RODLESS_HORIZON - 1u]) {
+            theta_g = c->theta_prev + (inc > PAPER_RODLESS_K(0.0) ? PAPER_RODLESS_ENC_Q : -PAPER_RODLESS_ENC_Q);
+            preview += c->gpc_ke_sum * (theta - theta_g);
+        }
+        dtheta0 = theta_g - c->theta_prev;
         /* observer polynomial T: dtheta0 becomes the filtered increment dtheta / T */
         dtheta0 -= paper_rodless_gpc_t[0] * c->dtheta[0];
         dtheta0 -= paper_rodless_gpc_t[1] * c->dtheta[1];
@@ -1214,7 +1232,8 @@ static bool paper_rodless_step_valid(paper_rodless_t *c, const paper_rodless_in_
         c->ddp[2] = c->ddp[1];
         c->ddp[1] = c->ddp[0];
         c->ddp[0] = paper_rodless_flush(ddp);
-        c->theta_prev = theta;
+        c->theta_prev = theta_g;
+        c->gpc_quiet = PAPER_RODLESS_ABS(inc) < PAPER_RODLESS_REST_QUIET ? (c->gpc_quiet < PAPER_RODLESS_REST_N ? c->gpc_quiet + 1u : c->gpc_quiet) : 0u;
         c->dp_ref = dp;
         /* a new GPC period: its saturations accumulate from this call on */
         c->saturation = saturation;
