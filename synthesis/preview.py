@@ -128,7 +128,7 @@ def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def matched_preview(feedback: GpcDesign, told: GpcDesign, smoothing_s: float,
-                    chirp_weight: float = 1.0) -> GpcDesign:
+                    chirp_weight: float) -> GpcDesign:
     """``feedback`` with its preview weights ``ke`` chosen for ``told``'s model (module docstring).
 
     ``told`` is a GPC design on the model of the load the controller is told; only its CARIMA
