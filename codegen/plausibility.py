@@ -110,14 +110,14 @@ class Plausibility:
 def plausibility(cfg: Config, s_per_load: float, ts: float, vel_a: float) -> Plausibility:
     """The numbers for ``cfg``: ``s_per_load`` [m per load unit], ``ts`` [s] the call period,
     ``vel_a`` the velocity filter's pole."""
-    cg = cfg.codegen
+    cg, a_max = cfg.codegen, _braking_limit(cfg)
     return Plausibility(plaus_samples=int(cg.plausibility_samples), plaus_dy_abs=float(cg.plausibility_dy_threshold),
                 plaus_dy_rel=float(cg.plausibility_dy_relative),
                 plaus_pos_thr=float(cg.plausibility_position_threshold * s_per_load), plaus_lag=_spool_lag(cfg, ts),
                 plaus_wait=_velocity_wait(vel_a), plaus_span_V=float(cfg.valve.fit_voltage_span_V),
                 plaus_settle=2 + math.ceil(2.0 * _spool_tau(cfg) / ts),
-                plaus_frozen=int(cg.plausibility_frozen_samples), plaus_enc_a_max=_braking_limit(cfg),
-                plaus_enc_ds=2.0 * cfg.sensors.encoder_resolution * s_per_load + _braking_limit(cfg) * ts * ts,
+                plaus_frozen=int(cg.plausibility_frozen_samples), plaus_enc_a_max=a_max,
+                plaus_enc_ds=2.0 * cfg.sensors.encoder_resolution * s_per_load + a_max * ts * ts,
                 plaus_hold=int(round(cg.encoder_hold_s / ts)),
                 plaus_enc_q=float(cfg.sensors.encoder_resolution))
 

@@ -38,10 +38,10 @@ class StepOutput:
     status: int
 
 
-
 def _same_bits(a: float, b: float) -> bool:
     """The C's NAME_bits(&a) == NAME_bits(&b) on finite values: equal, and the same sign (+0 and -0 differ)."""
     return a == b and math.copysign(1.0, a) == math.copysign(1.0, b)
+
 
 class ReferenceController:
     """NAME_t and NAME_init / NAME_reset / NAME_step in float64.
