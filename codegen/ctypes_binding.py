@@ -53,6 +53,9 @@ def struct_types(manifest: dict[str, Any], precision: Precision) -> tuple[type, 
               ("res_count", ctypes.c_uint32), ("res_skip", ctypes.c_uint32), ("res_wide", ctypes.c_uint32), ("res_latched", ctypes.c_uint32),
               ("res_p1", real), ("res_p2", real), ("res_n", ctypes.c_uint32),
               ("res_enc", real), ("res_ds", real), ("res_ds2", real), ("gpc_quiet", ctypes.c_uint32)]
+    if "rest" in safe:   # the rest gains (codegen/rest_gpc.py)
+        state += [("gpc_c_rest", real * n_c)] + ([("gpc_r_rest", real * len(safe["r"]))] if safe["r"] else [])
+        state.append(("gpc_rest", ctypes.c_uint32))
 
     class State(ctypes.Structure):
         _fields_ = state

@@ -44,6 +44,7 @@ def template_context(spec: ControllerSpec, hinf_method: str) -> dict[str, Any]:
     """The names every template sees: the spec's fields plus derived sizes."""
     ctx = {k: getattr(spec, k) for k in spec.__dataclass_fields__}
     ctx.update(dataclasses.asdict(spec.plausibility))   # plaus_* (codegen/plausibility.py)
+    ctx.update(dataclasses.asdict(spec.rest), rest_on=bool(spec.rest.rest_c_tab))   # rest_* (codegen/rest_gpc.py)
     ctx.update(version=spec.tool_version, hinf_order=spec.hinf_order, n_dtheta=spec.n_dtheta,
                n_c=len(spec.gpc_c_dy), n_r=len(spec.gpc_r), n_t=len(spec.gpc_t), n_ddp=spec.n_ddp,
                n_payload=len(spec.payload_grid_kg), ts_us=spec.ts_us, flush_tiny=FLUSH_TINY,

@@ -17,6 +17,7 @@ import numpy as np
 from .spec import (FLUSH_TINY, STATUS_BAD_INPUT, STATUS_GPC_RAN, STATUS_POSITION_HELD, STATUS_REF_LIMITED, STATUS_SATURATED,
                    STATUS_SENSOR_FAULT, STATUS_SINGULAR, SYNC_GAP, SYNC_POSITION, SYNC_REF, GPC_FILL, GPC_INTERP_MAX,
                    ControllerSpec)
+from .reference_rest import RestGains, rest_tabs
 
 SAT_UP, SAT_DOWN = 1, 2          # NAME_t.saturation bits, as the C
 MISSED_MAX = 0xFFFFFFFF          # the gap counter saturates here, as the C
@@ -43,7 +44,7 @@ def _same_bits(a: float, b: float) -> bool:
     return a == b and math.copysign(1.0, a) == math.copysign(1.0, b)
 
 
-class ReferenceController:
+class ReferenceController(RestGains):
     """NAME_t and NAME_init / NAME_reset / NAME_step in float64.
 
     Parameters
@@ -79,15 +80,15 @@ class ReferenceController:
         if not (0.0 <= kg <= sp.max_payload_kg):
             return STATUS_BAD_INPUT
         grid = sp.payload_grid_kg
-        tabs = (sp.gpc_ke_tab, sp.gpc_c_tab, sp.gpc_r_tab)
+        tabs = (sp.gpc_ke_tab, sp.gpc_c_tab, sp.gpc_r_tab) + rest_tabs(sp)   # rest_gains: the rest tables' rows
         if len(grid) > 1:
             j = 0
             while j + 2 < len(grid) and kg > grid[j + 1]:
                 j += 1
             a = (kg - grid[j]) / (grid[j + 1] - grid[j])
-            self.gpc_ke, self.gpc_c, self.gpc_r = ([lo + a * (hi - lo) for lo, hi in zip(t[j], t[j + 1])] for t in tabs)
+            self.gpc_ke, self.gpc_c, self.gpc_r, *self.rest_gains = ([lo + a * (hi - lo) for lo, hi in zip(t[j], t[j + 1])] for t in tabs)
         else:
-            self.gpc_ke, self.gpc_c, self.gpc_r = (list(t[0]) for t in tabs)
+            self.gpc_ke, self.gpc_c, self.gpc_r, *self.rest_gains = (list(t[0]) for t in tabs)
         self.gpc_ke_sum = 0.0
         for k in self.gpc_ke:   # in index order, as the C
             self.gpc_ke_sum += k
@@ -116,7 +117,7 @@ class ReferenceController:
         # the frozen-reading check (NAME_frozen): the last in-range p1, p2 and their repeats in a row
         self.res_p1 = self.res_p2 = 0.0
         self.res_n = 0
-        self.res_enc, self.res_ds, self.res_ds2, self.gpc_quiet = float(position), 0.0, 0.0, 0
+        self.res_enc, self.res_ds, self.res_ds2, self.gpc_quiet, self.gpc_rest = float(position), 0.0, 0.0, 0, 0
 
     def _skip_plausibility(self) -> None:
         """NAME_plausibility_advance of a call at neutral (BAD_INPUT, rejected or latched)."""
@@ -228,10 +229,6 @@ class ReferenceController:
             self.dp_ref = self._clamp_ref(y_seed)
         self.missed, self.sync = 0, 0
 
-    def _gpc_skip(self) -> None:
-        """NAME_gpc_skip: one more skipped GPC sample."""
-        self.gpc_skipped = GPC_INTERP_MAX + 1 if self.gpc_skipped >= GPC_INTERP_MAX else self.gpc_skipped + 1
-
     def _gpc_resync(self, theta: float) -> bool:
         """NAME_gpc_resync (the C's comment says how). Whether the GPC runs now."""
         sp = self.spec
@@ -321,15 +318,16 @@ class ReferenceController:
                 theta_g = self.theta_prev + (q if inc > 0 else -q)
                 preview += self.gpc_ke_sum * (theta - theta_g)
             dtheta0 = theta_g - self.theta_prev
-            for tk, dth in zip(sp.gpc_t, self.dtheta):  # filtered increment dtheta / T
+            gt, gc, gr = self._rest_gains(refs)   # the payload's gains or the rest gains (reference_rest.py)
+            for tk, dth in zip(gt, self.dtheta):  # filtered increment dtheta / T
                 dtheta0 -= tk * dth
-            past = self.gpc_c[0] * dtheta0
-            for ck, dth in zip(self.gpc_c[1:], self.dtheta):
+            past = gc[0] * dtheta0
+            for ck, dth in zip(gc[1:], self.dtheta):
                 past += ck * dth
             ddp = preview - past
             if sp.gpc_r:
                 past = 0.0
-                for r, d in zip(self.gpc_r, self.ddp):
+                for r, d in zip(gr, self.ddp):
                     past += r * d
                 ddp -= past
             # anti-windup against every saturation of this GPC period, as the C
@@ -384,10 +382,10 @@ class ReferenceController:
             if self.dtheta:
                 self.dtheta = [flush(dtheta0)] + self.dtheta[:-1]
             if self.ddp:
-                for tk, d in zip(sp.gpc_t, self.ddp):  # filtered move ddp / T
+                for tk, d in zip(gt, self.ddp):  # filtered move ddp / T
                     ddp -= tk * d
                 self.ddp = [flush(ddp)] + self.ddp[:-1]
-            self.theta_prev, self.dp_ref, self.gpc_quiet = theta_g, dp, min(self.gpc_quiet + 1, n_q) if abs(inc) < 0.5 * q else 0
+            self.theta_prev, self.dp_ref, self.gpc_quiet = theta_g, dp, min(self.gpc_quiet + 1, self._quiet_cap) if abs(inc) < 0.5 * q else 0
             self.saturation = saturation      # a new GPC period starts with this call
             status |= STATUS_GPC_RAN
         else:

@@ -21,6 +21,7 @@ from pneucascade.config import Config, config_hash
 from pneucascade.errors import ConfigError
 
 from .plausibility import STATUS_POSITION_HELD, STATUS_SENSOR_FAULT, Plausibility, plausibility, plausibility_json  # noqa: F401
+from .rest_gpc import RestGpc, gpc_sizes, rest_gpc, rest_json
 
 # Bit flags of NAME_out_t.status, shared by the templates and the reference.
 STATUS_SATURATED = 1
@@ -161,6 +162,7 @@ class ControllerSpec:
     ff_gain: float
     ref_limit: float
     plausibility: Plausibility = Plausibility()   # the SENSOR_FAULT check's numbers (codegen/plausibility.py)
+    rest: RestGpc = RestGpc()                     # the GPC's rest gains (codegen/rest_gpc.py)
 
     @property
     def ts_us(self) -> int:
@@ -258,7 +260,7 @@ class ControllerSpec:
                          "ke_index": "ke[i] weights ref[i] = w(t+1+i)", "inv_t1": self.gpc_inv_t1,
                          **({"t": list(self.gpc_t), "n_dtheta": self.n_dtheta, "n_ddp": self.n_ddp,
                              "filter": "dtheta_f = dtheta / T, ddp_f = ddp / T, T = 1 + t[0] z^-1 + ..."}
-                            if self.gpc_t else {})},
+                            if self.gpc_t else {}), **rest_json(self.rest)},
             "plausibility": plausibility_json(self.plausibility),
             "friction_feedforward": {"force": self.ff_force, "gain": self.ff_gain,
                                      "law": "ff = force * clip(gain * (ref[1] - ref[0]), -1, 1), e = y - (dp_ref + ff)"},
@@ -339,9 +341,8 @@ def controller_spec(cfg: Config, plant: Any, synthesis: Any) -> ControllerSpec:
     Dd = float(np.asarray(h.Dd, dtype=float).reshape(()))
     g = synthesis.gpc
     N1, N2 = int(g.N1), int(g.N2)
-    designs = tuple(synthesis.gpc_payload) or (g,)
-    n_c = max(len(d.c_dy) for d in designs)
-    n_r = max(len(d.r) for d in designs)
+    designs, rests = tuple(synthesis.gpc_payload) or (g,), tuple(getattr(synthesis, "gpc_rest", ()))
+    n_c, n_r, n_t = gpc_sizes(designs, rests)
     pad = (lambda v, n: tuple(float(x) for x in np.asarray(v, dtype=float)) + (0.0,) * (n - len(v)))
     ke_rows = []
     for d in designs:
@@ -350,7 +351,6 @@ def controller_spec(cfg: Config, plant: Any, synthesis: Any) -> ControllerSpec:
         ke_rows.append(_vec(ke_d))
     c_rows = tuple(pad(d.c_dy, n_c) for d in designs)
     r_rows = tuple(pad(d.r, n_r) for d in designs)
-    ke = np.array(ke_rows[0])
     Tsi = ctl.inner_sample_time_s
     wc = 2 * math.pi * ctl.velocity_cutoff_Hz
     if ctl.friction_feedforward_N > 0 and N2 < 2:
@@ -371,7 +371,7 @@ def controller_spec(cfg: Config, plant: Any, synthesis: Any) -> ControllerSpec:
         ref_min=float(ref_min), ref_max=float(ref_max), f2_guard=float(plant.f2_guard),
         vel_a=(2 - wc * Tsi) / (2 + wc * Tsi), vel_b=2 * wc / (2 + wc * Tsi),
         hinf_ad=tuple(_vec(r) for r in Ad), hinf_bd=_vec(Bd), hinf_cd=_vec(Cd), hinf_dd=Dd,
-        gpc_t=_vec(g.t_filter[1:]),
+        gpc_t=_vec(g.t_filter[1:]) + (0.0,) * (n_t - len(g.t_filter) + 1), rest=rest_gpc(cfg, rests, n_c, n_r, n_t),
         payload_grid_kg=tuple(float(m) for m in (synthesis.payload_grid_kg if synthesis.gpc_payload else (0.0,))),
         max_payload_kg=float(cfg.load.max_payload_kg), gpc_ke_tab=tuple(ke_rows), gpc_c_tab=c_rows,
         gpc_r_tab=r_rows, linearization=ctl.linearization, law_digest=law_digest(plant),

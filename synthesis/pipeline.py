@@ -27,6 +27,7 @@ class Synthesis:
     payload_grid_kg: tuple[float, ...] = (0.0,)   # kg at the tip, on top of load.tip_mass_kg
     gpc_payload: tuple[GpcDesign, ...] = ()       # one per payload_grid_kg entry
     payload_masses_kg: tuple[float, ...] = ()     # M at the cylinder of each feedback design (+ robust_payload_kg)
+    gpc_rest: tuple[GpcDesign, ...] = ()          # the rest gains (rest_observer_poles), one per payload; () off
 
     def to_json(self) -> dict:
         return {"hinf": self.hinf.to_json(), "cascade": self.cascade.to_json(), "gpc": self.gpc.to_json(),
@@ -52,8 +53,12 @@ def synthesize(cfg: Config) -> Synthesis:
     models = [cascade.position_model(cfg, inner, m + margin) for m in grid]
     designs = tuple(_design_for_payload(cfg, inner, mm, m) for mm, m in zip(models, grid))
     model, outer = models[0], designs[0]
+    rest = cfg.controller.gpc.rest_observer_poles
+    # the rest gains: the same GPC on the same models with the observer polynomial of rest_observer_poles
+    # (the C runs them under a constant preview with the encoder quiet, docs/firmware.md "The rest gains")
+    rests = tuple(gpc.design_gpc(mm, cfg.controller.gpc, observer_poles=rest) for mm in models) if rest else ()
     return Synthesis(hinf=inner, cascade=model, gpc=outer, payload_grid_kg=grid, gpc_payload=designs,
-                     payload_masses_kg=tuple(float(mm.M) for mm in models))
+                     payload_masses_kg=tuple(float(mm.M) for mm in models), gpc_rest=rests)
 
 
 def _design_for_payload(cfg: Config, inner: HinfDesign, model: CascadeModel, payload_kg: float) -> GpcDesign:

@@ -223,7 +223,11 @@ def rodless_single_rate(tmp_path_factory):
 
 
 def test_gpc_matches_fixed_law(rodless_single_rate):
-    """Outer loop against synthesis.gpc.FixedLaw (the GPC engineer's recurrence), no saturation."""
+    """Outer loop against synthesis.gpc.FixedLaw (the GPC engineer's recurrence), no saturation.
+    The scalar set-point is a constant preview, so once the position has moved less than half an
+    encoder count for rest_enter updates the C switches to the rest gains (docs/firmware.md "The
+    rest gains"): from that call on it must be FixedLaw of the rest design (Synthesis.gpc_rest),
+    started at the C's theta_prev and dp_ref with empty histories (the switch clears them)."""
     from pneucascade.synthesis.gpc import FixedLaw
 
     b = rodless_single_rate
@@ -231,12 +235,19 @@ def test_gpc_matches_fixed_law(rodless_single_rate):
     c = b.controller()
     law = FixedLaw(b.p.synthesis.gpc, form="safe", dtype=np.float64)
     n1, n2 = b.spec.n1, b.spec.horizon
-    for row in zip(rec.position, rec.p1, rec.p2, rec.setpoint):
+    switched = None
+    for k, row in enumerate(zip(rec.position, rec.p1, rec.p2, rec.setpoint)):
+        theta_prev, dp_prev = float(c.state.theta_prev), float(c.state.dp_ref)
         out = c.step(*row)
         # single rate: the GPC takes its sample on every call (GPC_RAN), nothing else is flagged
         assert out[3] == STATUS_GPC_RAN, "this check needs an unsaturated run"
+        if switched is None and c.state.gpc_rest:
+            switched = k
+            law = FixedLaw(b.p.synthesis.gpc_rest[0], form="safe", dtype=np.float64, theta0=theta_prev, yref0=dp_prev)
         expected = law.step(row[0], np.full(n2 - n1 + 1, row[3]))
         assert out[1] == pytest.approx(expected, rel=1e-10, abs=1e-6)
+    # the run reaches rest (the recording's set-point holds for 0.5 s), and not before rest_enter updates
+    assert switched is not None and switched > b.spec.rest.rest_enter
 
 
 def test_velocity_estimate_is_tustin_differentiator(rodless_double):

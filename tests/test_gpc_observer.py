@@ -114,6 +114,43 @@ def test_T_equal_one_keeps_the_closed_form(model):
     assert np.allclose(a.r, a.K @ Gp, rtol=1e-12)
 
 
+@pytest.mark.parametrize("config", ["paper_rodless", "paper_double_acting"])
+def test_rest_gains_are_the_T_filtered_gpc_of_each_payload_model(config):
+    """Synthesis.gpc_rest (controller.gpc.rest_observer_poles, the C's rest gains) against a direct
+    computation written out here: on data that satisfies the CARIMA model exactly, the T-filtered
+    predictor predicts exactly whatever T is, so the rest design's safe form (increments and moves
+    filtered by T_rest, its c_dy and r) must give the move du = K (w - f) with the free response f
+    simulated forward here from the model with every future move 0. T_rest comes from numpy.poly."""
+    cfg = load_config(CONFIGS / f"{config}.toml")
+    poles = cfg.controller.gpc.rest_observer_poles
+    assert poles, "the shipped config runs rest gains"
+    syn = synthesize(cfg)
+    assert len(syn.gpc_rest) == len(syn.gpc_payload) == len(syn.payload_grid_kg)
+    rng = np.random.default_rng(11)
+    for d, dn in zip(syn.gpc_rest, syn.gpc_payload):
+        assert np.allclose(d.t_filter, np.poly(poles), rtol=0.0, atol=1e-15)
+        # the same model and K as the payload's design: at rest (constant preview) only ke_sum acts,
+        # and the C keeps the payload's
+        assert np.array_equal(d.A, dn.A) and np.array_equal(d.B, dn.B) and np.allclose(d.K, dn.K, rtol=1e-12)
+        assert d.ke_sum == pytest.approx(dn.ke_sum, rel=1e-12)
+        A, B, delay, T = np.asarray(d.A), np.asarray(d.B), int(d.d), d.t_filter
+        at = np.convolve([1.0, -1.0], A)
+        n, t = 260, 200
+        du = np.concatenate([rng.standard_normal(t) * 20.0, np.zeros(n - t)])   # moves from t on: 0
+        y = np.zeros(n)
+        for k in range(n):   # Atilde y(k) = B du(k - 1 - delay)
+            acc = sum(B[i] * du[k - 1 - delay - i] for i in range(len(B)) if k - 1 - delay - i >= 0)
+            y[k] = acc - sum(at[i] * y[k - i] for i in range(1, len(at)) if k - i >= 0)
+        f = y[t + d.N1:t + d.N2 + 1]               # the free response y(t+N1..t+N2), simulated
+        w = y[t] + rng.standard_normal(d.N2 - d.N1 + 1) * 1e-3
+        direct = float(d.K @ (w - f))
+        fold = d.y_scale / d.u_scale
+        dyf, duf = _filter(np.diff(y[:t + 1], prepend=0.0), T), _filter(du[:t], T)
+        safe = float(d.K @ (w - y[t]) - sum(d.c_dy[i] / fold * dyf[t - i] for i in range(len(d.c_dy)))
+                     - sum(d.r[i] * duf[t - 1 - i] for i in range(len(d.r))))
+        assert safe == pytest.approx(direct, rel=1e-8)
+
+
 def test_bad_observer_poles_are_config_errors(cli):
     r = cli("synth", CONFIGS / "paper_rodless.toml", "--set", "controller.gpc.observer_poles=[1.2]")
     assert r.returncode == 2 and "observer_poles" in r.stderr and "Traceback" not in r.stderr

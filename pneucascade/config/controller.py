@@ -110,14 +110,21 @@ class Gpc:
         0.0, 1e6, doc="matched preview only: weight of the chirp against the smoothed step in its fit"))
     observer_poles: tuple[float, ...] = field(default=(), metadata=spec(
         doc="z-plane poles in [0, 1) of the observer polynomial T(z^-1) at sample_time_s; empty: T = 1"))
+    rest_observer_poles: tuple[float, ...] = field(default=(), metadata=spec(
+        doc="z-plane poles in [0, 1) of the observer polynomial of the GPC at rest (constant preview, the encoder "
+        "quiet; docs/firmware.md 'The rest gains'), the same GPC otherwise; empty: no rest gains"))
+    rest_quiet_s: float = field(default=0.08, metadata=between(
+        0.0, 10.0, "s", doc="how long the encoder must stay within half a count, under a constant preview, before the "
+        "rest gains take over (rounded to whole GPC samples, at least one)"))
 
     def validate(self) -> tuple[str, str] | None:
         if self.reference_alpha > 0.0 and self.N1 != 1:
             return "reference_alpha", f"needs N1 = 1 (got N1 = {self.N1})"
-        if any(not (0.0 <= p < 1.0) for p in self.observer_poles):
-            return "observer_poles", f"each pole must be in [0, 1) (got {list(self.observer_poles)})"
-        if len(self.observer_poles) > 4:
-            return "observer_poles", f"at most 4 poles (got {len(self.observer_poles)})"
+        for key, poles in (("observer_poles", self.observer_poles), ("rest_observer_poles", self.rest_observer_poles)):
+            if any(not (0.0 <= p < 1.0) for p in poles):
+                return key, f"each pole must be in [0, 1) (got {list(poles)})"
+            if len(poles) > 4:
+                return key, f"at most 4 poles (got {len(poles)})"
         if self.N2 < self.N1:
             return "N2", f"must be >= N1 = {self.N1} (got {self.N2})"
         if self.Nu > self.N2:
