@@ -44,17 +44,20 @@ def struct_types(manifest: dict[str, Any], precision: Precision) -> tuple[type, 
         state.append(("ddp", real * n_r))
     state.append(("dp_ref", real))
     n_c = len(safe["c_dy"])
-    state += [("gpc_ke", real * horizon), ("gpc_c", real * n_c)]
-    if len(safe["r"]) > 0:
-        state.append(("gpc_r", real * len(safe["r"])))
+    state += [("gpc_ke", real * horizon)]
+    if "rest" in safe:   # the rest gains (codegen/rest_gpc.py): row 0 the payload's c_dy and r, row 1 the rest gains'
+        state.append(("gpc_cr", real * (2 * (n_c + len(safe["r"])))))
+    else:
+        state.append(("gpc_c", real * n_c))
+        if len(safe["r"]) > 0:
+            state.append(("gpc_r", real * len(safe["r"])))
     state += [("gpc_ke_sum", real), ("payload_kg", real), ("saturation", ctypes.c_uint32), ("phase", ctypes.c_uint32),
               ("sync", ctypes.c_uint32), ("missed", ctypes.c_uint32), ("gpc_skipped", ctypes.c_uint32),
               ("res_y", real), ("res_z", real), ("res_q", real),
               ("res_count", ctypes.c_uint32), ("res_skip", ctypes.c_uint32), ("res_wide", ctypes.c_uint32), ("res_latched", ctypes.c_uint32),
               ("res_p1", real), ("res_p2", real), ("res_n", ctypes.c_uint32),
               ("res_enc", real), ("res_ds", real), ("res_ds2", real), ("gpc_quiet", ctypes.c_uint32)]
-    if "rest" in safe:   # the rest gains (codegen/rest_gpc.py)
-        state += [("gpc_c_rest", real * n_c)] + ([("gpc_r_rest", real * len(safe["r"]))] if safe["r"] else [])
+    if "rest" in safe:
         state.append(("gpc_rest", ctypes.c_uint32))
 
     class State(ctypes.Structure):

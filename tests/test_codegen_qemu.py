@@ -71,9 +71,10 @@ M4_WORST_GOAL, M4_MEAN_GOAL = 400, 250
 
 
 @shortfall("measured on 2026-12-21, paper_rodless, `benchmarks/run m4_paths`, with issue 16's frozen-reading "
-           "check (about 24 per call) and the rest-step split (about 18 per GPC call): GPC call 500, saturated GPC "
-           "542, SINGULAR 563 instructions against the goal worst <= 400, and a closed-loop mean of 321.4 against "
-           "<= 250 (double-acting: 509, 551, 572, 330.5). A GPC call is the 282-instruction inner call plus 123 "
+           "check (about 24 per call), the rest-step split (about 18 per GPC call) and the rest gains (about 28 per "
+           "GPC call): GPC call 528, saturated GPC "
+           "570, SINGULAR 593 instructions against the goal worst <= 400, and a closed-loop mean of 328.1 against "
+           "<= 250 (double-acting: 533, 570, 592, 337.2). A GPC call is the 284-instruction inner call plus 123 "
            "for the 50-term preview and about 95 for the rest of the GPC; spreading the preview over the inner "
            "calls changes the API's contract (docs/benchmarks.md)")
 def test_m4_worst_call_and_mean_meet_the_issue_18_goal(rodless_m4_paths):

@@ -1,7 +1,7 @@
 /*
  * paper_double_acting_fl.c - the feedback-linearization law of config "paper_double_acting", emitted by the CasADi
  * 3.8.2 CodeGenerator (SX, no with_mem, so no heap) and wrapped by pneucascade 0.1.0
- * (config sha256 fed1d7a8952078a97c84bf686e47c1f06cc0d460aba67a646aebbb71b1518cf5). Do not edit.
+ * (config sha256 fa002d4f23bb16faf3343665b08d8cce29c95407daf2e35c2e5850cef4e59bc3). Do not edit.
  *
  * Every floating literal CasADi wrote is cast to casadi_real (= paper_double_acting_real_t) by
  * pneucascade (codegen/casadi_law.py): a compile-time conversion, so a float build computes in
