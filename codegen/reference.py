@@ -245,12 +245,12 @@ class ReferenceController(RestGains):
         for _ in range(self.gpc_skipped):
             if self.dtheta:
                 f = d
-                for tk, dth in zip(sp.gpc_t, self.dtheta):
+                for tk, dth in zip(self._active_t(), self.dtheta):
                     f -= tk * dth
                 self.dtheta = [flush(f)] + self.dtheta[:-1]
             if self.ddp:
                 g = 0.0
-                for tk, dd in zip(sp.gpc_t, self.ddp):
+                for tk, dd in zip(self._active_t(), self.ddp):
                     g -= tk * dd
                 self.ddp = [flush(g)] + self.ddp[:-1]
         self.theta_prev = theta - d

@@ -1,5 +1,5 @@
 """The GPC's rest gains in the Python reference (:class:`codegen.reference.ReferenceController`
-mixes :class:`RestGains` in): NAME_gpc_rest_switch, NAME_gpc_skip (which leaves the rest gains) and
+mixes :class:`RestGains` in): NAME_gpc_rest_switch, NAME_gpc_skip (which leaves the rest gains after a long gap) and
 the rest-mode choice of NAME_step, in the same order as the C (codegen/rest_gpc.py; docs/firmware.md "The rest gains")."""
 
 from __future__ import annotations
@@ -41,10 +41,16 @@ class RestGains:
         self.ddp = [0.0] * len(self.ddp)
 
     def _gpc_skip(self) -> None:
-        """NAME_gpc_skip: one more skipped GPC sample; it leaves the rest gains (a gap is no rest)."""
+        """NAME_gpc_skip: one more skipped GPC sample; beyond GPC_INTERP_MAX of them it leaves the rest
+        gains (a long gap is no rest: its fill runs on the payload's gains; a short gap's resync
+        filters with the active polynomial, :meth:`_active_t`)."""
         self.gpc_skipped = GPC_INTERP_MAX + 1 if self.gpc_skipped >= GPC_INTERP_MAX else self.gpc_skipped + 1
-        if self.spec.rest.rest_c_tab and self.gpc_rest:
+        if self.spec.rest.rest_c_tab and self.gpc_rest and self.gpc_skipped > GPC_INTERP_MAX:
             self._rest_switch()
+
+    def _active_t(self) -> Any:
+        """NAME_gpc_tt[gpc_rest]: the observer polynomial (without its leading 1) of the active gains."""
+        return self.spec.rest.rest_t if self.spec.rest.rest_c_tab and self.gpc_rest else self.spec.gpc_t
 
     def _rest_gains(self, refs: Any) -> tuple[Any, Any, Any]:
         """The rest-mode choice of a GPC update (on after REST_ENTER quiet updates under a constant

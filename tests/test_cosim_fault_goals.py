@@ -56,12 +56,9 @@ NAMES = ("paper_rodless", "paper_double_acting")
 _SUPPLY = ("supply drop to 4 bar mid-plateau: the position moves {moved} deg (goal <= 1: met); its largest gap to "
            "the fault-free run during the drop is {d} deg, and on the way back it passes that run by {ovs} % of the "
            "0.1 deg floor ({abs_deg} deg, {counts} encoder counts of 0.018 deg; goal <= 10 %, 0.01 deg)")
+# The double-acting faults at rest meet their goals since the rest gains (docs/firmware.md "The rest gains"; the
+# dac-hold's overshoot after recovery had been 21.8 % of the 0.1 deg floor, goal 10 %).
 SHORTFALLS: dict[tuple[str, str], str] = {
-    ("recovery_rest", "paper_double_acting"): (
-        "after a 50 ms dac-hold at rest the overshoot after recovery is 21.8 % of the 0.1 deg floor of the "
-        "displacement (0.022 deg, 1.2 encoder counts of 0.018 deg; goal 10 %); the controller cannot see a DAC "
-        "hold; every other fault meets the three goals (first change <= 0.348 V, error <= 0.057 deg, overshoot "
-        "<= 8.0 %)"),
     ("mid_move", "paper_rodless"): (
         "the 30 ms encoder dropout just after the 0.5 s edge leaves the fault-free run by 1.43 deg (goal 1; the "
         "valve at neutral while the arm moves at ~180 deg/s), rejoins within 0.040 deg, no rail; every 50 ms fault "

@@ -819,7 +819,7 @@ static void paper_double_acting_gpc_rest_switch(paper_double_acting_t *c)
  * them are large (N per rad of increment, alternating in sign):
  *  - after at most GPC_INTERP_MAX skipped samples, the motion theta - theta_prev over the
  *    gap is split into equal increments d, one per GPC period; the skipped ones enter the history
- *    as if the GPC had seen them (filtered by 1/T), with no move of dp_ref (it was held), and
+ *    as if the GPC had seen them (filtered by 1/T, T the active polynomial: the rest gains stay on), with no move of dp_ref (it was held), and
  *    theta_prev is put one d back, so that this call's increment is d too: the history from
  *    before the gap is kept;
  *  - after a longer gap, whose mean increment can be far from the present one (the axis braked or
@@ -854,15 +854,15 @@ static bool paper_double_acting_gpc_resync(paper_double_acting_t *c, paper_doubl
     d = (theta - c->theta_prev) / (paper_double_acting_real_t)(c->gpc_skipped + 1u);
     for (k = 0u; k < c->gpc_skipped; ++k) {
         paper_double_acting_real_t f = d;
-        f -= paper_double_acting_gpc_t[0] * c->dtheta[0];
-        f -= paper_double_acting_gpc_t[1] * c->dtheta[1];
+        f -= paper_double_acting_gpc_tt[c->gpc_rest][0] * c->dtheta[0];
+        f -= paper_double_acting_gpc_tt[c->gpc_rest][1] * c->dtheta[1];
         c->dtheta[2] = c->dtheta[1];
         c->dtheta[1] = c->dtheta[0];
         c->dtheta[0] = paper_double_acting_flush(f);
         {
             paper_double_acting_real_t g = PAPER_DOUBLE_ACTING_K(0.0);
-            g -= paper_double_acting_gpc_t[0] * c->ddp[0];
-            g -= paper_double_acting_gpc_t[1] * c->ddp[1];
+            g -= paper_double_acting_gpc_tt[c->gpc_rest][0] * c->ddp[0];
+            g -= paper_double_acting_gpc_tt[c->gpc_rest][1] * c->ddp[1];
             c->ddp[2] = c->ddp[1];
             c->ddp[1] = c->ddp[0];
             c->ddp[0] = paper_double_acting_flush(g);
@@ -877,8 +877,8 @@ static bool paper_double_acting_gpc_resync(paper_double_acting_t *c, paper_doubl
 static void paper_double_acting_gpc_skip(paper_double_acting_t *c)
 {
     c->gpc_skipped = c->gpc_skipped >= PAPER_DOUBLE_ACTING_GPC_INTERP_MAX ? PAPER_DOUBLE_ACTING_GPC_INTERP_MAX + 1u : c->gpc_skipped + 1u;
-    if (c->gpc_rest != 0u) {   /* a gap is no rest: the resync runs on the payload's gains */
-        paper_double_acting_gpc_rest_switch(c);
+    if (c->gpc_rest != 0u && c->gpc_skipped > PAPER_DOUBLE_ACTING_GPC_INTERP_MAX) {
+        paper_double_acting_gpc_rest_switch(c);   /* a long gap is no rest: its fill runs on the payload's gains */
     }
 }
 

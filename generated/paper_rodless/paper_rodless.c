@@ -812,7 +812,7 @@ static void paper_rodless_gpc_rest_switch(paper_rodless_t *c)
  * them are large (Pa per rad of increment, alternating in sign):
  *  - after at most GPC_INTERP_MAX skipped samples, the motion theta - theta_prev over the
  *    gap is split into equal increments d, one per GPC period; the skipped ones enter the history
- *    as if the GPC had seen them (filtered by 1/T), with no move of dp_ref (it was held), and
+ *    as if the GPC had seen them (filtered by 1/T, T the active polynomial: the rest gains stay on), with no move of dp_ref (it was held), and
  *    theta_prev is put one d back, so that this call's increment is d too: the history from
  *    before the gap is kept;
  *  - after a longer gap, whose mean increment can be far from the present one (the axis braked or
@@ -847,17 +847,17 @@ static bool paper_rodless_gpc_resync(paper_rodless_t *c, paper_rodless_real_t th
     d = (theta - c->theta_prev) / (paper_rodless_real_t)(c->gpc_skipped + 1u);
     for (k = 0u; k < c->gpc_skipped; ++k) {
         paper_rodless_real_t f = d;
-        f -= paper_rodless_gpc_t[0] * c->dtheta[0];
-        f -= paper_rodless_gpc_t[1] * c->dtheta[1];
-        f -= paper_rodless_gpc_t[2] * c->dtheta[2];
+        f -= paper_rodless_gpc_tt[c->gpc_rest][0] * c->dtheta[0];
+        f -= paper_rodless_gpc_tt[c->gpc_rest][1] * c->dtheta[1];
+        f -= paper_rodless_gpc_tt[c->gpc_rest][2] * c->dtheta[2];
         c->dtheta[2] = c->dtheta[1];
         c->dtheta[1] = c->dtheta[0];
         c->dtheta[0] = paper_rodless_flush(f);
         {
             paper_rodless_real_t g = PAPER_RODLESS_K(0.0);
-            g -= paper_rodless_gpc_t[0] * c->ddp[0];
-            g -= paper_rodless_gpc_t[1] * c->ddp[1];
-            g -= paper_rodless_gpc_t[2] * c->ddp[2];
+            g -= paper_rodless_gpc_tt[c->gpc_rest][0] * c->ddp[0];
+            g -= paper_rodless_gpc_tt[c->gpc_rest][1] * c->ddp[1];
+            g -= paper_rodless_gpc_tt[c->gpc_rest][2] * c->ddp[2];
             c->ddp[2] = c->ddp[1];
             c->ddp[1] = c->ddp[0];
             c->ddp[0] = paper_rodless_flush(g);
@@ -872,8 +872,8 @@ static bool paper_rodless_gpc_resync(paper_rodless_t *c, paper_rodless_real_t th
 static void paper_rodless_gpc_skip(paper_rodless_t *c)
 {
     c->gpc_skipped = c->gpc_skipped >= PAPER_RODLESS_GPC_INTERP_MAX ? PAPER_RODLESS_GPC_INTERP_MAX + 1u : c->gpc_skipped + 1u;
-    if (c->gpc_rest != 0u) {   /* a gap is no rest: the resync runs on the payload's gains */
-        paper_rodless_gpc_rest_switch(c);
+    if (c->gpc_rest != 0u && c->gpc_skipped > PAPER_RODLESS_GPC_INTERP_MAX) {
+        paper_rodless_gpc_rest_switch(c);   /* a long gap is no rest: its fill runs on the payload's gains */
     }
 }
 
