@@ -607,6 +607,15 @@ static bool paper_double_acting_frozen(paper_double_acting_t *c, const paper_dou
     return bad || n >= PAPER_DOUBLE_ACTING_RES_FROZEN;
 }
 
+/* The changes of s over the last two accepted calls, for the frozen-position check: committed as
+ * soon as this call is accepted (after the resync, which may move s_prev), so that s - s_prev
+ * does not stay live across the law (on the M4 it was spilled to the stack: 5 instructions per call). */
+static void paper_double_acting_frozen_commit(paper_double_acting_t *c, paper_double_acting_real_t s)
+{
+    c->res_ds2 = c->res_ds;
+    c->res_ds = s - c->s_prev;
+}
+
 /* Clear the state for the payload told before: at rest at `position` [rad] with the sync
  * bits `sync` (what the first plausible sample must seed). */
 static void paper_double_acting_clear(paper_double_acting_t *c, paper_double_acting_real_t position, uint32_t sync)
@@ -1091,6 +1100,7 @@ static bool paper_double_acting_step_valid(paper_double_acting_t *c, const paper
     if (c->sync != 0u) {
         paper_double_acting_resync(c, theta, s, y - ff);
     }
+    paper_double_acting_frozen_commit(c, s);
 
     /* 3. GPC (outer loop) */
     dp = c->dp_ref;
@@ -1225,8 +1235,6 @@ static bool paper_double_acting_step_valid(paper_double_acting_t *c, const paper
             c->hinf_x[i] = x_new[i];
         }
     }
-    c->res_ds2 = c->res_ds;
-    c->res_ds = s - c->s_prev;
     c->velocity = v;
     c->s_prev = s;
     if (gpc_run) {

@@ -592,6 +592,15 @@ static bool paper_published_frozen(paper_published_t *c, const paper_published_i
     return bad || n >= PAPER_PUBLISHED_RES_FROZEN;
 }
 
+/* The changes of s over the last two accepted calls, for the frozen-position check: committed as
+ * soon as this call is accepted (after the resync, which may move s_prev), so that s - s_prev
+ * does not stay live across the law (on the M4 it was spilled to the stack: 5 instructions per call). */
+static void paper_published_frozen_commit(paper_published_t *c, paper_published_real_t s)
+{
+    c->res_ds2 = c->res_ds;
+    c->res_ds = s - c->s_prev;
+}
+
 /* Clear the state for the payload told before: at rest at `position` [rad] with the sync
  * bits `sync` (what the first plausible sample must seed). */
 static void paper_published_clear(paper_published_t *c, paper_published_real_t position, uint32_t sync)
@@ -714,6 +723,10 @@ uint32_t paper_published_set_payload(paper_published_t *c, paper_published_real_
  * for the friction feedforward, so that dp_ref + ff needs no clamp of its own. */
 static paper_published_real_t paper_published_clamp_ref(paper_published_real_t x)
 {
+    /* the usual case first, one compare (GPC_REF_MIN = -GPC_REF_MAX; a NaN fails it and stays NaN) */
+    if (PAPER_PUBLISHED_ABS(x) <= PAPER_PUBLISHED_GPC_REF_MAX) {
+        return x;
+    }
     return x > PAPER_PUBLISHED_GPC_REF_MAX ? PAPER_PUBLISHED_GPC_REF_MAX : x < PAPER_PUBLISHED_GPC_REF_MIN ? PAPER_PUBLISHED_GPC_REF_MIN : x;
 }
 
@@ -1054,6 +1067,7 @@ static bool paper_published_step_valid(paper_published_t *c, const paper_publish
     if (c->sync != 0u) {
         paper_published_resync(c, theta, s, y - ff);
     }
+    paper_published_frozen_commit(c, s);
 
     /* 3. GPC (outer loop) */
     dp = c->dp_ref;
@@ -1185,8 +1199,6 @@ static bool paper_published_step_valid(paper_published_t *c, const paper_publish
             c->hinf_x[i] = x_new[i];
         }
     }
-    c->res_ds2 = c->res_ds;
-    c->res_ds = s - c->s_prev;
     c->velocity = v;
     c->s_prev = s;
     if (gpc_run) {

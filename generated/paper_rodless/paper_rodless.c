@@ -600,6 +600,15 @@ static bool paper_rodless_frozen(paper_rodless_t *c, const paper_rodless_in_t *i
     return bad || n >= PAPER_RODLESS_RES_FROZEN;
 }
 
+/* The changes of s over the last two accepted calls, for the frozen-position check: committed as
+ * soon as this call is accepted (after the resync, which may move s_prev), so that s - s_prev
+ * does not stay live across the law (on the M4 it was spilled to the stack: 5 instructions per call). */
+static void paper_rodless_frozen_commit(paper_rodless_t *c, paper_rodless_real_t s)
+{
+    c->res_ds2 = c->res_ds;
+    c->res_ds = s - c->s_prev;
+}
+
 /* Clear the state for the payload told before: at rest at `position` [rad] with the sync
  * bits `sync` (what the first plausible sample must seed). */
 static void paper_rodless_clear(paper_rodless_t *c, paper_rodless_real_t position, uint32_t sync)
@@ -740,6 +749,10 @@ PAPER_RODLESS_ALWAYS_INLINE static paper_rodless_real_t paper_rodless_feedforwar
  * for the friction feedforward, so that dp_ref + ff needs no clamp of its own. */
 static paper_rodless_real_t paper_rodless_clamp_ref(paper_rodless_real_t x)
 {
+    /* the usual case first, one compare (GPC_REF_MIN = -GPC_REF_MAX; a NaN fails it and stays NaN) */
+    if (PAPER_RODLESS_ABS(x) <= PAPER_RODLESS_GPC_REF_MAX) {
+        return x;
+    }
     return x > PAPER_RODLESS_GPC_REF_MAX ? PAPER_RODLESS_GPC_REF_MAX : x < PAPER_RODLESS_GPC_REF_MIN ? PAPER_RODLESS_GPC_REF_MIN : x;
 }
 
@@ -1084,6 +1097,7 @@ static bool paper_rodless_step_valid(paper_rodless_t *c, const paper_rodless_in_
     if (c->sync != 0u) {
         paper_rodless_resync(c, theta, s, y - ff);
     }
+    paper_rodless_frozen_commit(c, s);
 
     /* 3. GPC (outer loop) */
     dp = c->dp_ref;
@@ -1218,8 +1232,6 @@ static bool paper_rodless_step_valid(paper_rodless_t *c, const paper_rodless_in_
             c->hinf_x[i] = x_new[i];
         }
     }
-    c->res_ds2 = c->res_ds;
-    c->res_ds = s - c->s_prev;
     c->velocity = v;
     c->s_prev = s;
     if (gpc_run) {
