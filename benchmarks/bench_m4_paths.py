@@ -6,7 +6,7 @@ and run on qemu-system-arm -M mps2-an386 with ``-singlestep -d exec,nochain``: o
 executed instruction, counted from the entry of NAME_step to its return (tests/support/m4_paths.py).
 Per path: the worst call (and the mean); "mean" is over the recorded closed loop (the normal
 cycle, one GPC call in INNER_RATE_MULTIPLE); the worst/mean ratio is the closed loop's worst call
-over that mean. Targets (issue 18): worst <= 400 on every path, mean <= 250, N = 50.
+over that mean. Targets (issue 18): worst <= 400 on every path (the gap paths included), mean <= 250, N = 50.
 
     .venv/bin/python benchmarks/bench_m4_paths.py
 """
@@ -25,7 +25,8 @@ from tests.support import harness, m4_paths  # noqa: E402
 CONFIGS = ("paper_rodless", "paper_double_acting")
 WORST_TARGET = 400
 MEAN_TARGET = 250
-# the paths of the issue's table; the resync paths after gaps are reported beside them
+# the paths of the issue's table first, then the GPC calls after gaps; the goal is on every path (the
+# worst NAME_step call, tests/test_codegen_qemu.py)
 MAIN_PATHS = ("inner", "gpc", "saturated inner", "saturated gpc", "bad_input", "singular")
 
 
@@ -46,9 +47,8 @@ def run() -> list[dict]:
             v = c.path(path)
             if len(v) == 0:
                 raise RuntimeError(f"{name}: the M4 main did not reach the path {path!r}")
-            main = path in MAIN_PATHS
             rows.append({"name": f"{name}: M4 instructions, {path} (worst)", "value": int(v.max()), "unit": "instr",
-                         "target": f"<= {WORST_TARGET}" if main else "", "ok": bool(v.max() <= WORST_TARGET) if main else None,
+                         "target": f"<= {WORST_TARGET}", "ok": bool(v.max() <= WORST_TARGET),
                          "detail": f"{how}; {m4_paths.PATHS[path]}; {len(v)} calls, mean {v.mean():.1f}; N = {horizon}"})
         cl = c.closed_loop
         rows.append({"name": f"{name}: M4 instructions per NAME_step (mean, closed loop)", "value": round(float(cl.mean()), 1),

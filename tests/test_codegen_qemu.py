@@ -70,19 +70,20 @@ def test_m4_path_counter_sees_every_path(rodless_m4_paths):
 M4_WORST_GOAL, M4_MEAN_GOAL = 400, 250
 
 
-@shortfall("measured on 2026-12-21, paper_rodless, `benchmarks/run m4_paths`, with issue 16's frozen-reading "
-           "check (about 24 per call) and the rest-step split (about 18 per GPC call): GPC call 500, saturated GPC "
-           "542, SINGULAR 563 instructions against the goal worst <= 400, and a closed-loop mean of 321.4 against "
-           "<= 250 (double-acting: 509, 551, 572, 330.5). A GPC call is the 282-instruction inner call plus 123 "
-           "for the 50-term preview and about 95 for the rest of the GPC; spreading the preview over the inner "
-           "calls changes the API's contract (docs/benchmarks.md)")
+@shortfall("measured on 2026-12-21 (session 5), paper_rodless, `benchmarks/run m4_paths`: GPC call 491, saturated "
+           "GPC 541, SINGULAR 554, GPC after 3 skipped samples 586 instructions against the goal worst <= 400, and a "
+           "closed-loop mean of 315.6 against <= 250 (double-acting: 506, 548, 569, 601, 326.7). A GPC call is the "
+           "277-instruction inner call plus 123 for the 50-term preview and about 90 for the rest of the GPC; issue 16's "
+           "checks cost about 85-90 per call; spreading the preview was measured and not shipped (docs/benchmarks.md)")
 def test_m4_worst_call_and_mean_meet_the_issue_18_goal(rodless_m4_paths):
-    """Issue 18 item 7, on the timing reference: the worst call of every path of the issue's table
-    <= 400 Cortex-M4 instructions and the closed-loop mean <= 250, N = 50, plausibility check armed.
-    paper_rodless only (the cheaper config; double-acting costs 8-9 more a call), over the
-    fixture's 60-call loop (the bench's mean is over 200 calls)."""
+    """Issue 18 item 7, on the timing reference: the worst call of every path (the issue's table and
+    the GPC calls after gaps: the worst NAME_step call) <= 400 Cortex-M4 instructions and the
+    closed-loop mean <= 250, N = 50, plausibility check armed. paper_rodless only (the cheaper
+    config; double-acting costs 11-15 more a call), over the fixture's 60-call loop (the bench's
+    mean is over 200 calls)."""
+    from tests.support import m4_paths
+
     _, c = rodless_m4_paths
-    worst = {name: int(c.path(name).max()) for name in
-             ("inner", "gpc", "saturated inner", "saturated gpc", "bad_input", "singular")}
+    worst = {name: int(c.path(name).max()) for name in m4_paths.PATHS}
     assert max(worst.values()) <= M4_WORST_GOAL, worst
     assert c.closed_loop.mean() <= M4_MEAN_GOAL, c.closed_loop.mean()

@@ -35,6 +35,8 @@ PATHS = {
     "bad_input": "BAD_INPUT (a NaN position)",
     "singular": "SINGULAR (chamber pressures beyond the valve fit)",
     "gpc after a skipped sample": "the GPC call after one skipped GPC sample: the gap split into increments",
+    "gpc after 3 skipped samples": "the GPC call after GPC_INTERP_MAX = 3 skipped GPC samples (the most that are "
+                                   "interpolated): the gap split into 4 increments, 3 of them filtered into the history",
     "gpc anchor after a long gap": "the first GPC call after a long gap: theta_prev taken, the sample skipped",
     "gpc fill after a long gap": "the next GPC call: the history filled from one increment",
 }
@@ -72,6 +74,8 @@ def classify(label: str, phase: int, status: int) -> str:
     gpc = bool(status & STATUS_GPC_RAN)
     if label == "i" and gpc:
         return "gpc after a skipped sample"
+    if label == "j" and gpc:
+        return "gpc after 3 skipped samples"
     if label == "l" and phase == 0:
         return "gpc fill after a long gap" if gpc else "gpc anchor after a long gap"
     if status & STATUS_SATURATED:
