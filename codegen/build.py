@@ -273,15 +273,20 @@ def run_qemu(elf: Path, timeout_s: float = 60.0) -> str:
     return res.stdout + res.stderr  # qemu 7.2 writes semihosting output on stderr
 
 
-def build_host_replay(gen_dir: Path, main_c: Path, out_dir: Path, cc: str = "gcc") -> Path:
+def build_host_replay(gen_dir: Path, main_c: Path, out_dir: Path, cc: str = "gcc",
+                      controller_flags: tuple[str, ...] = ()) -> Path:
     """The same replay main as :func:`build_qemu_image`, float build, for the host (-O2,
-    -ffp-contract=off like the M4 image, so that both round every operation the same way)."""
+    -ffp-contract=off like the M4 image, so that both round every operation the same way).
+    ``controller_flags`` are added for the controller's own sources only, not for the main and
+    its stdio (e.g. ``-U__GNUC__`` for the portable code path)."""
     out_dir = Path(out_dir).resolve()
     out_dir.mkdir(parents=True, exist_ok=True)
     exe = out_dir / "host_replay"
-    cmd = [tool(cc), *STRICT_FLAGS, "-O2", "-ffp-contract=off", precision_define(gen_dir, "float"),
+    flags = ("-O2", "-ffp-contract=off")
+    ctl = compile_objects(gen_dir, out_dir / "obj", cc=cc, flags=(*flags, *controller_flags))
+    cmd = [tool(cc), *STRICT_FLAGS, *flags, precision_define(gen_dir, "float"),
            "-I", str(Path(gen_dir).resolve()), "-I", str(PIL), str(PIL / "semihost_host.c"),
-           str(Path(main_c).resolve()), *map(str, sources(gen_dir)), "-o", str(exe)]
+           str(Path(main_c).resolve()), *map(str, ctl), "-o", str(exe)]
     _run(cmd, cwd=out_dir)
     return exe
 

@@ -501,21 +501,22 @@ static paper_rodless_real_t paper_rodless_call_law(paper_rodless_real_t s, paper
 #define PAPER_RODLESS_ABS(x) ((x) < PAPER_RODLESS_K(0.0) ? -(x) : (x))
 #endif
 /* The IEEE bit pattern of *x: gcc's and clang's __builtin_memcpy (a plain integer load from the
- * input struct), elsewhere a union (defined in C99). */
+ * input struct), elsewhere a copy of the object's bytes through unsigned char, which C99 and C++
+ * both define (a union read is defined in C99 only) and compilers turn into one load. */
 static paper_rodless_bits_t paper_rodless_bits(const paper_rodless_real_t *x)
 {
-#if defined(__GNUC__)
     paper_rodless_bits_t u;
+#if defined(__GNUC__)
     __builtin_memcpy(&u, x, sizeof u);
-    return u;
 #else
-    union {
-        paper_rodless_real_t f;
-        paper_rodless_bits_t u;
-    } b;
-    b.f = *x;
-    return b.u;
+    const unsigned char *src = (const unsigned char *)x;
+    unsigned char *dst = (unsigned char *)&u;
+    unsigned int i;
+    for (i = 0u; i < (unsigned int)sizeof u; ++i) {
+        dst[i] = src[i];
+    }
 #endif
+    return u;
 }
 
 static paper_rodless_real_t paper_rodless_flush(paper_rodless_real_t x)
