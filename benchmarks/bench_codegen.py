@@ -89,6 +89,18 @@ def parse_output(text: str) -> tuple[np.ndarray, np.ndarray]:
     return np.array([float(r[0]) for r in rows]), np.array([r[1] == "1" for r in rows])
 
 
+def _calls_before_rest(spec, plant, rec) -> int:
+    """How many calls of the recording run before the rest gains first engage (all of them without)."""
+    from pneucascade.codegen.reference import ReferenceController
+
+    ref = ReferenceController(spec, plant)
+    for k, row in enumerate(zip(rec.position, rec.p1, rec.p2, rec.setpoint)):
+        ref.step(*row)
+        if getattr(ref, "gpc_rest", 0):
+            return k
+    return len(rec.position)
+
+
 def bench_config(config: Path, tmp: Path) -> dict:
     p = harness.prepare(config, tmp)
     spec, g = p.spec, p.synthesis.gpc
@@ -127,7 +139,10 @@ def bench_config(config: Path, tmp: Path) -> dict:
         "inner_rate_multiple": spec.inner_rate_multiple, "gpc_calls": int(gpc_gen.sum()),
         "generated": callgrind_calls(gen_exe, f"{spec.name}_step", gpc_gen),
         "straightforward": callgrind_calls(sf_exe, "sf_step", gpc_sf),
-        "max_valve_voltage_difference_V": float(np.max(np.abs(v_gen - v_sf))),
+        # the straightforward controller has no rest gains (docs/firmware.md "The rest gains"): compared
+        # over the calls before they first engage (the float64 reference on the same recording says when)
+        "max_valve_voltage_difference_V": float(np.max(np.abs(v_gen - v_sf)[:_calls_before_rest(spec, p.plant, rec)])),
+        "calls_compared": _calls_before_rest(spec, p.plant, rec),
         "valve_voltage_range_V": float(np.ptp(v_gen)),
         "cortex_m4_float": {**m4, "static_ram": m4["data"] + m4["bss"]},
         "struct_bytes": json.loads((p.gen_dir / "manifest.json").read_text())["sizes"]["struct_bytes"],
@@ -212,7 +227,8 @@ def run() -> list[dict]:
                                    "segment), gcc -O2 x86-64; called when the payload changes, not per step"})
             rows.append({"name": f"{name}: straightforward vs generated, same valve voltages", "value": dv,
                          "unit": "V", "target": "< 1e-2", "ok": dv < 1e-2,
-                         "detail": f"max |dV| over {r['calls']} calls; mean-instruction ratio "
+                         "detail": f"max |dV| over the first {r['calls_compared']} of {r['calls']} calls (the "
+                                   "straightforward controller has no rest gains; they engage after them); mean-instruction ratio "
                                    f"{sf.mean / gen.mean:.2f}x, GPC-call ratio {sf.gpc_max / gen.gpc_max:.2f}x"})
     return rows
 

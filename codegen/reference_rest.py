@@ -10,14 +10,15 @@ from .spec import GPC_INTERP_MAX
 
 
 def rest_tabs(spec: Any) -> tuple:
-    """The rest tables NAME_set_payload interpolates after the payload's (none without rest gains)."""
+    """The rest table NAME_set_payload interpolates after the payload's, one row per design payload:
+    c_dy, then r, as NAME_gpc_rest_tab (none without rest gains)."""
     rest = spec.rest
-    return (rest.rest_c_tab, rest.rest_r_tab) if rest.rest_c_tab else ()
+    return (tuple(c + r for c, r in zip(rest.rest_c_tab, rest.rest_r_tab)),) if rest.rest_c_tab else ()
 
 
 class RestGains:
-    """NAME_t.gpc_rest and the switch; ``self.rest_gains`` holds the interpolated
-    ``[gpc_c_rest, gpc_r_rest]`` (set by ``set_payload``), ``self.gpc_rest`` the mode."""
+    """NAME_t.gpc_rest and the switch; ``self.rest_gains`` holds the interpolated rest row,
+    ``[c_dy + r]`` (NAME_t.gpc_cr[1], set by ``set_payload``), ``self.gpc_rest`` the mode."""
 
     spec: Any
     gpc_rest: int
@@ -63,5 +64,6 @@ class RestGains:
         if (not flat or sat) if self.gpc_rest else (self.gpc_quiet >= sp.rest.rest_enter and not sat and flat):
             self._rest_switch()
         if self.gpc_rest:
-            return sp.rest.rest_t, self.rest_gains[0], self.rest_gains[1]
+            n_c = len(sp.gpc_c_dy)
+            return sp.rest.rest_t, self.rest_gains[0][:n_c], self.rest_gains[0][n_c:]
         return sp.gpc_t, self.gpc_c, self.gpc_r

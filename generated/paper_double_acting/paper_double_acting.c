@@ -526,21 +526,22 @@ static paper_double_acting_real_t paper_double_acting_call_law(paper_double_acti
 #define PAPER_DOUBLE_ACTING_ABS(x) ((x) < PAPER_DOUBLE_ACTING_K(0.0) ? -(x) : (x))
 #endif
 /* The IEEE bit pattern of *x: gcc's and clang's __builtin_memcpy (a plain integer load from the
- * input struct), elsewhere a union (defined in C99). */
+ * input struct), elsewhere a copy of the object's bytes through unsigned char, which C99 and C++
+ * both define (a union read is defined in C99 only) and compilers turn into one load. */
 static paper_double_acting_bits_t paper_double_acting_bits(const paper_double_acting_real_t *x)
 {
-#if defined(__GNUC__)
     paper_double_acting_bits_t u;
+#if defined(__GNUC__)
     __builtin_memcpy(&u, x, sizeof u);
-    return u;
 #else
-    union {
-        paper_double_acting_real_t f;
-        paper_double_acting_bits_t u;
-    } b;
-    b.f = *x;
-    return b.u;
+    const unsigned char *src = (const unsigned char *)x;
+    unsigned char *dst = (unsigned char *)&u;
+    unsigned int i;
+    for (i = 0u; i < (unsigned int)sizeof u; ++i) {
+        dst[i] = src[i];
+    }
 #endif
+    return u;
 }
 
 static paper_double_acting_real_t paper_double_acting_flush(paper_double_acting_real_t x)
@@ -623,6 +624,15 @@ static bool paper_double_acting_frozen(paper_double_acting_t *c, const paper_dou
     bad = paper_double_acting_bits(&in->position) == paper_double_acting_bits(&c->res_enc) && c->res_ds * c->res_ds2 > PAPER_DOUBLE_ACTING_ENC_DS2;
     c->res_enc = in->position;
     return bad || n >= PAPER_DOUBLE_ACTING_RES_FROZEN;
+}
+
+/* The changes of s over the last two accepted calls, for the frozen-position check: committed as
+ * soon as this call is accepted (after the resync, which may move s_prev), so that s - s_prev
+ * does not stay live across the law (on the M4 it was spilled to the stack: 5 instructions per call). */
+static void paper_double_acting_frozen_commit(paper_double_acting_t *c, paper_double_acting_real_t s)
+{
+    c->res_ds2 = c->res_ds;
+    c->res_ds = s - c->s_prev;
 }
 
 /* Clear the state for the payload told before: at rest at `position` [rad] with the sync
@@ -1133,6 +1143,7 @@ static bool paper_double_acting_step_valid(paper_double_acting_t *c, const paper
     if (c->sync != 0u) {
         paper_double_acting_resync(c, theta, s, y - ff);
     }
+    paper_double_acting_frozen_commit(c, s);
 
     /* 3. GPC (outer loop) */
     dp = c->dp_ref;
@@ -1279,8 +1290,6 @@ static bool paper_double_acting_step_valid(paper_double_acting_t *c, const paper
             c->hinf_x[i] = x_new[i];
         }
     }
-    c->res_ds2 = c->res_ds;
-    c->res_ds = s - c->s_prev;
     c->velocity = v;
     c->s_prev = s;
     if (gpc_run) {

@@ -494,21 +494,22 @@ static paper_published_real_t paper_published_call_law(paper_published_real_t s,
 #define PAPER_PUBLISHED_ABS(x) ((x) < PAPER_PUBLISHED_K(0.0) ? -(x) : (x))
 #endif
 /* The IEEE bit pattern of *x: gcc's and clang's __builtin_memcpy (a plain integer load from the
- * input struct), elsewhere a union (defined in C99). */
+ * input struct), elsewhere a copy of the object's bytes through unsigned char, which C99 and C++
+ * both define (a union read is defined in C99 only) and compilers turn into one load. */
 static paper_published_bits_t paper_published_bits(const paper_published_real_t *x)
 {
-#if defined(__GNUC__)
     paper_published_bits_t u;
+#if defined(__GNUC__)
     __builtin_memcpy(&u, x, sizeof u);
-    return u;
 #else
-    union {
-        paper_published_real_t f;
-        paper_published_bits_t u;
-    } b;
-    b.f = *x;
-    return b.u;
+    const unsigned char *src = (const unsigned char *)x;
+    unsigned char *dst = (unsigned char *)&u;
+    unsigned int i;
+    for (i = 0u; i < (unsigned int)sizeof u; ++i) {
+        dst[i] = src[i];
+    }
 #endif
+    return u;
 }
 
 static paper_published_real_t paper_published_flush(paper_published_real_t x)
@@ -591,6 +592,15 @@ static bool paper_published_frozen(paper_published_t *c, const paper_published_i
     bad = paper_published_bits(&in->position) == paper_published_bits(&c->res_enc) && c->res_ds * c->res_ds2 > PAPER_PUBLISHED_ENC_DS2;
     c->res_enc = in->position;
     return bad || n >= PAPER_PUBLISHED_RES_FROZEN;
+}
+
+/* The changes of s over the last two accepted calls, for the frozen-position check: committed as
+ * soon as this call is accepted (after the resync, which may move s_prev), so that s - s_prev
+ * does not stay live across the law (on the M4 it was spilled to the stack: 5 instructions per call). */
+static void paper_published_frozen_commit(paper_published_t *c, paper_published_real_t s)
+{
+    c->res_ds2 = c->res_ds;
+    c->res_ds = s - c->s_prev;
 }
 
 /* Clear the state for the payload told before: at rest at `position` [rad] with the sync
@@ -715,6 +725,10 @@ uint32_t paper_published_set_payload(paper_published_t *c, paper_published_real_
  * for the friction feedforward, so that dp_ref + ff needs no clamp of its own. */
 static paper_published_real_t paper_published_clamp_ref(paper_published_real_t x)
 {
+    /* the usual case first, one compare (GPC_REF_MIN = -GPC_REF_MAX; a NaN fails it and stays NaN) */
+    if (PAPER_PUBLISHED_ABS(x) <= PAPER_PUBLISHED_GPC_REF_MAX) {
+        return x;
+    }
     return x > PAPER_PUBLISHED_GPC_REF_MAX ? PAPER_PUBLISHED_GPC_REF_MAX : x < PAPER_PUBLISHED_GPC_REF_MIN ? PAPER_PUBLISHED_GPC_REF_MIN : x;
 }
 
@@ -1055,6 +1069,7 @@ static bool paper_published_step_valid(paper_published_t *c, const paper_publish
     if (c->sync != 0u) {
         paper_published_resync(c, theta, s, y - ff);
     }
+    paper_published_frozen_commit(c, s);
 
     /* 3. GPC (outer loop) */
     dp = c->dp_ref;
@@ -1186,8 +1201,6 @@ static bool paper_published_step_valid(paper_published_t *c, const paper_publish
             c->hinf_x[i] = x_new[i];
         }
     }
-    c->res_ds2 = c->res_ds;
-    c->res_ds = s - c->s_prev;
     c->velocity = v;
     c->s_prev = s;
     if (gpc_run) {

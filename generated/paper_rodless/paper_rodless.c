@@ -519,21 +519,22 @@ static paper_rodless_real_t paper_rodless_call_law(paper_rodless_real_t s, paper
 #define PAPER_RODLESS_ABS(x) ((x) < PAPER_RODLESS_K(0.0) ? -(x) : (x))
 #endif
 /* The IEEE bit pattern of *x: gcc's and clang's __builtin_memcpy (a plain integer load from the
- * input struct), elsewhere a union (defined in C99). */
+ * input struct), elsewhere a copy of the object's bytes through unsigned char, which C99 and C++
+ * both define (a union read is defined in C99 only) and compilers turn into one load. */
 static paper_rodless_bits_t paper_rodless_bits(const paper_rodless_real_t *x)
 {
-#if defined(__GNUC__)
     paper_rodless_bits_t u;
+#if defined(__GNUC__)
     __builtin_memcpy(&u, x, sizeof u);
-    return u;
 #else
-    union {
-        paper_rodless_real_t f;
-        paper_rodless_bits_t u;
-    } b;
-    b.f = *x;
-    return b.u;
+    const unsigned char *src = (const unsigned char *)x;
+    unsigned char *dst = (unsigned char *)&u;
+    unsigned int i;
+    for (i = 0u; i < (unsigned int)sizeof u; ++i) {
+        dst[i] = src[i];
+    }
 #endif
+    return u;
 }
 
 static paper_rodless_real_t paper_rodless_flush(paper_rodless_real_t x)
@@ -616,6 +617,15 @@ static bool paper_rodless_frozen(paper_rodless_t *c, const paper_rodless_in_t *i
     bad = paper_rodless_bits(&in->position) == paper_rodless_bits(&c->res_enc) && c->res_ds * c->res_ds2 > PAPER_RODLESS_ENC_DS2;
     c->res_enc = in->position;
     return bad || n >= PAPER_RODLESS_RES_FROZEN;
+}
+
+/* The changes of s over the last two accepted calls, for the frozen-position check: committed as
+ * soon as this call is accepted (after the resync, which may move s_prev), so that s - s_prev
+ * does not stay live across the law (on the M4 it was spilled to the stack: 5 instructions per call). */
+static void paper_rodless_frozen_commit(paper_rodless_t *c, paper_rodless_real_t s)
+{
+    c->res_ds2 = c->res_ds;
+    c->res_ds = s - c->s_prev;
 }
 
 /* Clear the state for the payload told before: at rest at `position` [rad] with the sync
@@ -762,6 +772,10 @@ PAPER_RODLESS_ALWAYS_INLINE static paper_rodless_real_t paper_rodless_feedforwar
  * for the friction feedforward, so that dp_ref + ff needs no clamp of its own. */
 static paper_rodless_real_t paper_rodless_clamp_ref(paper_rodless_real_t x)
 {
+    /* the usual case first, one compare (GPC_REF_MIN = -GPC_REF_MAX; a NaN fails it and stays NaN) */
+    if (PAPER_RODLESS_ABS(x) <= PAPER_RODLESS_GPC_REF_MAX) {
+        return x;
+    }
     return x > PAPER_RODLESS_GPC_REF_MAX ? PAPER_RODLESS_GPC_REF_MAX : x < PAPER_RODLESS_GPC_REF_MIN ? PAPER_RODLESS_GPC_REF_MIN : x;
 }
 
@@ -1128,6 +1142,7 @@ static bool paper_rodless_step_valid(paper_rodless_t *c, const paper_rodless_in_
     if (c->sync != 0u) {
         paper_rodless_resync(c, theta, s, y - ff);
     }
+    paper_rodless_frozen_commit(c, s);
 
     /* 3. GPC (outer loop) */
     dp = c->dp_ref;
@@ -1275,8 +1290,6 @@ static bool paper_rodless_step_valid(paper_rodless_t *c, const paper_rodless_in_
             c->hinf_x[i] = x_new[i];
         }
     }
-    c->res_ds2 = c->res_ds;
-    c->res_ds = s - c->s_prev;
     c->velocity = v;
     c->s_prev = s;
     if (gpc_run) {
