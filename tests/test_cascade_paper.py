@@ -157,6 +157,8 @@ def test_published_config_is_paper_rodless_but_for_the_published_design():
         # and the two-degree-of-freedom GPC (docs/design-notes.md, section 9, rungs 13 and 18)
         for k in ("robust_payload_kg", "preview_design", "preview_payload_kg", "preview_chirp_weight"):
             d["controller"]["gpc"].pop(k)
+        # and the rest gains (docs/design-notes.md, section 9, rung 23; the paper's design has none)
+        d["controller"]["gpc"].pop("rest_observer_poles")
         # and the plausibility thresholds, chosen per design from its measured residual (issue 16)
         for k in ("plausibility_dy_threshold", "plausibility_position_threshold"):
             d["codegen"].pop(k)
