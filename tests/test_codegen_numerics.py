@@ -215,11 +215,14 @@ def test_step_float_bound_closed_loop(rodless_float):
     assert 0.0 < worst <= FLOAT_STEP_VOLT, worst
 
 
-@pytest.fixture(scope="module")
-def rodless_single_rate(tmp_path_factory):
-    """One GPC update per step and no friction feedforward, so dp_ref is the GPC output itself."""
-    return _prepare(tmp_path_factory, "paper_rodless", "double", "controller.inner_sample_time_s=0.005",
-                    "controller.friction_feedforward_N=0")
+@pytest.fixture(scope="module", params=["paper_rodless", "paper_double_acting"])
+def rodless_single_rate(tmp_path_factory, request):
+    """One GPC update per step and no friction feedforward, so dp_ref is the GPC output itself. The
+    rodless config ships no rest gains: it runs with the measured candidate (docs/design-notes.md,
+    section 9, rung 23; three poles, the payload's T padded), the double-acting with its own."""
+    rest = ("controller.gpc.rest_observer_poles=[0.7,0.7,0.65]",) if request.param == "paper_rodless" else ()
+    return _prepare(tmp_path_factory, request.param, "double", "controller.inner_sample_time_s=0.005",
+                    "controller.friction_feedforward_N=0", *rest)
 
 
 def test_gpc_matches_fixed_law(rodless_single_rate):
@@ -233,7 +236,10 @@ def test_gpc_matches_fixed_law(rodless_single_rate):
     b = rodless_single_rate
     rec = record_closed_loop(b.spec, b.p.plant, n_steps=300, amplitude=0.005)
     c = b.controller()
-    law = FixedLaw(b.p.synthesis.gpc, form="safe", dtype=np.float64)
+    # the C seeds dp_ref from the first measured y (a bumpless start): y = c1 p1 - c2 p2, 0 for the rodless
+    # axis at equal pressures, A1 p1 - A2 p2 for the double-acting one
+    y0 = b.spec.y_c1 * rec.p1[0] - b.spec.y_c2 * rec.p2[0]
+    law = FixedLaw(b.p.synthesis.gpc, form="safe", dtype=np.float64, yref0=y0)
     n1, n2 = b.spec.n1, b.spec.horizon
     switched = None
     for k, row in enumerate(zip(rec.position, rec.p1, rec.p2, rec.setpoint)):

@@ -103,9 +103,8 @@ def test_actuator_faults(runs):
     assert not np.all(base.result.volts_applied[520:551] == base.result.volts_applied[520])
     drop = out["supply-drop@1.5+0.5:4e5"].result
     # with the supply at 4 bar absolute no chamber stays above it: by the end of the window both
-    # have flowed back below it, where the fault-free run holds them above (the last 50 ms: at rest the
-    # rest gains open the valve less: the true p1 is last above 4.05 bar at 1.903 s, 1.699 s before them)
-    late = slice(1950, 2000)
+    # have flowed back below it, where the fault-free run holds them above
+    late = slice(1900, 2000)
     assert max(drop.p1[late].max(), drop.p2[late].max()) < 4.05e5
     assert max(base.result.p1[late].max(), base.result.p2[late].max()) > 4.5e5
     assert max(drop.p1[2400:].max(), drop.p2[2400:].max()) > 4.5e5      # and the supply returns

@@ -47,13 +47,13 @@ CONFIG_NAMES = ("paper_rodless", "paper_double_acting")
 # feedback designed for the told payload + 2.5 kg, preview matched to the told payload + 1 kg
 # (rodless) / + 1.5 kg (double-acting), its fit's lead-in longer than the horizon and the chirp
 # weighted 0.5 (rung 18); with issue 18's bumpless start and issue 16's plausibility check); with
-# the rest gains of rung 23 (docs/firmware.md "The rest gains": they took the pulse sse from 0.0225 /
-# 0.0064 to 0.0317 / 0.0344 deg and the load-step's from 0.0089 / 0.0025 to 0.0373 / 0.0043 deg, all
-# within the goals above); measured on 2026-12-21
+# the rest gains of rung 23 on the double-acting axis (docs/firmware.md "The rest gains": they took its
+# pulse sse from 0.0064 to 0.0344 deg and the load-step's from 0.0025 to 0.0043 deg, within the goals
+# above); measured on 2026-12-21
 MEASURED = {
-    "paper_rodless": {"rise": 0.04077, "settling": 0.19114, "overshoot": 4.277, "pulse_sse": 0.03172,
-                      "pulse_saturation": 0.0, "load_sse": 0.03729, "chirp_rms": 0.11522,
-                      "unmodeled_rms": 0.10804},
+    "paper_rodless": {"rise": 0.04095, "settling": 0.18890, "overshoot": 4.311, "pulse_sse": 0.02251,
+                      "pulse_saturation": 0.0, "load_sse": 0.00885, "chirp_rms": 0.11490,
+                      "unmodeled_rms": 0.10820},
     "paper_double_acting": {"rise": 0.04117, "settling": 0.16943, "overshoot": 3.939, "pulse_sse": 0.03441,
                             "pulse_saturation": 0.0, "load_sse": 0.00425, "chirp_rms": 0.11945,
                             "unmodeled_rms": 0.09158},
@@ -101,7 +101,7 @@ def test_load_step_static_error(config):
 
 
 _CHIRP_SHORT = shortfall(
-    "chirp RMS 0.1152 / 0.1195 deg against 0.5 x the sliding mode's 0.2109 / 0.2096 (goal <= 0.1055 / 0.1048): "
+    "chirp RMS 0.1149 / 0.1195 deg against 0.5 x the sliding mode's 0.2109 / 0.2096 (goal <= 0.1055 / 0.1048): "
     "the error away from the chirp's abrupt end is about 0.06 deg; the end (a velocity step at 10.5 s) is "
     "rounded by the 30 ms step smoothing of the matched preview, which keeps the pulse overshoot under 5 %, "
     "and the preview matched to a heavier arm than told keeps the untold 5 kg move under 20 %; "

@@ -87,18 +87,27 @@ def test_pulse_overshoot(config):
 
 @pytest.mark.parametrize("config", CONFIG_NAMES)
 def test_pulse_valve_is_smooth(config):
-    assert _m(config, "pulse").valve_total_variation_V_per_s <= PULSE_TV_MAX_V_PER_S   # measured 48.1 / 48.4 (62.5 / 59.7 before the rest gains)
+    assert _m(config, "pulse").valve_total_variation_V_per_s <= PULSE_TV_MAX_V_PER_S   # measured 62.5 / 48.4 (double-acting 59.7 before the rest gains)
 
 
 @pytest.mark.parametrize("config", CONFIG_NAMES)
 def test_pulse_valve_jumps_are_rare(config):
-    assert _m(config, "pulse").valve_jump_fraction <= PULSE_JUMP_MAX    # measured 0.62 % / 0.64 % (1.2 % before rung 17)
+    assert _m(config, "pulse").valve_jump_fraction <= PULSE_JUMP_MAX    # measured 0.69 % / 0.64 % (1.2 % before rung 17)
 
 
-@pytest.mark.parametrize("config", CONFIG_NAMES)
+_PLATEAU_SHORT = shortfall(
+    "rodless plateau TV 27.8 V/s (goal 10; 16.7-23.3 at simulation.seed 1-3): each encoder count, as the arm creeps "
+    "through the smoothed friction at rest, moves yref for one GPC sample and the valve by about 0.4 V and back. "
+    "The rest gains that meet it here (T_rest = (1 - 0.7 z^-1)^2 (1 - 0.65 z^-1): 9.28-9.44 V/s over seeds 0-3, every "
+    "other pulse goal met) are not shipped: with them the controller identified from this plant's logs misses its "
+    "0.05 deg steady-state error on the true plant (0.056 deg; tests/test_identify_goals.py); docs/design-notes.md, "
+    "section 9, rung 23")
+
+
+@pytest.mark.parametrize("config", [pytest.param("paper_rodless", marks=_PLATEAU_SHORT), "paper_double_acting"])
 def test_pulse_valve_is_quiet_on_the_plateaus(config):
-    # measured 9.26 / 7.81 V/s with the rest gains (docs/firmware.md "The rest gains"; 9.2-9.3 / 7.8-8.3 over
-    # simulation.seed 0-3); 27.8 / 33.9 without them (docs/design-notes.md, section 9, rung 23)
+    # double-acting: measured 7.81 V/s with the rest gains (docs/firmware.md "The rest gains"; 7.8-8.3 over
+    # simulation.seed 0-3); 33.9 without them (docs/design-notes.md, section 9, rung 23)
     assert _m(config, "pulse").plateau_valve_total_variation_V_per_s <= PULSE_PLATEAU_TV_MAX_V_PER_S
 
 
@@ -117,14 +126,14 @@ def test_told_payload_moves_settle_cleanly(config, kg):
     assert m.overshoot_pct <= TOLD_OVERSHOOT_MAX_PCT                   # measured at most 4.2 % / 3.5 %
     assert m.settling_time_s <= TOLD_SETTLING_MAX_S                    # at most 0.192 / 0.174 s
     assert m.steady_state_error_deg <= TOLD_SSE_MAX_DEG
-    assert m.valve_total_variation_V_per_s <= TOLD_TV_MAX_V_PER_S      # at most 58.5 / 58.1 V/s
+    assert m.valve_total_variation_V_per_s <= TOLD_TV_MAX_V_PER_S      # at most 73 / 58.1 V/s
     assert m.valve_jump_fraction <= TOLD_JUMP_MAX                      # at most 0.84 % / 1.0 %
 
 
 # --- pulse with a payload the controller is not told
 
-# measured, rodless / double-acting: overshoot at most 18.2 % / 15.5 % (5 kg; the bare-arm design had
-# 52 % / 53 %), settling at most 0.245 / 0.204 s
+# measured, rodless / double-acting: overshoot at most 17.2 % / 15.5 % (5 kg; the bare-arm design had
+# 52 % / 53 %), settling at most 0.235 / 0.204 s
 _UNTOLD_OVERSHOOT: dict[float, str] = {}
 _UNTOLD_SETTLING: dict[float, str] = {}
 
@@ -151,7 +160,7 @@ def test_untold_payload_settling(config, kg):
 
 @pytest.mark.parametrize("config, kg", _untold_cases({}, ""))
 def test_untold_payload_steady_state_error(config, kg):
-    assert _m(config, "pulse", untold_kg=kg).steady_state_error_deg <= UNTOLD_SSE_MAX_DEG   # at most 0.059°
+    assert _m(config, "pulse", untold_kg=kg).steady_state_error_deg <= UNTOLD_SSE_MAX_DEG   # at most 0.028° / 0.034°
 
 
 # --- high-gain step (paper Figs. 7-8), load step (Fig. 9), tracking (Figs. 10-11)
@@ -159,12 +168,12 @@ def test_untold_payload_steady_state_error(config, kg):
 @pytest.mark.parametrize("config", CONFIG_NAMES)
 def test_high_gain_step_accuracy(config):
     m = _m(config, "high-gain-step")
-    assert m.steady_state_error_deg <= HIGH_GAIN_SSE_MAX_DEG          # measured 0.0006° / 0.0023°
-    assert m.limit_cycle_deg <= HIGH_GAIN_LIMIT_CYCLE_MAX_DEG        # 0.0093° / 0.0069°
-    assert m.saturation_fraction <= HIGH_GAIN_SATURATION_MAX         # 0.4 % / 0.13 %
+    assert m.steady_state_error_deg <= HIGH_GAIN_SSE_MAX_DEG          # measured 0.0020° / 0.0023°
+    assert m.limit_cycle_deg <= HIGH_GAIN_LIMIT_CYCLE_MAX_DEG        # 0.0064° / 0.0069°
+    assert m.saturation_fraction <= HIGH_GAIN_SATURATION_MAX         # 2.8 % / 0.13 %
 
 
-@shortfall("valve TV 691 / 503 V/s (goal 300): with the 90 Hz spool and the 1 ms delay the -450 rad/s inner "
+@shortfall("valve TV 741 / 503 V/s (goal 300): with the 90 Hz spool and the 1 ms delay the -450 rad/s inner "
            "loop has a -5 deg phase margin (tests/test_inner_loop_margins.py) and limit-cycles rail to rail; "
            "the one-state generalized plant does not know either")
 @pytest.mark.parametrize("config", CONFIG_NAMES)

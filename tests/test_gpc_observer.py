@@ -114,16 +114,18 @@ def test_T_equal_one_keeps_the_closed_form(model):
     assert np.allclose(a.r, a.K @ Gp, rtol=1e-12)
 
 
-@pytest.mark.parametrize("config", ["paper_rodless", "paper_double_acting"])
-def test_rest_gains_are_the_T_filtered_gpc_of_each_payload_model(config):
+@pytest.mark.parametrize("config, overrides", [
+    ("paper_double_acting", ()),   # the shipped rest gains; the rodless config ships none: its measured candidate
+    ("paper_rodless", ("controller.gpc.rest_observer_poles=[0.7,0.7,0.65]",))])   # (design-notes section 9, rung 23)
+def test_rest_gains_are_the_T_filtered_gpc_of_each_payload_model(config, overrides):
     """Synthesis.gpc_rest (controller.gpc.rest_observer_poles, the C's rest gains) against a direct
     computation written out here: on data that satisfies the CARIMA model exactly, the T-filtered
     predictor predicts exactly whatever T is, so the rest design's safe form (increments and moves
     filtered by T_rest, its c_dy and r) must give the move du = K (w - f) with the free response f
     simulated forward here from the model with every future move 0. T_rest comes from numpy.poly."""
-    cfg = load_config(CONFIGS / f"{config}.toml")
+    cfg = load_config(CONFIGS / f"{config}.toml", overrides)
     poles = cfg.controller.gpc.rest_observer_poles
-    assert poles, "the shipped config runs rest gains"
+    assert poles, "the design runs rest gains"
     syn = synthesize(cfg)
     assert len(syn.gpc_rest) == len(syn.gpc_payload) == len(syn.payload_grid_kg)
     rng = np.random.default_rng(11)

@@ -1,7 +1,7 @@
 /*
  * paper_rodless_fl.c - the feedback-linearization law of config "paper_rodless", emitted by the CasADi
  * 3.8.2 CodeGenerator (SX, no with_mem, so no heap) and wrapped by pneucascade 0.1.0
- * (config sha256 a1ed22fa0351239ad1d039a4c853da690d5e2f8a959b95333cdf58940eab3d4d). Do not edit.
+ * (config sha256 991e2e58d13ff079796885575d3adb666cbeef17ea3e73746757a55e43e7554f). Do not edit.
  *
  * Every floating literal CasADi wrote is cast to casadi_real (= paper_rodless_real_t) by
  * pneucascade (codegen/casadi_law.py): a compile-time conversion, so a float build computes in
