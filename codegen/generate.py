@@ -25,9 +25,10 @@ from pneucascade.errors import ConfigError, ToolMissingError
 from pneucascade.jsonsafe import json_safe
 from . import build
 from .casadi_law import casadi_sources
+from .predict import SYNC_PRED, SYNC_YPRED
 from .render import render
 from .spec import (FLUSH_TINY, STATUS_BAD_INPUT, STATUS_GPC_RAN, STATUS_REF_LIMITED, STATUS_SATURATED,
-                   STATUS_POSITION_HELD, STATUS_SENSOR_FAULT, STATUS_SINGULAR, SYNC_GAP, GPC_INTERP_MAX, SYNC_POSITION, SYNC_REF,
+                   STATUS_POSITION_PREDICTED, STATUS_PRESSURE_PREDICTED, STATUS_SENSOR_FAULT, STATUS_SINGULAR, SYNC_GAP, GPC_INTERP_MAX, SYNC_POSITION, SYNC_REF,
                    ControllerSpec, controller_spec)
 
 
@@ -48,7 +49,8 @@ def template_context(spec: ControllerSpec, hinf_method: str) -> dict[str, Any]:
                n_c=len(spec.gpc_c_dy), n_r=len(spec.gpc_r), n_t=len(spec.gpc_t), n_ddp=spec.n_ddp,
                n_payload=len(spec.payload_grid_kg), ts_us=spec.ts_us, flush_tiny=FLUSH_TINY,
                hinf_method=hinf_method, vel_ss=spec.vel_ss, gpc_inv_t1=spec.gpc_inv_t1,
-               sync_position=SYNC_POSITION, sync_ref=SYNC_REF, sync_gap=SYNC_GAP, status_gpc_ran=STATUS_GPC_RAN,
+               sync_position=SYNC_POSITION, sync_ref=SYNC_REF, sync_gap=SYNC_GAP, sync_pred=SYNC_PRED, sync_ypred=SYNC_YPRED,
+               ypred=spec.plausibility.pred_n > 0 and spec.plausibility.plaus_samples > 0, status_gpc_ran=STATUS_GPC_RAN,
                gpc_interp_max=GPC_INTERP_MAX, gpc_ref_min=spec.gpc_ref_range[0],
                gpc_ref_max=spec.gpc_ref_range[1], valve_sum_exact=spec.valve_sum_exact,
                preview_block=PREVIEW_BLOCK)
@@ -118,7 +120,8 @@ def manifest(cfg: Config, spec: ControllerSpec, plant: Any, synthesis: Any, file
         "outer_Ts": spec.outer_period_s, "inner_rate_multiple": spec.inner_rate_multiple,
         "status_flags": {"SATURATED": STATUS_SATURATED, "BAD_INPUT": STATUS_BAD_INPUT, "SINGULAR": STATUS_SINGULAR,
                          "REF_LIMITED": STATUS_REF_LIMITED, "GPC_RAN": STATUS_GPC_RAN, "SENSOR_FAULT": STATUS_SENSOR_FAULT,
-                         "POSITION_HELD": STATUS_POSITION_HELD},
+                         "POSITION_PREDICTED": STATUS_POSITION_PREDICTED,
+                         "PRESSURE_PREDICTED": STATUS_PRESSURE_PREDICTED},
         "sizes": {"cortex_m4_float": sizes,
                   "struct_bytes": {**structs, "note": f"{spec.precision} build, 4-byte int32 alignment: "
                                    "the same on x86-64 and the Cortex-M4"}},

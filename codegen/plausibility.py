@@ -33,15 +33,13 @@ plaus_frozen:
     axis's largest deceleration), so an unchanged reading after two changes in the same direction
     with ``|ds| > plaus_enc_ds = 2 q + a_max TS^2`` (their product beyond ``plaus_enc_ds**2``; a
     glitch goes back and forth) is frozen: SENSOR_FAULT, rejected, until it changes.
-plaus_hold:
-    ``round(codegen.encoder_hold_s / TS)`` calls (0: off): a call whose only bad reading is the
-    position (out of range, frozen, a position step) runs the inner loop on the held ``dp_ref``
-    with the last accepted position extrapolated by the held velocity, while fewer than
-    ``plaus_hold`` calls were rejected since the last accepted one (STATUS_POSITION_HELD).
+pred_*:
+    The position prediction through an encoder fault (codegen/predict.py, STATUS_POSITION_PREDICTED).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -49,8 +47,9 @@ from typing import Any
 from pneucascade.config import G_ACCEL, Config
 from pneucascade.model.mechanics import atmospheric_rod_force, load_mass_kg
 
+from .predict import STATUS_POSITION_PREDICTED, STATUS_PRESSURE_PREDICTED, Prediction, prediction, prediction_json  # noqa: F401
+
 STATUS_SENSOR_FAULT = 32   # bit of NAME_out_t.status (codegen/spec.py re-exports it with the others)
-STATUS_POSITION_HELD = 64  # the encoder hold ran the inner loop on an extrapolated position (with BAD_INPUT or SENSOR_FAULT)
 
 def _spool_tau(cfg: Config) -> float:
     """The spool's time constant tau [s]: 2 zeta / wn for a second-order spool (its group delay at
@@ -88,7 +87,7 @@ def _velocity_wait(vel_a: float) -> int:
 
 
 @dataclass(frozen=True)
-class Plausibility:
+class Plausibility(Prediction):
     """The check's numbers (module docstring); the defaults turn it off."""
 
     plaus_samples: int = 0
@@ -102,7 +101,6 @@ class Plausibility:
     plaus_frozen: int = 0
     plaus_enc_a_max: float = 0.0
     plaus_enc_ds: float = 0.0
-    plaus_hold: int = 0
     plaus_enc_q: float = 0.0
     plaus_rest_n: int = 4
 
@@ -118,8 +116,7 @@ def plausibility(cfg: Config, s_per_load: float, ts: float, vel_a: float) -> Pla
                 plaus_settle=2 + math.ceil(2.0 * _spool_tau(cfg) / ts),
                 plaus_frozen=int(cg.plausibility_frozen_samples), plaus_enc_a_max=a_max,
                 plaus_enc_ds=2.0 * cfg.sensors.encoder_resolution * s_per_load + a_max * ts * ts,
-                plaus_hold=int(round(cg.encoder_hold_s / ts)),
-                plaus_enc_q=float(cfg.sensors.encoder_resolution))
+                plaus_enc_q=float(cfg.sensors.encoder_resolution), **dataclasses.asdict(prediction(cfg, ts)))
 
 
 def plausibility_json(spec: Plausibility) -> dict[str, Any]:
@@ -129,7 +126,7 @@ def plausibility_json(spec: Plausibility) -> dict[str, Any]:
             "lag": spec.plaus_lag, "wait_calls": spec.plaus_wait,
             "fit_span_V": spec.plaus_span_V, "beyond_fit_pause_calls": spec.plaus_settle,
             "frozen_samples": spec.plaus_frozen, "frozen_position_a_max_m_per_s2": spec.plaus_enc_a_max,
-            "frozen_position_change_m": spec.plaus_enc_ds, "encoder_hold_calls": spec.plaus_hold,
+            "frozen_position_change_m": spec.plaus_enc_ds, "position_prediction": prediction_json(spec),
             "rest_step_count": spec.plaus_enc_q, "rest_quiet_updates": spec.plaus_rest_n,
             "residual": "r = y(k) - y(k-1) - TS z(k); fault when |r| > dy_threshold + dy_relative TS |z| "
                         "for samples calls in a row; z+ = lag z + (1 - lag) u_eff(k-1)"}

@@ -14,13 +14,14 @@ from typing import Any
 
 import numpy as np
 
-from .spec import (FLUSH_TINY, STATUS_BAD_INPUT, STATUS_GPC_RAN, STATUS_POSITION_HELD, STATUS_REF_LIMITED, STATUS_SATURATED,
+from .predict import STATUS_PRESSURE_PREDICTED, SYNC_PRED
+from .reference_predict import bad_pressure, predicted_position, predicted_y
+from .spec import (FLUSH_TINY, STATUS_BAD_INPUT, STATUS_GPC_RAN, STATUS_POSITION_PREDICTED, STATUS_REF_LIMITED, STATUS_SATURATED,
                    STATUS_SENSOR_FAULT, STATUS_SINGULAR, SYNC_GAP, SYNC_POSITION, SYNC_REF, GPC_FILL, GPC_INTERP_MAX,
                    ControllerSpec)
 
 SAT_UP, SAT_DOWN = 1, 2          # NAME_t.saturation bits, as the C
 MISSED_MAX = 0xFFFFFFFF          # the gap counter saturates here, as the C
-
 
 
 def flush(x: float) -> float:
@@ -125,8 +126,8 @@ class ReferenceController:
         self.res_q, self.res_skip = 0.0, sp.plausibility.plaus_wait
 
     def _frozen(self, theta: float, p1: float, p2: float) -> int:
-        """NAME_frozen: 2 when N - 1 calls in a row exactly one of p1, p2 repeated its last reading
-        bit for bit; else 1 when the position is unchanged over a call after two changes beyond
+        """NAME_frozen: 2 (p1) or 3 (p2) when N - 1 calls in a row exactly one of p1, p2 repeated its
+        last reading bit for bit; else 1 when the position is unchanged over a call after two changes beyond
         ENC_DS in the same direction (the position alone is bad); else 0."""
         pl = self.spec.plausibility
         cap = pl.plaus_frozen - 1
@@ -136,7 +137,7 @@ class ReferenceController:
         # frozen after two fast changes in the same direction (a glitch goes back and forth)
         bad = _same_bits(theta, self.res_enc) and self.res_ds * self.res_ds2 > pl.plaus_enc_ds ** 2
         self.res_enc = float(theta)
-        return 2 if self.res_n >= cap else int(bad)
+        return 2 + int(same2) if self.res_n >= cap else int(bad)
 
     def _plausibility(self, s: float, y: float) -> int:
         """NAME_plausibility: 0 plausible or unchecked, 1 a position step (reject this call),
@@ -171,33 +172,22 @@ class ReferenceController:
         return STATUS_BAD_INPUT
 
     def _bad(self, ref: Any, status: int = STATUS_BAD_INPUT) -> StepOutput:
+        """A call at neutral; NAME_miss: the gap counts (from the last call that set s_prev), for the resync."""
         sp = self.spec
         if sp.plausibility.plaus_samples > 0:
             self._skip_plausibility()
-        self._miss()
+        self.missed = min((self.missed if self.sync & SYNC_GAP or sp.plausibility.pred_n == 0 else 0) + 1, MISSED_MAX)
+        self.sync |= SYNC_GAP
+        if self.phase == 0:
+            self._gpc_skip()
         dp_out = self.dp_ref + self._feedforward(ref)
         if sp.inner_rate_multiple > 1:   # the phase counts calls, BAD_INPUT ones included, as the C
             self.phase = 0 if self.phase + 1 >= sp.inner_rate_multiple else self.phase + 1
         return StepOutput(sp.neutral_V, dp_out, 0.0, status)
 
-    def _miss(self) -> None:
-        """NAME_miss: the gap counts, for the resync of the first plausible sample."""
-        self.sync |= SYNC_GAP
-        self.missed = min(self.missed + 1, MISSED_MAX)
-        if self.phase == 0:
-            self._gpc_skip()
-
-    def _can_hold(self) -> bool:
-        """NAME_can_hold: fewer than plaus_hold calls rejected, nothing but the gap to resync."""
-        return self.missed < self.spec.plausibility.plaus_hold and (self.sync & ~SYNC_GAP) == 0
-
-    def _held_position(self) -> float:
-        """A held call (NAME_miss first): the last s [m] + held velocity x time, within the stroke."""
-        sp = self.spec
-        self._miss()
-        lim = abs(sp.s_per_load * sp.position_limit)
-        s = self.s_prev + self.velocity * (sp.step_period_s * float(self.missed))
-        return lim if s > lim else -lim if s < -lim else s
+    def _can_predict(self, sync: int = SYNC_PRED) -> bool:
+        """NAME_can_predict: fewer than pred_n calls predicted, nothing but ``sync`` to resync."""
+        return self.missed < self.spec.plausibility.pred_n and (self.sync & ~sync) == 0
 
     def _feedforward(self, ref: Any) -> float:
         """NAME_feedforward: the friction feedforward [y unit] of ``ref`` (0 when disabled)."""
@@ -224,6 +214,9 @@ class ReferenceController:
             d = (s - self.s_prev) / float(self.missed + 1)
             self.velocity = flush(sp.vel_ss * d)
             self.s_prev = s - d
+        elif self.sync & SYNC_PRED:   # the prediction's error is an offset: the increments stay
+            d = s - (self.s_prev + sp.step_period_s * self.velocity)
+            self.s_prev, self.theta_prev = self.s_prev + d, self.theta_prev + d / sp.s_per_load
         if self.sync & SYNC_REF:
             self.dp_ref = self._clamp_ref(y_seed)
         self.missed, self.sync = 0, 0
@@ -268,30 +261,37 @@ class ReferenceController:
         if self.res_latched:
             return self._bad(ref, STATUS_SENSOR_FAULT)
         p_ok = sp.pressure_min_Pa <= p1 <= sp.pressure_max_Pa and sp.pressure_min_Pa <= p2 <= sp.pressure_max_Pa
-        fault, pos_only = 0, False    # the call's fault flag; whether the position alone is bad
+        fault, pos_only, frozen = 0, False, 0    # the call's fault flag; whether the position alone is bad
         if not (p_ok and -sp.position_limit <= theta <= sp.position_limit):
             fault, pos_only = STATUS_BAD_INPUT, p_ok
         elif sp.plausibility.plaus_frozen > 0:
             frozen = self._frozen(theta, p1, p2)
             fault, pos_only = (STATUS_SENSOR_FAULT if frozen else 0), frozen == 1
-        if fault and not (pos_only and self._can_hold()):
+        ybad = bad_pressure(self, theta, p1, p2, frozen if fault == STATUS_SENSOR_FAULT else 0) if fault else 0
+        if fault and not (pos_only and self._can_predict()) and not ybad:
             return self._bad(ref, fault)
-        y = p1 - p2 if sp.linearized_output == "pressure_difference" else sp.y_c1 * p1 - sp.y_c2 * p2
-        if fault:   # the encoder hold: the inner loop on the extrapolated position, the GPC not run
-            s = self._held_position()
+        if ybad:   # one pressure bad: y predicted by the model, that pressure from y and the other
+            y, p1, p2 = predicted_y(self, ybad, p1, p2)
         else:
-            s = sp.s_per_load * theta
-            check = self._plausibility(s, y) if sp.plausibility.plaus_samples > 0 else 0
-            if check == 1 and self._can_hold():
-                fault, s = STATUS_SENSOR_FAULT, self._held_position()
+            y = p1 - p2 if sp.linearized_output == "pressure_difference" else sp.y_c1 * p1 - sp.y_c2 * p2
+        s = sp.s_per_load * theta
+        if not fault and sp.plausibility.plaus_samples > 0:
+            check = self._plausibility(s, y)
+            if check == 1 and self._can_predict():
+                fault = STATUS_SENSOR_FAULT
             elif check != 0:
                 return self._bad(ref, STATUS_SENSOR_FAULT)
-        held = fault != 0
+        held = fault != 0 and not ybad   # the position predicted (codegen/predict.py); the GPC runs on it
+        if held:
+            s, v_pred = predicted_position(self, y)
+            if v_pred == 0.0:   # the predicted axis is stuck (at rest): neutral, as without the prediction
+                return self._bad(ref, fault)
+            self.sync, self.missed, theta = self.sync | SYNC_PRED, self.missed + 1, s / sp.s_per_load
         ff = self._feedforward(ref)
         if self.sync and not held:
             self._resync(theta, s, y - ff)
-        gpc_run = self.phase == 0 and not held
-        status = fault | (STATUS_POSITION_HELD if held else 0)
+        gpc_run = self.phase == 0
+        status = fault | (STATUS_POSITION_PREDICTED if held else STATUS_PRESSURE_PREDICTED if ybad else 0)
         dp, ddp, dtheta0 = self.dp_ref, 0.0, 0.0
         if gpc_run:
             refs = np.broadcast_to(np.asarray(ref, dtype=float), (sp.horizon,))
@@ -342,7 +342,7 @@ class ReferenceController:
         u_aux = sp.hinf_dd * e + float(self._cd @ self.hinf_x)
         x_new = np.array([flush(float(x)) for x in self._bd * e + self._ad @ self.hinf_x])
         dx_u = float(self._cd @ (x_new - self.hinf_x))
-        v = self.velocity if held else flush(sp.vel_a * self.velocity + sp.vel_b * (s - self.s_prev))
+        v = v_pred if held else flush(sp.vel_a * self.velocity + sp.vel_b * (s - self.s_prev))
         u_dm, f2_dm = self._law_and_gain(s, v, p1, p2, u_aux)
         u, f2 = float(u_dm), float(f2_dm)
         saturation, hold_x = 0, False
@@ -372,14 +372,13 @@ class ReferenceController:
             elif self.res_wide != 0:
                 self.res_wide -= 1
             self.res_y = y
-            if held:   # as a call at neutral: the check waits again
+            if fault:   # as a call at neutral: the check waits again
                 self.res_skip = sp.plausibility.plaus_wait
         if not hold_x:
             self.hinf_x = x_new
         if sp.plausibility.plaus_frozen > 0 and not held:
             self.res_ds2, self.res_ds = self.res_ds, s - self.s_prev    # for the frozen-position check
-        if not held:
-            self.velocity, self.s_prev = v, s
+        self.velocity, self.s_prev = v, s
         if gpc_run:
             if self.dtheta:
                 self.dtheta = [flush(dtheta0)] + self.dtheta[:-1]

@@ -20,7 +20,7 @@ from pneucascade import __version__
 from pneucascade.config import Config, config_hash
 from pneucascade.errors import ConfigError
 
-from .plausibility import STATUS_POSITION_HELD, STATUS_SENSOR_FAULT, Plausibility, plausibility, plausibility_json  # noqa: F401
+from .plausibility import STATUS_POSITION_PREDICTED, STATUS_PRESSURE_PREDICTED, STATUS_SENSOR_FAULT, Plausibility, plausibility, plausibility_json  # noqa: F401
 
 # Bit flags of NAME_out_t.status, shared by the templates and the reference.
 STATUS_SATURATED = 1

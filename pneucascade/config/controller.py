@@ -192,13 +192,15 @@ class Codegen:
     plausibility_frozen_samples: int = field(default=0, metadata=between(0, 1000, doc=(
         "N: identical raw readings in a row of p1 or p2 that flag SENSOR_FAULT (the call rejected, not latched); "
         "0 turns the check off")))
-    # Encoder hold (issue 16, item 2's "documented hold"): while only the position reading is bad
-    # (BAD_INPUT or SENSOR_FAULT on the position, both pressures plausible), the inner pressure loop
-    # runs on the held dp_ref with the last accepted position extrapolated by the held velocity, for
+    # Sensor prediction (issue 16; docs/firmware.md "Faults"): while only the position reading is bad
+    # (both pressures plausible), the whole cascade, the GPC included, runs on a position dead-reckoned
+    # from the measured pressure force; while one pressure alone is bad (the position plausible), the
+    # inner loop runs on y predicted by the plausibility check's model (dy/dt = the achieved u_aux); for
     # at most this long since the last accepted call; beyond it, neutral.
-    encoder_hold_s: float = field(default=0.0, metadata=between(0.0, 0.05, doc=(  # 0: measured worse, docs/firmware.md
-        "s: how long the inner loop runs on through a bad position reading (extrapolated position, held dp_ref; "
-        "STATUS_POSITION_HELD) before the neutral response; 0 turns the hold off")))
+    sensor_predict_s: float = field(default=0.0, metadata=between(0.0, 0.05, doc=(
+        "s: how long the controller runs on through a bad position reading (on a position predicted from the "
+        "pressure force, STATUS_POSITION_PREDICTED) or one bad pressure reading (on a predicted y, "
+        "STATUS_PRESSURE_PREDICTED) before the neutral response; 0 turns it off")))
     plausibility_position_threshold: float = field(default=1.0e-2, metadata=positive(doc=(
         "|s(k) - s(k-1) - v TS| above it [rad for an arm, m for a linear axis, load units] rejects the sample")))
 

@@ -1,0 +1,45 @@
+"""The position and pressure predictions of the Python reference (NAME_predict, NAME_bad_pressure, NAME_predict_y
+of the C; docs/firmware.md "Faults"): helpers of :class:`codegen.reference.ReferenceController`, kept apart so that
+reference.py stays within the module size limit."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from .predict import SYNC_YPRED, predict_step
+
+
+def predicted_position(c: Any, y: float) -> tuple[float, float]:
+    """NAME_predict: (s [m], v [m/s]) dead-reckoned (codegen/predict.py); the state unchanged."""
+    sp = c.spec
+    return predict_step(sp.plausibility, sp.step_period_s, c.s_prev, c.velocity, y, c.payload_kg,
+                        abs(sp.s_per_load * sp.position_limit))
+
+
+def bad_pressure(c: Any, theta: float, p1: float, p2: float, frozen: int) -> int:
+    """NAME_bad_pressure: 1 (p1) or 2 (p2) when that pressure alone is bad (out of range, or frozen:
+    ``frozen`` 2 or 3 from NAME_frozen) with the position in range and the y model available, and the
+    prediction may run (fewer than pred_n calls predicted, nothing but SYNC_YPRED to resync); else 0."""
+    sp = c.spec
+    if sp.plausibility.plaus_samples == 0 or not c._can_predict(SYNC_YPRED):
+        return 0
+    if not -sp.position_limit <= theta <= sp.position_limit:
+        return 0
+    if frozen >= 2:
+        return frozen - 1
+    ok1 = sp.pressure_min_Pa <= p1 <= sp.pressure_max_Pa
+    ok2 = sp.pressure_min_Pa <= p2 <= sp.pressure_max_Pa
+    return 2 if ok1 and not ok2 else 1 if ok2 and not ok1 else 0
+
+
+def predicted_y(c: Any, ybad: int, p1: float, p2: float) -> tuple[float, float, float]:
+    """NAME_predict_y: a predicted call counts; y = y_last + TS z (the plausibility check's model, the
+    dy/dt the commands achieve) and the bad pressure from y and the good one: (y, p1, p2)."""
+    sp = c.spec
+    c.sync, c.missed = c.sync | SYNC_YPRED, c.missed + 1
+    y = c.res_y + sp.step_period_s * c.res_z
+    if ybad == 1:
+        p1 = (y + sp.y_c2 * p2) / sp.y_c1
+    else:
+        p2 = (sp.y_c1 * p1 - y) / sp.y_c2
+    return y, p1, p2
