@@ -288,7 +288,7 @@ class ReferenceController:
                 return self._bad(ref, fault)
             self.sync, self.missed, theta = self.sync | SYNC_PRED, self.missed + 1, s / sp.s_per_load
         ff = self._feedforward(ref)
-        if self.sync and not held:
+        if self.sync and not fault:
             self._resync(theta, s, y - ff)
         gpc_run = self.phase == 0
         status = fault | (STATUS_POSITION_PREDICTED if held else STATUS_PRESSURE_PREDICTED if ybad else 0)

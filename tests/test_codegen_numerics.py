@@ -62,6 +62,12 @@ def rodless_double(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
+def rodless_neutral(tmp_path_factory):
+    """The neutral response to sensor faults: the sensor prediction off (tests/test_sensor_predict.py)."""
+    return _prepare(tmp_path_factory, "paper_rodless", "double", "codegen.sensor_predict_s=0")
+
+
+@pytest.fixture(scope="module")
 def rodless_float(tmp_path_factory):
     return _prepare(tmp_path_factory, "paper_rodless", "float")
 
@@ -255,12 +261,13 @@ def test_velocity_estimate_is_tustin_differentiator(rodless_double):
     assert c.state.velocity == pytest.approx(0.1, rel=1e-9)
 
 
-def test_bad_input_keeps_state_and_output_neutral(rodless_double):
+def test_bad_input_keeps_state_and_output_neutral(rodless_neutral):
     """A sensor fault (BAD_INPUT) gives the neutral voltage, u_aux = 0 and the held inner
     reference, and changes nothing of the state but the time it took (docs/firmware.md, status
     flags): the phase advances, the gap is remembered (sync bit 4, missed + 1) and, on a GPC call,
-    one more GPC sample counts as skipped. Expected values written here from that spec."""
-    b = rodless_double
+    one more GPC sample counts as skipped. Expected values written here from that spec. With the
+    sensor prediction off: with it on, this is the response once it is over (tests/test_sensor_predict.py)."""
+    b = rodless_neutral
     c = b.controller()
     rows = _random_run(b.spec, 200, seed=4)
     for row in rows[:150]:
@@ -489,7 +496,7 @@ def test_bad_sample_keeps_the_gpc_on_the_callers_schedule(rodless_double):
             row = [math.nan, row[1], row[2], row[3]]
         assert c.state.phase == k % m, f"call {k}: phase {c.state.phase}, caller's tick says {k % m}"
         out = c.step(*row)
-        assert (out[3] == STATUS_BAD_INPUT) == (k == 17)
+        assert bool(out[3] & STATUS_BAD_INPUT) == (k == 17)   # neutral or the position predicted
     # the reference does the same
     r = b.reference()
     r.reset(0.0)

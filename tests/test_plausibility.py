@@ -15,7 +15,8 @@ import pytest
 
 from pneucascade.codegen.ctypes_binding import Controller
 from pneucascade.codegen.reference import ReferenceController
-from pneucascade.codegen.spec import STATUS_SENSOR_FAULT
+from pneucascade.codegen.spec import (STATUS_GPC_RAN, STATUS_POSITION_PREDICTED, STATUS_PRESSURE_PREDICTED, STATUS_SATURATED,
+                                     STATUS_SENSOR_FAULT)
 from pneucascade.config import load_config
 from pneucascade.cosim.cascade import design, generated_dir, shared_library
 from pneucascade.cosim.robustness import run_robustness
@@ -149,20 +150,24 @@ def test_a_position_step_is_rejected_in_the_same_call_and_not_latched(rig):
 
 
 def test_a_frozen_pressure_reading_is_flagged_after_n_readings_and_resumes(rig):
-    """p1 frozen for 50 calls on the plateau (the issue's p1-stuck): SENSOR_FAULT from its N-th
+    """p1 frozen for 80 calls on the plateau (the issue's p1-stuck, longer): SENSOR_FAULT from its N-th
     identical reading in a row (N = codegen.plausibility_frozen_samples, read from the config file;
-    the last live reading is the first of them), not latched, neutral; the first moving reading is
-    accepted. The float reference takes the same decisions."""
+    the last live reading is the first of them), not latched; for round(codegen.sensor_predict_s / TS)
+    calls with y predicted (PRESSURE_PREDICTED, docs/firmware.md "Faults"), then neutral; the first
+    moving reading is accepted. The float reference takes the same decisions."""
     cfg, _, _, _, rec = rig
     n_frozen = cfg.codegen.plausibility_frozen_samples
-    assert n_frozen >= 2
-    runs = _drive(rig, p1_hold=(QUIET, QUIET + 50))
+    n_pred = round(cfg.codegen.sensor_predict_s / cfg.controller.inner_sample_time_s)
+    assert n_frozen >= 2 and 0 < n_pred < 70
+    runs = _drive(rig, p1_hold=(QUIET, QUIET + 80))
     v, st = runs["c"]
     first = QUIET + n_frozen - 2          # readings QUIET - 1 .. first: N identical ones
     assert not np.any(st[:first] & STATUS_SENSOR_FAULT)
-    assert np.all(st[first:QUIET + 50] == STATUS_SENSOR_FAULT)
-    assert np.all(v[first:QUIET + 50] == cfg.valve.neutral_voltage_V)
-    assert not np.any(st[QUIET + 50:] & STATUS_SENSOR_FAULT)
+    assert np.all(st[first:first + n_pred] & (STATUS_SENSOR_FAULT | STATUS_PRESSURE_PREDICTED)
+                  == STATUS_SENSOR_FAULT | STATUS_PRESSURE_PREDICTED)
+    assert np.all(st[first + n_pred:QUIET + 80] == STATUS_SENSOR_FAULT)
+    assert np.all(v[first + n_pred:QUIET + 80] == cfg.valve.neutral_voltage_V)
+    assert not np.any(st[QUIET + 80:] & STATUS_SENSOR_FAULT)
     np.testing.assert_array_equal(runs["ref"][1], st)
     assert cfg.controller.inner_sample_time_s * (n_frozen - 2) <= 0.020   # the issue's goal: flagged within 20 ms
 
@@ -170,7 +175,8 @@ def test_a_frozen_pressure_reading_is_flagged_after_n_readings_and_resumes(rig):
 def test_a_frozen_position_is_flagged_mid_move_at_once_and_not_at_rest(rig):
     """The encoder frozen for 20 calls at 0.49 s, mid-move (above 2 rad/s, far beyond the
     1.24 rad/s at which a live reading must change every call): SENSOR_FAULT on its first frozen
-    call, through the window, then the first moving reading accepted. Frozen at rest it cannot be told from rest: no
+    call, through the window, with the position predicted (POSITION_PREDICTED) while the predicted
+    axis moves, then the first moving reading accepted. Frozen at rest it cannot be told from rest: no
     flag (docs/firmware.md, Faults)."""
     cfg, spec, _, _, rec = rig
     k0 = 490
@@ -179,7 +185,10 @@ def test_a_frozen_position_is_flagged_mid_move_at_once_and_not_at_rest(rig):
     runs = _drive(rig, pos_hold=(k0, k0 + 20))
     st = runs["c"][1]
     assert not np.any(st[:k0] & STATUS_SENSOR_FAULT)
-    assert np.all(st[k0:k0 + 20] == STATUS_SENSOR_FAULT)
+    assert np.all(st[k0:k0 + 20] & STATUS_SENSOR_FAULT)
+    assert np.all((st[k0:k0 + 20] & ~(STATUS_SENSOR_FAULT | STATUS_POSITION_PREDICTED | STATUS_GPC_RAN
+                                      | STATUS_SATURATED)) == 0)
+    assert st[k0] & STATUS_POSITION_PREDICTED    # mid-move: the prediction runs
     # the first moving reading is accepted; later calls are not judged here: the replay is open loop,
     # so its pressures follow the fault-free run's commands, not these (the closed loop resumes:
     # tests/test_cosim_fault_goals.py, encoder-stuck mid-move)

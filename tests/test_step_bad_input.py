@@ -18,7 +18,8 @@ must not. Limits (docs/firmware.md, status flags), taken from the controller spe
   not BAD_INPUT), ``m = +-limit (1 - BEYOND)`` is not.
 
 Checked for the generated C (double and float builds, through ctypes) and for the float64
-reference. ``FIELDS`` must name every field of NAME_in_t: a new input (the payload, from the
+reference, with the sensor prediction off (``codegen.sensor_predict_s = 0``: the neutral response;
+with it on, a bad position or one bad pressure runs on predicted values, tests/test_sensor_predict.py). ``FIELDS`` must name every field of NAME_in_t: a new input (the payload, from the
 payload issue) fails ``test_every_input_field_is_covered`` until its cases are added here.
 """
 
@@ -54,7 +55,10 @@ def built(request, tmp_path_factory):
     require_tool("gcc")
     precision = request.param
     tmp = tmp_path_factory.mktemp(f"badin-{precision}")
-    p = harness.prepare(CONFIGS / "paper_rodless.toml", tmp / "gen", (f"codegen.precision={precision}",))
+    # the neutral response: the sensor prediction off (it runs through single-sensor faults; its own
+    # tests are tests/test_sensor_predict.py)
+    p = harness.prepare(CONFIGS / "paper_rodless.toml", tmp / "gen",
+                        (f"codegen.precision={precision}", "codegen.sensor_predict_s=0"))
     lib = build.build_shared_library(p.gen_dir, precision, tmp / "lib")
     return p, lib, precision
 
@@ -173,7 +177,7 @@ def ctypes_restore(c: Controller, raw: bytes) -> None:
 @pytest.fixture(scope="module")
 def prepared_double(tmp_path_factory):
     return harness.prepare(CONFIGS / "paper_rodless.toml", tmp_path_factory.mktemp("badin-ref") / "gen",
-                           ("codegen.precision=double",))
+                           ("codegen.precision=double", "codegen.sensor_predict_s=0"))
 
 
 def test_reference_rejects_each_field_on_both_sides(prepared_double):

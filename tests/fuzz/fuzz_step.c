@@ -20,13 +20,16 @@
  *
  * Every call must satisfy (abort() with a message otherwise, which libFuzzer reports):
  *   P1 valve_voltage is finite and within [VALVE_MIN_V, VALVE_MAX_V];
- *   P2 a non-finite or out-of-limit position, p1 or p2 (a sensor fault) gives status ==
- *      BAD_INPUT, the neutral voltage, and leaves the state bytes unchanged but the phase, which
- *      advances by one call (the GPC keeps the caller's schedule), and the gap it took (sync,
- *      missed, gpc_skipped; advance_phase);
+ *   P2 a non-finite or out-of-limit position, p1 or p2 (a sensor fault) gives BAD_INPUT; without a
+ *      prediction flag (POSITION_PREDICTED, PRESSURE_PREDICTED: codegen.sensor_predict_s, docs/firmware.md
+ *      "Faults") it comes alone, gives the neutral voltage, and leaves the state bytes unchanged but
+ *      the phase, which advances by one call (the GPC keeps the caller's schedule), and the gap it
+ *      took (sync, missed, gpc_skipped; advance_phase); with one, the call ran on predicted values
+ *      (P1, P4 hold) and the shadow gets the same call;
  *   P7 a non-finite ref on a GPC call with valid sensors (a reference fault, issue 18) is not
  *      BAD_INPUT: it gives REF_LIMITED and leaves the GPC state (theta_prev, dtheta, ddp,
- *      dp_ref, but for the first sample's seeding of theta_prev and dp_ref) unchanged, while the
+ *      dp_ref, but for the first sample's seeding of theta_prev and dp_ref, and the shift of theta_prev
+ *      by the error of predicted positions before it) unchanged, while the
  *      inner loop runs (P1, P4 still hold); a ref equal to a
  *      position within +-REF_LIMIT is never REF_LIMITED;
  *   P3 SINGULAR gives the neutral voltage; SATURATED gives exactly VALVE_MIN_V or VALVE_MAX_V;
@@ -36,14 +39,15 @@
  *      non-finite or outside [0, MAX_PAYLOAD_KG]; otherwise OK (the shadow gets the same call).
  * After the sequence, recovery: NOMINAL_TAIL valid samples are fed; none may report BAD_INPUT,
  * and each output must equal bit for bit that of a shadow controller which received only the
- * calls that were not BAD_INPUT, and for each rejected one the gap it took (the garbage left no
- * trace but the time it took).
+ * calls that were not rejected (BAD_INPUT without a prediction flag), and for each rejected one the gap
+ * it took (the garbage left no trace but the time it took).
  * The model-based plausibility check (issue 16, SENSOR_FAULT) is held off in c and shadow (res_skip
  * at RES_WAIT or above before every call: fuzzed sequences are physically implausible and would latch
  * it; the frozen-reading check likewise, by hold_frozen_check_off) and "the state" is ctl_t up to the
  * check's bookkeeping (res_y and after, the last fields).
  * A third instance, live, gets every call with the check active (ASan/UBSan see its code):
- *   P8 its valve_voltage is finite and within range, and SENSOR_FAULT gives the neutral voltage.
+ *   P8 its valve_voltage is finite and within range, and SENSOR_FAULT without a prediction flag gives
+ *      the neutral voltage.
  */
 #include <float.h>
 #include <math.h>
@@ -85,6 +89,9 @@ typedef F(_out_t) out_t;
  * fill included) and the phase advances */
 static void advance_phase(ctl_t *x)
 {
+    if ((x->sync & 4u) == 0u) {
+        x->missed = 0u;   /* a gap counts from the last call that set s_prev (NAME_miss) */
+    }
     x->sync |= 4u;
     if (x->missed < 0xFFFFFFFFu) {
         x->missed += 1u;
@@ -95,6 +102,7 @@ static void advance_phase(ctl_t *x)
     x->phase = x->phase + 1u >= MULTIPLE ? 0u : x->phase + 1u;
 }
 #define ST_OK U(_STATUS_OK)
+#define ST_PRED (U(_STATUS_POSITION_PREDICTED) | U(_STATUS_PRESSURE_PREDICTED))
 
 #ifndef FZ_MAX_CALLS
 #define FZ_MAX_CALLS 2048
@@ -305,13 +313,15 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             ref_is_position &= memcmp(&in.ref[i], &in.position, sizeof(real_t)) == 0;
         }
         gpc_call = c.phase == 0u;
-        seeds = c.sync & 3u;   /* the first plausible sample seeds theta_prev (1) and dp_ref (2) */
+        /* the first plausible sample seeds theta_prev (1) and dp_ref (2); after predicted positions (8) it
+         * shifts theta_prev by the prediction's error (NAME_resync) */
+        seeds = c.sync & 11u;
         bad_expected = !in_limits(in.position, -POS_LIM, POS_LIM) || !in_limits(in.p1, P_MIN, P_MAX) ||
                        !in_limits(in.p2, P_MIN, P_MAX);
         F(_step)(&live, &in, &out_live);
         CHECK(finite_real(out_live.valve_voltage) && out_live.valve_voltage >= VMIN && out_live.valve_voltage <= VMAX,
               "P8 valve_voltage finite and in range with the check active");
-        if (out_live.status & U(_STATUS_SENSOR_FAULT)) {
+        if ((out_live.status & U(_STATUS_SENSOR_FAULT)) && !(out_live.status & ST_PRED)) {
             CHECK(out_live.valve_voltage == VNEUTRAL, "P8 SENSOR_FAULT gives the neutral voltage");
         }
         c.res_skip = UINT32_MAX;
@@ -325,24 +335,35 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         CHECK(out.valve_voltage >= VMIN && out.valve_voltage <= VMAX, "P1 valve_voltage within [min, max]");
         CHECK(finite_real(out.dp_ref) && finite_real(out.u_aux), "outputs dp_ref, u_aux finite");
         if (bad_expected) {
-            CHECK(out.status == ST_BAD, "P2 bad input flagged BAD_INPUT");
+            CHECK((out.status & ST_BAD) && (out.status == ST_BAD || (out.status & ST_PRED)), "P2 bad input flagged BAD_INPUT");
         }
-        if (out.status & ST_BAD) {
+        if ((out.status & ST_PRED) != 0u) {
+            CHECK(out.status & (ST_BAD | U(_STATUS_SENSOR_FAULT)), "P2 a prediction comes with a sensor fault");
+        }
+        if ((out.status & ST_BAD) && !(out.status & ST_PRED)) {
             CHECK(out.status == ST_BAD, "P2 BAD_INPUT comes alone");
             CHECK(out.valve_voltage == VNEUTRAL, "P2 BAD_INPUT gives the neutral voltage");
             advance_phase(&before);
             CHECK(memcmp(&before, &c, state_size) == 0, "P2 BAD_INPUT leaves the state unchanged but the phase");
             advance_phase(&shadow);
         } else {
-            /* the shadow sees only the calls the controller accepted */
+            /* the shadow sees only the calls the controller accepted (or ran on predicted values); a
+             * predicted y comes from the check's bookkeeping (res_y and after), which the rejected calls
+             * moved in c alone: the shadow takes c's before such a call */
+            if ((out.status & U(_STATUS_PRESSURE_PREDICTED)) != 0u) {
+                memcpy((unsigned char *)&shadow + state_size, (const unsigned char *)&before + state_size,
+                       sizeof shadow - state_size);
+            }
             F(_step)(&shadow, &in, &out_shadow);
             CHECK(same_out(&out, &out_shadow), "garbage left no trace (output = shadow's)");
             CHECK(memcmp(&c, &shadow, state_size) == 0, "garbage left no trace (state = shadow's)");
-            last_pos = in.position;
+            if (in_limits(in.position, -POS_LIM, POS_LIM)) {
+                last_pos = in.position;   /* not a bad position whose call was predicted */
+            }
         }
         if (!bad_expected && gpc_call && !ref_finite) {
             CHECK(out.status & ST_REF, "P7 a non-finite ref on a GPC call is REF_LIMITED");
-            CHECK(((seeds & 1u) != 0u || memcmp(&before.theta_prev, &c.theta_prev, sizeof c.theta_prev) == 0) &&
+            CHECK(((seeds & 9u) != 0u || memcmp(&before.theta_prev, &c.theta_prev, sizeof c.theta_prev) == 0) &&
                       ((seeds & 2u) != 0u || memcmp(&before.dp_ref, &c.dp_ref, sizeof c.dp_ref) == 0),
                   "P7 a non-finite ref leaves the GPC state unchanged");
             CHECK(memcmp(&before.dtheta, &c.dtheta, sizeof c.dtheta) == 0 && memcmp(&before.ddp, &c.ddp, sizeof c.ddp) == 0,
