@@ -33,7 +33,9 @@ DEG = math.pi / 180.0
 def built(tmp_path_factory):
     require_tool("gcc")
     tmp = tmp_path_factory.mktemp("recovery")
-    p = harness.prepare(CONFIGS / "paper_rodless.toml", tmp, ("codegen.precision=double",))
+    # the neutral response's gap logic: the sensor prediction off (with it on, a bad position alone runs on
+    # a predicted position first: tests/test_sensor_predict.py)
+    p = harness.prepare(CONFIGS / "paper_rodless.toml", tmp, ("codegen.precision=double", "codegen.sensor_predict_s=0"))
     lib = build_shared_library(p.gen_dir, "double", tmp / "lib")
     return p, (lambda: Controller.from_dir(p.gen_dir, lib, "double"))
 
@@ -156,22 +158,16 @@ def loop_runs():
     return out
 
 
-_RECOVERY_SHORT = {   # re-measured 2026-12-21 after main's preview re-tune, with the frozen-reading checks
-    "paper_rodless": shortfall(
-        "30 ms encoder dropout just after the 0.5 s edge: 2.35 deg from the fault-free run at most (bound "
-        "1.5; 1.05 deg before issue 10's two-degree-of-freedom re-tune) and 0.138 deg over 1.25-2.4 s (bound "
-        "0.1): the valve holds neutral through the gap while the arm moves, and the stiffer feedback "
-        "(designed for + 2.5 kg) catches up harder; the encoder hold (codegen.encoder_hold_s, off) gives "
-        "1.48 deg at 30 ms, but 0.175 deg late, and worse mid-move goals (docs/firmware.md)"),
+_RECOVERY_SHORT = {   # re-measured 2026-12-21 with the sensor prediction (codegen.sensor_predict_s = 0.05)
     "paper_double_acting": shortfall(
-        "30 ms encoder dropout just after the 0.5 s edge: one sample on a valve rail after it (bound: none) and "
-        "2.36 deg from the fault-free run at most (bound 1.5; back within 0.071 deg over 1.25-2.4 s: met); the "
-        "first valve change after a 50 ms encoder dropout at rest is 0.205 V (bound 0.1 V; the issue's goal, "
-        "1 V, is met)"),
+        "the first valve change after a 50 ms encoder dropout at rest is 0.205 V (bound 0.1 V; the issue's goal, "
+        "1 V, is met; at rest the predicted axis is stuck, so the response is neutral, as without the prediction); "
+        "the 30 ms encoder dropout just after the 0.5 s edge meets its bounds: 0.672 deg from the fault-free run "
+        "at most (bound 1.5; 2.36 deg at neutral), back within 0.027 deg over 1.25-2.4 s, no rail sample"),
 }
 
 
-@pytest.mark.parametrize("name", [pytest.param(n, marks=[_RECOVERY_SHORT[n]])
+@pytest.mark.parametrize("name", [pytest.param(n, marks=[_RECOVERY_SHORT[n]]) if n in _RECOVERY_SHORT else n
                                   for n in ("paper_rodless", "paper_double_acting")])
 def test_closed_loop_recovery_without_a_kick(loop_runs, name):
     """The generated C in the loop (cosim), rodless and double-acting pulse.
@@ -191,10 +187,9 @@ def test_closed_loop_recovery_without_a_kick(loop_runs, name):
     assert np.all((mid.volts[after] > vmin) & (mid.volts[after] < vmax))
     ref_lim = np.abs(r0.y_ref).max() * 10
     assert np.abs(mid.y_ref[after]).max() < ref_lim
-    # measured 2026-12-21: 2.35 / 2.36 deg at most, and 0.138 / 0.071 deg over 1.25-2.4 s (the
-    # shortfall marks above; most of it while the valve is at neutral during the dropout: the fault
-    # response, issue 16). Before issue 10's re-tune: 1.05 / 1.31 deg, back within 0.1 deg at
-    # 1.15 / 0.94 s (on the plateau's slow stick-slip the two runs parted by up to 0.15 deg near 2.46 s)
+    # measured 2026-12-21 with the sensor prediction: 0.655 / 0.672 deg at most, and 0.022 / 0.027 deg over
+    # 1.25-2.4 s; at neutral through the dropout (codegen.sensor_predict_s = 0) 2.35 / 2.36 deg and
+    # 0.138 / 0.071 deg. Before issue 10's re-tune, at neutral: 1.05 / 1.31 deg
     assert np.degrees(np.abs(mid.theta - r0.theta)).max() <= 1.5
     assert np.degrees(np.abs(mid.theta[1250:2400] - r0.theta[1250:2400])).max() <= 0.1
     # a dropout at rest: the first valve change after it is small
