@@ -55,9 +55,9 @@ def _rows_with_faults(spec, n, seed):
             if kind == 0:
                 row[0] = bads[(k0 + j) % len(bads)]
             elif kind == 1:
-                row[1 + (k0 % 2)] = bads[j % 3]
+                row[1 + (i // 4) % 2] = bads[j % 3]
             elif kind == 2:   # one pressure frozen at its last reading
-                row[1 + (k0 % 2)] = rows[k0 - 1][1 + (k0 % 2)]
+                row[1 + (i // 4) % 2] = rows[k0 - 1][1 + (i // 4) % 2]
             else:             # a position run with a bad pressure inside it
                 row[0] = math.nan
                 if j == 2:

@@ -625,8 +625,17 @@ static uint32_t paper_double_acting_frozen(paper_double_acting_t *c, const paper
      * per call (their product beyond ENC_DS2 = ENC_DS^2: a glitch, back and forth, never is) */
     bad = paper_double_acting_bits(&in->position) == paper_double_acting_bits(&c->res_enc) && c->res_ds * c->res_ds2 > PAPER_DOUBLE_ACTING_ENC_DS2;
     c->res_enc = in->position;
-    /* 2: a pressure reading frozen; 1: the position alone (the prediction may run) */
-    return n >= PAPER_DOUBLE_ACTING_RES_FROZEN ? 2u : (uint32_t)bad;
+    /* 2, 3: the p1, p2 reading frozen; 1: the position alone (the prediction may run) */
+    return n >= PAPER_DOUBLE_ACTING_RES_FROZEN ? 2u + (uint32_t)same2 : (uint32_t)bad;
+}
+
+/* The changes of s over the last two accepted calls, for the frozen-position check: committed as
+ * soon as this call is accepted (after the resync, which may move s_prev), so that s - s_prev
+ * does not stay live across the law (on the M4 it was spilled to the stack: 5 instructions per call). */
+static void paper_double_acting_frozen_commit(paper_double_acting_t *c, paper_double_acting_real_t s)
+{
+    c->res_ds2 = c->res_ds;
+    c->res_ds = s - c->s_prev;
 }
 
 /* Clear the state for the payload told before: at rest at `position` [rad] with the sync
@@ -1195,6 +1204,9 @@ static uint32_t paper_double_acting_step_valid(paper_double_acting_t *c, const p
     if (c->sync != 0u && fault == 0u) {
         paper_double_acting_resync(c, theta, s, y - ff);
     }
+    if (!pos_pred) {   /* a predicted position keeps the frozen check's last measured changes */
+        paper_double_acting_frozen_commit(c, s);
+    }
     status = fault == 0u ? PAPER_DOUBLE_ACTING_STATUS_OK : fault | (pos_pred ? PAPER_DOUBLE_ACTING_STATUS_POSITION_PREDICTED : PAPER_DOUBLE_ACTING_STATUS_PRESSURE_PREDICTED);
 
     /* 3. GPC (outer loop) */
@@ -1329,10 +1341,6 @@ static uint32_t paper_double_acting_step_valid(paper_double_acting_t *c, const p
         for (i = 0u; i < 1u; ++i) {
             c->hinf_x[i] = x_new[i];
         }
-    }
-    if (!pos_pred) {   /* a predicted position keeps the frozen check's last measured changes */
-        c->res_ds2 = c->res_ds;
-        c->res_ds = s - c->s_prev;
     }
     c->velocity = v;
     c->s_prev = s;

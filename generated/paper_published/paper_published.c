@@ -610,8 +610,17 @@ static uint32_t paper_published_frozen(paper_published_t *c, const paper_publish
      * per call (their product beyond ENC_DS2 = ENC_DS^2: a glitch, back and forth, never is) */
     bad = paper_published_bits(&in->position) == paper_published_bits(&c->res_enc) && c->res_ds * c->res_ds2 > PAPER_PUBLISHED_ENC_DS2;
     c->res_enc = in->position;
-    /* 2: a pressure reading frozen; 1: the position alone (the prediction may run) */
-    return n >= PAPER_PUBLISHED_RES_FROZEN ? 2u : (uint32_t)bad;
+    /* 2, 3: the p1, p2 reading frozen; 1: the position alone (the prediction may run) */
+    return n >= PAPER_PUBLISHED_RES_FROZEN ? 2u + (uint32_t)same2 : (uint32_t)bad;
+}
+
+/* The changes of s over the last two accepted calls, for the frozen-position check: committed as
+ * soon as this call is accepted (after the resync, which may move s_prev), so that s - s_prev
+ * does not stay live across the law (on the M4 it was spilled to the stack: 5 instructions per call). */
+static void paper_published_frozen_commit(paper_published_t *c, paper_published_real_t s)
+{
+    c->res_ds2 = c->res_ds;
+    c->res_ds = s - c->s_prev;
 }
 
 /* Clear the state for the payload told before: at rest at `position` [rad] with the sync
@@ -736,6 +745,10 @@ uint32_t paper_published_set_payload(paper_published_t *c, paper_published_real_
  * for the friction feedforward, so that dp_ref + ff needs no clamp of its own. */
 static paper_published_real_t paper_published_clamp_ref(paper_published_real_t x)
 {
+    /* the usual case first, one compare (GPC_REF_MIN = -GPC_REF_MAX; a NaN fails it and stays NaN) */
+    if (PAPER_PUBLISHED_ABS(x) <= PAPER_PUBLISHED_GPC_REF_MAX) {
+        return x;
+    }
     return x > PAPER_PUBLISHED_GPC_REF_MAX ? PAPER_PUBLISHED_GPC_REF_MAX : x < PAPER_PUBLISHED_GPC_REF_MIN ? PAPER_PUBLISHED_GPC_REF_MIN : x;
 }
 
@@ -1158,6 +1171,9 @@ static uint32_t paper_published_step_valid(paper_published_t *c, const paper_pub
     if (c->sync != 0u && fault == 0u) {
         paper_published_resync(c, theta, s, y - ff);
     }
+    if (!pos_pred) {   /* a predicted position keeps the frozen check's last measured changes */
+        paper_published_frozen_commit(c, s);
+    }
     status = fault == 0u ? PAPER_PUBLISHED_STATUS_OK : fault | (pos_pred ? PAPER_PUBLISHED_STATUS_POSITION_PREDICTED : PAPER_PUBLISHED_STATUS_PRESSURE_PREDICTED);
 
     /* 3. GPC (outer loop) */
@@ -1289,10 +1305,6 @@ static uint32_t paper_published_step_valid(paper_published_t *c, const paper_pub
         for (i = 0u; i < 1u; ++i) {
             c->hinf_x[i] = x_new[i];
         }
-    }
-    if (!pos_pred) {   /* a predicted position keeps the frozen check's last measured changes */
-        c->res_ds2 = c->res_ds;
-        c->res_ds = s - c->s_prev;
     }
     c->velocity = v;
     c->s_prev = s;

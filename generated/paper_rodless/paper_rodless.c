@@ -618,8 +618,17 @@ static uint32_t paper_rodless_frozen(paper_rodless_t *c, const paper_rodless_in_
      * per call (their product beyond ENC_DS2 = ENC_DS^2: a glitch, back and forth, never is) */
     bad = paper_rodless_bits(&in->position) == paper_rodless_bits(&c->res_enc) && c->res_ds * c->res_ds2 > PAPER_RODLESS_ENC_DS2;
     c->res_enc = in->position;
-    /* 2: a pressure reading frozen; 1: the position alone (the prediction may run) */
-    return n >= PAPER_RODLESS_RES_FROZEN ? 2u : (uint32_t)bad;
+    /* 2, 3: the p1, p2 reading frozen; 1: the position alone (the prediction may run) */
+    return n >= PAPER_RODLESS_RES_FROZEN ? 2u + (uint32_t)same2 : (uint32_t)bad;
+}
+
+/* The changes of s over the last two accepted calls, for the frozen-position check: committed as
+ * soon as this call is accepted (after the resync, which may move s_prev), so that s - s_prev
+ * does not stay live across the law (on the M4 it was spilled to the stack: 5 instructions per call). */
+static void paper_rodless_frozen_commit(paper_rodless_t *c, paper_rodless_real_t s)
+{
+    c->res_ds2 = c->res_ds;
+    c->res_ds = s - c->s_prev;
 }
 
 /* Clear the state for the payload told before: at rest at `position` [rad] with the sync
@@ -762,6 +771,10 @@ PAPER_RODLESS_ALWAYS_INLINE static paper_rodless_real_t paper_rodless_feedforwar
  * for the friction feedforward, so that dp_ref + ff needs no clamp of its own. */
 static paper_rodless_real_t paper_rodless_clamp_ref(paper_rodless_real_t x)
 {
+    /* the usual case first, one compare (GPC_REF_MIN = -GPC_REF_MAX; a NaN fails it and stays NaN) */
+    if (PAPER_RODLESS_ABS(x) <= PAPER_RODLESS_GPC_REF_MAX) {
+        return x;
+    }
     return x > PAPER_RODLESS_GPC_REF_MAX ? PAPER_RODLESS_GPC_REF_MAX : x < PAPER_RODLESS_GPC_REF_MIN ? PAPER_RODLESS_GPC_REF_MIN : x;
 }
 
@@ -1188,6 +1201,9 @@ static uint32_t paper_rodless_step_valid(paper_rodless_t *c, const paper_rodless
     if (c->sync != 0u && fault == 0u) {
         paper_rodless_resync(c, theta, s, y - ff);
     }
+    if (!pos_pred) {   /* a predicted position keeps the frozen check's last measured changes */
+        paper_rodless_frozen_commit(c, s);
+    }
     status = fault == 0u ? PAPER_RODLESS_STATUS_OK : fault | (pos_pred ? PAPER_RODLESS_STATUS_POSITION_PREDICTED : PAPER_RODLESS_STATUS_PRESSURE_PREDICTED);
 
     /* 3. GPC (outer loop) */
@@ -1322,10 +1338,6 @@ static uint32_t paper_rodless_step_valid(paper_rodless_t *c, const paper_rodless
         for (i = 0u; i < 1u; ++i) {
             c->hinf_x[i] = x_new[i];
         }
-    }
-    if (!pos_pred) {   /* a predicted position keeps the frozen check's last measured changes */
-        c->res_ds2 = c->res_ds;
-        c->res_ds = s - c->s_prev;
     }
     c->velocity = v;
     c->s_prev = s;
