@@ -60,21 +60,17 @@ SHORTFALLS: dict[tuple[str, str], str] = {
     ("recovery_rest", "paper_double_acting"): (
         "after a 50 ms dac-hold at rest the overshoot after recovery is 21.8 % of the 0.1 deg floor of the "
         "displacement (0.022 deg, 1.2 encoder counts of 0.018 deg; goal 10 %); the controller cannot see a DAC "
-        "hold; every other fault meets the three goals (first change <= 0.348 V, error <= 0.057 deg, overshoot "
-        "<= 8.0 %)"),
-    ("mid_move", "paper_rodless"): (
-        "the 30 ms encoder dropout just after the 0.5 s edge leaves the fault-free run by 1.43 deg (goal 1; the "
-        "valve at neutral while the arm moves at ~180 deg/s), rejoins within 0.040 deg, no rail; every 50 ms fault "
-        "at 0.48 s meets the goals: p1/p2 dropout and encoder-stuck (flagged at once) 0.78 deg, p1/p2-stuck "
-        "(flagged after 4 ms) 0.51/0.61 deg, dac-hold 0.44 deg, at most 5 extra rail samples, no rail-to-rail; "
-        "the encoder hold (codegen.encoder_hold_s, off) gives 1.41-2.66 deg for 2-50 ms (docs/firmware.md)"),
+        "hold; every other fault meets the three goals (first change <= 0.348 V, error <= 0.022 deg, overshoot "
+        "<= 8.0 %; re-measured with the sensor prediction)"),
     ("mid_move", "paper_double_acting"): (
-        "after a fault of <= 50 ms mid-move (worst gap, rejoin after 0.3 s, both rails, extra rail samples): p1/p2 "
-        "dropout and encoder-stuck 1.43 deg, 0.060, no, 5 (the valve at neutral while the arm moves); p1-stuck 2.32 "
-        "deg, 0.089, both rails, 6; p2-stuck 2.36 deg, 0.090, both rails, 7; dac-hold@0.48+0.03 3.41 deg, 0.090, "
-        "both rails, 19 (the controller cannot see it); the 30 ms encoder dropout after the edge and the glitch "
-        "meet the goals (0.48, 0.16 deg); goal <= 1 deg, <= 0.1 deg, no rail-to-rail, <= 5 extra rail samples; "
-        "the encoder hold (codegen.encoder_hold_s, off) makes encoder-stuck worse, 1.92-7.70 deg for 2-50 ms"),
+        "after a 30 ms dac-hold at 0.48 s, mid-move, the trajectory leaves the fault-free run by 3.41 deg (goal 1), "
+        "rejoins within 0.090 deg, touches both rails with 19 extra rail samples (goal <= 5): the valve keeps the "
+        "accelerating 6.45 V for 30 ms while the controller commands braking, which it cannot see; at the hold's end "
+        "the arm is 0.47 deg and 65 deg/s ahead with the chamber pressures built for acceleration, and the gap peaks "
+        "35 ms later; every other fault meets the goals with the sensor prediction (codegen.sensor_predict_s): p1/p2 "
+        "dropout 0.048/0.042 deg, p1/p2-stuck 0.045/0.086 deg, encoder-stuck 0.70 deg, the 30 ms encoder dropout "
+        "after the edge 0.43 deg, the glitch 0.035 deg, rejoin <= 0.010 deg, no extra rail sample (at neutral: "
+        "1.43, 2.32/2.36 and 1.43 deg)"),
     ("supply", "paper_rodless"): _SUPPLY.format(moved=0.137, d=0.015, ovs=16.5, abs_deg=0.016, counts=0.9),
     ("supply", "paper_double_acting"): _SUPPLY.format(moved=0.121, d=0.061, ovs=53.7, abs_deg=0.054, counts=3.0),
 }
