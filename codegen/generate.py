@@ -50,10 +50,13 @@ def template_context(spec: ControllerSpec, hinf_method: str) -> dict[str, Any]:
                n_payload=len(spec.payload_grid_kg), ts_us=spec.ts_us, flush_tiny=FLUSH_TINY,
                hinf_method=hinf_method, vel_ss=spec.vel_ss, gpc_inv_t1=spec.gpc_inv_t1,
                sync_position=SYNC_POSITION, sync_ref=SYNC_REF, sync_gap=SYNC_GAP, sync_pred=SYNC_PRED, sync_ypred=SYNC_YPRED,
-               ypred=spec.plausibility.pred_n > 0 and spec.plausibility.plaus_samples > 0, status_gpc_ran=STATUS_GPC_RAN,
+               status_gpc_ran=STATUS_GPC_RAN,
                gpc_interp_max=GPC_INTERP_MAX, gpc_ref_min=spec.gpc_ref_range[0],
                gpc_ref_max=spec.gpc_ref_range[1], valve_sum_exact=spec.valve_sum_exact,
                preview_block=PREVIEW_BLOCK)
+    pl = spec.plausibility   # the sensor prediction's halves (codegen/predict.py); neither: none generated
+    ctx.update(ppred=pl.pred_n > 0 and pl.pred_pos, ypred=pl.pred_n > 0 and pl.plaus_samples > 0 and pl.pred_y)
+    ctx["pred_n"] = pl.pred_n if ctx["ppred"] or ctx["ypred"] else 0
     return ctx
 
 

@@ -187,7 +187,8 @@ class ReferenceController:
 
     def _can_predict(self, sync: int = SYNC_PRED) -> bool:
         """NAME_can_predict: fewer than pred_n calls predicted, nothing but ``sync`` to resync."""
-        return self.missed < self.spec.plausibility.pred_n and (self.sync & ~sync) == 0
+        pl = self.spec.plausibility   # the position only with pred_pos (y: bad_pressure checks pred_y)
+        return (sync != SYNC_PRED or pl.pred_pos) and self.missed < pl.pred_n and (self.sync & ~sync) == 0
 
     def _feedforward(self, ref: Any) -> float:
         """NAME_feedforward: the friction feedforward [y unit] of ``ref`` (0 when disabled)."""
@@ -283,9 +284,9 @@ class ReferenceController:
                 return self._bad(ref, STATUS_SENSOR_FAULT)
         held = fault != 0 and not ybad   # the position predicted (codegen/predict.py); the GPC runs on it
         if held:
-            s, v_pred = predicted_position(self, y)
-            if v_pred == 0.0:   # the predicted axis is stuck (at rest): neutral, as without the prediction
+            if abs(self.velocity) <= sp.plausibility.pred_v_stick:   # at rest: neutral, as without the prediction
                 return self._bad(ref, fault)
+            s, self.velocity = predicted_position(self, y)   # the estimate below: vel_a v + vel_b TS v = v (rounding)
             self.sync, self.missed, theta = self.sync | SYNC_PRED, self.missed + 1, s / sp.s_per_load
         ff = self._feedforward(ref)
         if self.sync and not fault:
@@ -342,7 +343,7 @@ class ReferenceController:
         u_aux = sp.hinf_dd * e + float(self._cd @ self.hinf_x)
         x_new = np.array([flush(float(x)) for x in self._bd * e + self._ad @ self.hinf_x])
         dx_u = float(self._cd @ (x_new - self.hinf_x))
-        v = v_pred if held else flush(sp.vel_a * self.velocity + sp.vel_b * (s - self.s_prev))
+        v = flush(sp.vel_a * self.velocity + sp.vel_b * (s - self.s_prev))
         u_dm, f2_dm = self._law_and_gain(s, v, p1, p2, u_aux)
         u, f2 = float(u_dm), float(f2_dm)
         saturation, hold_x = 0, False
@@ -376,7 +377,7 @@ class ReferenceController:
                 self.res_skip = sp.plausibility.plaus_wait
         if not hold_x:
             self.hinf_x = x_new
-        if sp.plausibility.plaus_frozen > 0 and not held:
+        if sp.plausibility.plaus_frozen > 0 and not fault:   # a call on predicted values keeps them
             self.res_ds2, self.res_ds = self.res_ds, s - self.s_prev    # for the frozen-position check
         self.velocity, self.s_prev = v, s
         if gpc_run:

@@ -12,8 +12,7 @@ from .predict import SYNC_YPRED, predict_step
 def predicted_position(c: Any, y: float) -> tuple[float, float]:
     """NAME_predict: (s [m], v [m/s]) dead-reckoned (codegen/predict.py); the state unchanged."""
     sp = c.spec
-    return predict_step(sp.plausibility, sp.step_period_s, c.s_prev, c.velocity, y, c.payload_kg,
-                        abs(sp.s_per_load * sp.position_limit))
+    return predict_step(sp.plausibility, sp.step_period_s, c.s_prev, c.velocity, y)
 
 
 def bad_pressure(c: Any, theta: float, p1: float, p2: float, frozen: int) -> int:
@@ -21,7 +20,7 @@ def bad_pressure(c: Any, theta: float, p1: float, p2: float, frozen: int) -> int
     ``frozen`` 2 or 3 from NAME_frozen) with the position in range and the y model available, and the
     prediction may run (fewer than pred_n calls predicted, nothing but SYNC_YPRED to resync); else 0."""
     sp = c.spec
-    if sp.plausibility.plaus_samples == 0 or not c._can_predict(SYNC_YPRED):
+    if not sp.plausibility.pred_y or not c._can_predict(SYNC_YPRED):
         return 0
     if not -sp.position_limit <= theta <= sp.position_limit:
         return 0

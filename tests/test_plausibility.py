@@ -188,7 +188,8 @@ def test_a_frozen_position_is_flagged_mid_move_at_once_and_not_at_rest(rig):
     assert np.all(st[k0:k0 + 20] & STATUS_SENSOR_FAULT)
     assert np.all((st[k0:k0 + 20] & ~(STATUS_SENSOR_FAULT | STATUS_POSITION_PREDICTED | STATUS_GPC_RAN
                                       | STATUS_SATURATED)) == 0)
-    assert st[k0] & STATUS_POSITION_PREDICTED    # mid-move: the prediction runs
+    # mid-move: the prediction runs where the config has it (codegen.sensor_predict_position)
+    assert bool(st[k0] & STATUS_POSITION_PREDICTED) == (cfg.codegen.sensor_predict_position and cfg.codegen.sensor_predict_s > 0)
     # the first moving reading is accepted; later calls are not judged here: the replay is open loop,
     # so its pressures follow the fault-free run's commands, not these (the closed loop resumes:
     # tests/test_cosim_fault_goals.py, encoder-stuck mid-move)

@@ -36,7 +36,8 @@ def rodless(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def double_acting(tmp_path_factory):
-    return _prepare(tmp_path_factory, "paper_double_acting", "double")
+    # both halves on (the shipped double-acting config has the position half off for its M4 text budget)
+    return _prepare(tmp_path_factory, "paper_double_acting", "double", "codegen.sensor_predict_position=true")
 
 
 def _rows_with_faults(spec, n, seed):
@@ -117,28 +118,21 @@ def test_the_predicted_motion_is_the_testbeds_rigid_body_model(which, v0, reques
     assert c.state.missed == 1 and c.state.sync == 8
 
 
-def test_a_stuck_prediction_is_the_neutral_response(rodless):
-    """At rest with a force within the static friction the predicted axis does not move: the call is
-    the neutral response (BAD_INPUT alone, state unchanged but the gap), as without the prediction."""
+def test_a_prediction_at_rest_is_the_neutral_response(rodless):
+    """At rest (|v| <= the stick velocity) nothing is known of the motion: the call is the neutral
+    response (BAD_INPUT alone, state unchanged but the gap), as without the prediction, whatever the
+    force."""
     b = rodless
+    spec = b.spec
     c = b.controller()
-    cfg = b.p.cfg
-    # the pressure difference whose force balances gravity at mid-stroke (sim_acceleration = 0 at rest)
-    a0 = float(sim_acceleration(cfg, 0.0, 0.0, 3.0e5, 3.0e5, tip_mass_kg=0.0))
-    m = b.spec.plausibility.pred_m0
-    dy = -a0 * m / b.spec.plausibility.pred_kf
-    p1, p2 = 3.0e5 + dy, 3.0e5
-    _moving(c, b.spec, 0.0, p1, p2)
-    before = bytes(c.state)
-    v, dp, ua, st = c.step(math.nan, p1, p2, 0.0)
-    assert st == STATUS_BAD_INPUT and v == b.spec.neutral_V and ua == 0.0
-    assert c.state.missed == 1 and c.state.sync == 4
-    # beyond the static friction it breaks away: predicted
-    _moving(c, b.spec, 0.0, p1, p2)
-    extra = 2.0 * cfg.friction.static_N / b.spec.plausibility.pred_kf
-    v, dp, ua, st = c.step(math.nan, p1 + extra, p2, 0.0)
-    assert st & STATUS_POSITION_PREDICTED and c.state.velocity > 0.0
-    assert before != bytes(c.state)
+    for v0, p1 in ((0.0, 6.0e5), (0.9 * spec.plausibility.pred_v_stick, 6.0e5), (-0.9 * spec.plausibility.pred_v_stick, 1.5e5)):
+        _moving(c, spec, v0, p1, 3.0e5)
+        keep = ("s_prev", "velocity", "theta_prev", "dp_ref", "hinf_x", "dtheta", "ddp")
+        before = {k: np.array(getattr(c.state, k)).copy() for k in keep}
+        v, dp, ua, st = c.step(math.nan, p1, 3.0e5, 0.0)
+        assert st == STATUS_BAD_INPUT and v == spec.neutral_V and ua == 0.0, (v0, st)
+        assert c.state.missed == 1 and c.state.sync == 4
+        assert all(np.array_equal(np.array(getattr(c.state, k)), before[k]) for k in keep)
 
 
 def test_the_first_good_position_after_a_prediction_does_not_kick(rodless):
@@ -154,7 +148,7 @@ def test_the_first_good_position_after_a_prediction_does_not_kick(rodless):
     v0 = 0.05
     # the pressures that hold the speed v0 (zero acceleration in the testbed's model)
     a0 = float(sim_acceleration(b.p.cfg, 0.0, v0, 3.0e5, 3.0e5, tip_mass_kg=0.0))
-    p1, p2 = 3.0e5 - a0 * spec.plausibility.pred_m0 / spec.plausibility.pred_kf, 3.0e5
+    p1, p2 = 3.0e5 - a0 * spec.step_period_s / spec.plausibility.pred_ay, 3.0e5   # pred_ay = TS A / M
     _moving(c, spec, v0, p1, p2)
     c.state.phase = 0
     for _ in range(2 * m - 1):   # 2 m - 1 predicted calls, GPC calls among them

@@ -1,7 +1,7 @@
 /*
  * paper_double_acting_fl.c - the feedback-linearization law of config "paper_double_acting", emitted by the CasADi
  * 3.8.2 CodeGenerator (SX, no with_mem, so no heap) and wrapped by pneucascade 0.1.0
- * (config sha256 28e28870cdbcfa1181b212f42e9ab3b541a883573613a302457bae3a2391dc17). Do not edit.
+ * (config sha256 3e89f1db2f73e859ce1dd586ef7fd6f754b69d352ca307981aa5bfb2599fb95a). Do not edit.
  *
  * Every floating literal CasADi wrote is cast to casadi_real (= paper_double_acting_real_t) by
  * pneucascade (codegen/casadi_law.py): a compile-time conversion, so a float build computes in

@@ -1,7 +1,7 @@
 /*
  * paper_published_fl.c - the feedback-linearization law of config "paper_published", emitted by the CasADi
  * 3.8.2 CodeGenerator (SX, no with_mem, so no heap) and wrapped by pneucascade 0.1.0
- * (config sha256 cf9a414cd38ce278071b5eb711939279d8b7c10079de1ef74406ca50e514334f). Do not edit.
+ * (config sha256 5e565a53605c888c65cc0af6e1049fe572e423112d5eb8493aae56c1a88dee70). Do not edit.
  *
  * Every floating literal CasADi wrote is cast to casadi_real (= paper_published_real_t) by
  * pneucascade (codegen/casadi_law.py): a compile-time conversion, so a float build computes in

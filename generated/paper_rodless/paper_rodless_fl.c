@@ -1,7 +1,7 @@
 /*
  * paper_rodless_fl.c - the feedback-linearization law of config "paper_rodless", emitted by the CasADi
  * 3.8.2 CodeGenerator (SX, no with_mem, so no heap) and wrapped by pneucascade 0.1.0
- * (config sha256 efec7be77a0b4140e20cefe54475ecf37339c0ca3a199d081586b594956fc5b2). Do not edit.
+ * (config sha256 f4b5eaccbac44cb64eab9456e9ce706d62658747db8beb4934bde88c56b1a24c). Do not edit.
  *
  * Every floating literal CasADi wrote is cast to casadi_real (= paper_rodless_real_t) by
  * pneucascade (codegen/casadi_law.py): a compile-time conversion, so a float build computes in

@@ -201,6 +201,14 @@ class Codegen:
         "s: how long the controller runs on through a bad position reading (on a position predicted from the "
         "pressure force, STATUS_POSITION_PREDICTED) or one bad pressure reading (on a predicted y, "
         "STATUS_PRESSURE_PREDICTED) before the neutral response; 0 turns it off")))
+    # Each half can be turned off alone (the Cortex-M4 text budget of 6144 B does not hold both for the
+    # double-acting controller; docs/firmware.md "The sensor prediction").
+    sensor_predict_position: bool = field(default=True, metadata=spec(doc=(
+        "whether the sensor prediction covers a bad position reading (predicted from the pressure force); "
+        "false: a position fault gets the neutral response")))
+    sensor_predict_pressure: bool = field(default=True, metadata=spec(doc=(
+        "whether the sensor prediction also covers one bad pressure reading (y predicted; needs "
+        "plausibility_samples > 0); false: a pressure fault gets the neutral response")))
     plausibility_position_threshold: float = field(default=1.0e-2, metadata=positive(doc=(
         "|s(k) - s(k-1) - v TS| above it [rad for an arm, m for a linear axis, load units] rejects the sample")))
 
