@@ -84,8 +84,11 @@ def test_sensor_faults_as_the_trace_shows_them(runs, tmp_path):
     p1 = tr.columns["p1_Pa"]
     assert np.all(np.isnan(p1[1200:1250])) and np.all(np.isfinite(p1[:1200])) and np.isfinite(p1[1250])
     assert tr.faults[1200] == "p1-dropout@1.2+0.05" and tr.faults[1250] == ""
-    # a NaN reading is rejected in the same sample: BAD_INPUT, neutral voltage
-    assert np.all(tr.columns["status"][1200:1250].astype(int) & 2) and np.all(tr.columns["valve_V"][1200:1250] == 5.0)
+    # a NaN reading is flagged in the same sample: BAD_INPUT; the voltage is neutral unless the call ran on a
+    # predicted y (PRESSURE_PREDICTED = 128, codegen.sensor_predict_pressure; docs/firmware.md "The sensor prediction")
+    st = tr.columns["status"][1200:1250].astype(int)
+    assert np.all(st & 2) and np.all((st & 128 != 0) | (tr.columns["valve_V"][1200:1250] == 5.0))
+    assert np.any(st & 128)
     stuck = out["p2-stuck@1.2+0.05"].result.p2_measured
     assert np.all(stuck[1200:1250] == stuck[1199]) and stuck[1250] != stuck[1199]
     enc = out["encoder-stuck@1.2+0.05"].result.theta_measured

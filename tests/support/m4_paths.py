@@ -32,7 +32,7 @@ PATHS = {
     "gpc": "a GPC call (GPC_RAN), nothing else flagged",
     "saturated inner": "a call without the GPC whose valve command saturated",
     "saturated gpc": "a GPC call whose valve command saturated",
-    "bad_input": "BAD_INPUT (a NaN position)",
+    "bad_input": "BAD_INPUT (a NaN position and p1: neutral, with or without the sensor prediction)",
     "singular": "SINGULAR (chamber pressures beyond the valve fit)",
     "gpc after a skipped sample": "the GPC call after one skipped GPC sample: the gap split into increments",
     "gpc after 3 skipped samples": "the GPC call after GPC_INTERP_MAX = 3 skipped GPC samples (the most that are "
