@@ -3,10 +3,12 @@ configs, float and double builds) - the same ground as the libFuzzer harness, fr
 
 Properties of every call (docs: generated NAME.h, status flags):
   * valve_voltage is finite and within [valve.min_voltage_V, valve.max_voltage_V] of the config;
-  * a NaN, Inf or out-of-limit position/p1/p2 (a sensor fault) gives status == BAD_INPUT,
-    the neutral voltage and leaves the state bytes unchanged but the phase, which advances by one
-    call (time moves on: the GPC keeps the caller's schedule), and the gap it took (sync, missed,
-    gpc_skipped: what the next plausible sample re-synchronises);
+  * a NaN, Inf or out-of-limit position/p1/p2 (a sensor fault) gives BAD_INPUT. Without a
+    prediction flag (POSITION_PREDICTED, PRESSURE_PREDICTED: codegen.sensor_predict_s) it comes
+    alone, with the neutral voltage, and leaves the state bytes unchanged but the phase, which
+    advances by one call (time moves on: the GPC keeps the caller's schedule), and the gap it took
+    (sync, missed, gpc_skipped: what the next plausible sample re-synchronises); with one, the
+    call ran on predicted values and the shadow gets the same call (as tests/fuzz/fuzz_step.c P2);
   * a non-finite ref on a GPC call with valid sensors (a reference fault, issue 18) is never
     BAD_INPUT: REF_LIMITED, the GPC state (theta_prev, dtheta, ddp, dp_ref) unchanged, the inner
     loop runs (a valid voltage); a ref equal to a position within the usable stroke
@@ -81,6 +83,10 @@ class Pair:
         flags = manifest["status_flags"]
         self.SAT, self.BAD, self.SING = flags["SATURATED"], flags["BAD_INPUT"], flags["SINGULAR"]
         self.REF = flags["REF_LIMITED"]
+        # a call that ran on a predicted position or pressure (codegen.sensor_predict_s, docs/firmware.md
+        # "Faults"): 0 where the config generates no prediction
+        self.PRED = flags.get("POSITION_PREDICTED", 0) | flags.get("PRESSURE_PREDICTED", 0)
+        self.PRESSURE_PRED = flags.get("PRESSURE_PREDICTED", 0)
         half = (1 - cfg.codegen.reference_margin) * cfg.cylinder.stroke_m / 2
         # rad through the pulley radius for a rotary arm, m for a linear axis; a little inside
         # (float rounding of the limit and of the sum of the gains)
@@ -92,6 +98,8 @@ class Pair:
         (sync bit 4, missed + 1 up to 2**32 - 1, and on a GPC call one more skipped GPC sample,
         capped at GPC_INTERP_MAX + 1 = 4, a pending fill included), and the phase advances."""
         st = ctl.state
+        if not st.sync & 4:
+            st.missed = 0   # a gap counts from the last call that set s_prev (NAME_miss)
         st.sync |= 4
         st.missed = min(st.missed + 1, 0xFFFFFFFF)
         if st.phase == 0:
@@ -204,16 +212,21 @@ def run_sequence(pr: Pair, seq, tail_pos: float) -> None:
         gpc_before = gpc_state(ctl)
         lv, _, _, lstatus = live.step(pos, p1, p2, ref_vec)
         assert math.isfinite(lv) and pr.vmin <= lv <= pr.vmax, f"call {k}: live check -> V={lv!r}"
-        if lstatus & pr.FAULT:
-            assert lv == pr.neutral, f"call {k}: SENSOR_FAULT gives the neutral voltage"
+        if lstatus & pr.FAULT and not lstatus & pr.PRED:
+            assert lv == pr.neutral, f"call {k}: SENSOR_FAULT without a prediction gives the neutral voltage"
         suspend_check(ctl, shadow)
-        seeds = ctl.state.sync & 3      # the first plausible sample seeds theta_prev (1) / dp_ref (2)
+        before_all = type(ctl.state).from_buffer_copy(ctl.state)   # with the check's bookkeeping
+        # the first plausible sample seeds theta_prev (1) / dp_ref (2); after predicted positions (8)
+        # it shifts theta_prev by the prediction's error (NAME_resync)
+        seeds = ctl.state.sync & 11
         v, dp_ref, u_aux, status = ctl.step(pos, p1, p2, ref_vec)
         where = f"call {k}: in={pos!r},{p1!r},{p2!r} -> V={v!r} status={status}"
         assert math.isfinite(v) and pr.vmin <= v <= pr.vmax, where
         if bad_expected:
-            assert status == pr.BAD, where
-        if status & pr.BAD:
+            assert status & pr.BAD and (status == pr.BAD or status & pr.PRED), where
+        if status & pr.PRED:
+            assert status & (pr.BAD | pr.FAULT), where + ": a prediction comes with a sensor fault"
+        if status & pr.BAD and not status & pr.PRED:
             assert status == pr.BAD and v == pr.neutral, where
             assert ctl.state.phase == (phase_before + 1) % pr.multiple, where + ": BAD_INPUT kept the phase"
             after = state_bytes(ctl)
@@ -222,12 +235,19 @@ def run_sequence(pr: Pair, seq, tail_pos: float) -> None:
             assert state_bytes(ctl) == after, where + ": BAD_INPUT changed the state beyond the gap it took"
             pr.advance(shadow)
         else:
+            # the shadow sees the accepted calls and those that ran on predicted values; a predicted y
+            # comes from the check's bookkeeping (res_y and after), which rejected calls moved in ctl
+            # alone: the shadow takes ctl's before such a call
+            if status & pr.PRESSURE_PRED:
+                off = type(ctl.state).res_y.offset
+                ctypes.memmove(ctypes.addressof(shadow.state) + off, ctypes.addressof(before_all) + off,
+                               ctypes.sizeof(ctl.state) - off)
             got = shadow.step(pos, p1, p2, ref_vec)
             assert got == (v, dp_ref, u_aux, status), where + ": the shadow disagrees"
             assert state_bytes(ctl) == state_bytes(shadow), where
         if ref_fault:
             assert status & pr.REF and not status & pr.BAD, where + ": a bad ref is a reference fault"
-            seeded = {0: seeds & 1, 3: seeds & 2}      # theta_prev, dp_ref: the resync's, not the GPC's
+            seeded = {0: seeds & 9, 3: seeds & 2}      # theta_prev, dp_ref: the resync's, not the GPC's
             assert all(a == b for i, (a, b) in enumerate(zip(gpc_state(ctl), gpc_before)) if not seeded.get(i)), \
                 where + ": a bad ref moved the GPC state"
         if not gpc_call:

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from pneucascade.config import load_config
 from tests.support import harness
 from pneucascade.codegen.build import STRICT_FLAGS, build_shared_library
 from pneucascade.codegen.ctypes_binding import Controller
@@ -207,6 +208,12 @@ def test_the_docs_main_loop_example_agrees_with_the_code(tmp_path: Path):
     assert res.returncode == 0, (res.returncode, res.stdout, res.stderr)
     faults, gpc, misaligned = (int(x) for x in res.stdout.split())
     assert faults == 1 + 1 + 22 and misaligned == 0
-    # 40 GPC ticks in 200; not a sample: the dropout on tick 15, the 5 GPC ticks inside the long
-    # gap (60 .. 80), and the first GPC tick after it (85: the anchor of the restart)
-    assert gpc == 40 - 1 - 5 - 1
+    codegen = load_config(CONFIGS / "paper_rodless.toml").codegen
+    if codegen.sensor_predict_s >= 0.022 and codegen.sensor_predict_position:
+        # the stub arm moves at 1 rad/s, so every dropout (the longest 22 ms) is bridged by
+        # predicted positions (docs/firmware.md "Faults"): all 40 GPC ticks in 200 take their sample
+        assert gpc == 40
+    else:
+        # 40 GPC ticks in 200; not a sample: the dropout on tick 15, the 5 GPC ticks inside the long
+        # gap (60 .. 80), and the first GPC tick after it (85: the anchor of the restart)
+        assert gpc == 40 - 1 - 5 - 1
