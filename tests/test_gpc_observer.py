@@ -114,9 +114,9 @@ def test_T_equal_one_keeps_the_closed_form(model):
     assert np.allclose(a.r, a.K @ Gp, rtol=1e-12)
 
 
-@pytest.mark.parametrize("config, overrides", [
-    ("paper_double_acting", ()),   # the shipped rest gains; the rodless config ships none: its measured candidate
-    ("paper_rodless", ("controller.gpc.rest_observer_poles=[0.7,0.7,0.65]",))])   # (design-notes section 9, rung 23)
+@pytest.mark.parametrize("config, overrides", [   # the rest gains measured for each (design-notes section 9, rung 23)
+    ("paper_double_acting", ("controller.gpc.rest_observer_poles=[0.85,0.85]",)),
+    ("paper_rodless", ("controller.gpc.rest_observer_poles=[0.7,0.7,0.65]",))])
 def test_rest_gains_are_the_T_filtered_gpc_of_each_payload_model(config, overrides):
     """Synthesis.gpc_rest (controller.gpc.rest_observer_poles, the C's rest gains) against a direct
     computation written out here: on data that satisfies the CARIMA model exactly, the T-filtered

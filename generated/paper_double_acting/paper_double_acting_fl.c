@@ -1,7 +1,7 @@
 /*
  * paper_double_acting_fl.c - the feedback-linearization law of config "paper_double_acting", emitted by the CasADi
  * 3.8.2 CodeGenerator (SX, no with_mem, so no heap) and wrapped by pneucascade 0.1.0
- * (config sha256 fa002d4f23bb16faf3343665b08d8cce29c95407daf2e35c2e5850cef4e59bc3). Do not edit.
+ * (config sha256 4d178af614c4d7ad78535598040182d635f58b3a6f1ddfee88b7e4a1e8158dc0). Do not edit.
  *
  * Every floating literal CasADi wrote is cast to casadi_real (= paper_double_acting_real_t) by
  * pneucascade (codegen/casadi_law.py): a compile-time conversion, so a float build computes in
