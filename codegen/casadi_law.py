@@ -8,6 +8,11 @@
   gain f2 it divides by (``law_gain``; for the piecewise law, that of the branch it takes), with common subexpressions shared (``casadi.cse``; about 60 % of the
   instructions of calling law and gain apart).
 
+CasADi writes a body for each; :func:`law_as_call` replaces that of
+``NAME_feedback_linearization`` by a call of ``NAME_law_and_gain``'s body with the f2 pointer
+null (the same u, bit for bit), so the law is in ``NAME_fl.c`` once (Cortex-M4 text 1386 -> 912 B
+for the double-acting config; its API functions and SZ_* sizes stay CasADi's).
+
 NAME_step does not call the exported ``NAME_law_and_gain`` across files: a second generation of
 the same function (``static_aux``, nothing else added) gives CasADi's body of it, which
 :func:`static_law` renames to the ``static`` function ``NAME_law_and_gain_sx`` that
@@ -87,6 +92,36 @@ def law_and_gain(plant: Any, name: str = "law_and_gain") -> ca.Function:
     return ca.Function(name, x, [both[0], both[1]], plant.law.name_in(), ["u", "f2"])
 
 
+def law_as_call(source: str, law_name: str, both_name: str) -> str:
+    """``source`` with the body CasADi wrote for ``law_name`` (``-> u``) replaced by a call of
+    the body of ``both_name`` (``-> (u, f2)``, defined before it) with the f2 result pointer
+    null, which CasADi's code skips. Both bodies compute u by the same operations on the same
+    expression graph (``law_and_gain`` CSEs the very ``law``), so the result has the same bits;
+    the law is in ``NAME_fl.c`` once: about 480 B less Cortex-M4 text. The signature, the API
+    functions and the SZ_* sizes stay CasADi's (SZ_RES of ``law_name`` is 1: the two-pointer
+    array is local).
+
+    Raises
+    ------
+    ValueError
+        When the text does not have the expected shape.
+    """
+    def body(fn: str) -> re.Match[str]:
+        m = re.search(rf"^/\* {re.escape(fn)}:[^\n]*\*/\nstatic int (casadi_f\d+)\(([^\n]*?)\) {{\n.*?^}}$", source, re.M | re.S)
+        if m is None:
+            raise ValueError(f"unexpected CasADi output: no static body of {fn}")
+        return m
+    law, both = body(law_name), body(both_name)
+    if both.start() > law.start():
+        raise ValueError(f"unexpected CasADi output: {both_name} not before {law_name}")
+    call = (f"static int {law.group(1)}({law.group(2)}) {{\n"
+            f"  /* {both_name} without its second output: the same u, bit for bit (pneucascade) */\n"
+            "  casadi_real* res2[2];\n  res2[0] = res[0];\n  res2[1] = 0;\n"
+            f"  return {both.group(1)}(arg, res2, iw, w, mem);\n}}")
+    head = source[law.start():law.start(1) - len("static int ")]
+    return source[:law.start()] + head + call + source[law.end():]
+
+
 _AUX_START = "/* Add prefix to internal symbols */"
 _AUX_END = "/* Configuration this file was compiled with */"
 _KNOWN = {"casadi_real", "casadi_int"}
@@ -163,10 +198,10 @@ def casadi_sources(name: str, plant: Any) -> CasadiSources:
         opts = {"with_header": True, "with_export": False, "with_mem": False, "include_math": False,
                 "casadi_real": f"{name}_real_t", "casadi_int": "int"}
         cg = ca.CodeGenerator(f"{name}_fl.c", opts)
-        cg.add(law)
         cg.add(both)
+        cg.add(law)
         cg.generate(str(Path(tmp)) + "/")
-        source = cast_literals((Path(tmp) / f"{name}_fl.c").read_text())
+        source = law_as_call(cast_literals((Path(tmp) / f"{name}_fl.c").read_text()), law.name(), both.name())
         header = public_header((Path(tmp) / f"{name}_fl.h").read_text(), name)
         # the same function alone, helpers static, for the copy that NAME.c inlines
         cg = ca.CodeGenerator(f"{name}_law.c", {**opts, "with_header": False, "static_aux": True})

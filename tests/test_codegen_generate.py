@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import shutil
 import struct
 import tempfile
@@ -194,6 +195,23 @@ def test_inlined_law_is_the_exported_body(name):
     assert inlined == exported and len(inlined) > 20
     assert f"static int {name}_law_and_gain_sx(const casadi_real** arg," in src
     assert f"{name}_law_and_gain_sx(arg, res, iw, w, 0);" in src and f"{name}_law_and_gain(" not in src
+
+
+def test_law_as_call_shape():
+    """NAME_fl.c's feedback_linearization body is a call of the law_and_gain body with f2 null;
+    an unexpected CasADi text (here: the two functions in the other order) is refused."""
+    from pneucascade.codegen.casadi_law import law_as_call
+
+    name = "paper_rodless"
+    text = (REPO / "generated" / name / f"{name}_fl.c").read_text()
+    m = re.search(rf"^/\* {name}_feedback_linearization:[^\n]*\*/\nstatic int casadi_f\d+\([^\n]*\) {{\n(.*?)^}}$", text, re.M | re.S)
+    assert m is not None and "res2[1] = 0;" in m.group(1) and "return casadi_f0(arg, res2, iw, w, mem);" in m.group(1)
+    assert m.group(1).count(";") == 4   # no SX statement of its own
+    swapped = text.replace(f"/* {name}_law_and_gain:", "/* tmp:").replace(f"/* {name}_feedback_linearization:",
+                                                                           f"/* {name}_law_and_gain:")
+    with pytest.raises(ValueError, match="not before|no static body"):
+        law_as_call(swapped.replace("/* tmp:", f"/* {name}_feedback_linearization:"),
+                    f"{name}_feedback_linearization", f"{name}_law_and_gain")
 
 
 def test_static_law_keeps_helpers_static():

@@ -143,6 +143,9 @@ def test_feedback_linearization_double(which, request):
     # NAME_law_and_gain, what NAME_step calls: same u, and f2 = the model's gain
     u2, f2_c = _law_c2(b, s, sd, p1, p2, ua)
     assert np.max(np.abs(u2 - u_ref) / np.abs(u_ref)) <= DOUBLE_REL
+    # NAME_feedback_linearization is a call of that body with f2 left out (codegen/casadi_law.py
+    # law_as_call): the same bits
+    assert np.array_equal(u_c, u2)
     assert np.max(np.abs(f2_c - f2) / np.abs(f2)) <= DOUBLE_REL
 
 
@@ -159,6 +162,7 @@ def test_feedback_linearization_float_bound(rodless_float):
     err = np.abs(u_c - u_ref) / scale
     assert err.max() <= FLOAT_LAW_REL, err.max()
     assert err.max() > 0.0  # it really ran in float: single rounding is visible
+    assert np.array_equal(u_c, _law_c2(b, *args)[0])   # the law_and_gain body it calls, bit for bit
 
 
 def _random_run(spec, n, seed, bad_every=0):

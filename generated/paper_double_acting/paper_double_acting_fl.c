@@ -61,190 +61,8 @@ int paper_double_acting_fl_casadi_real_size(void) { return (int) sizeof(casadi_r
 
 static const casadi_int casadi_s0[3] = {1, 1, 1};
 
-/* paper_double_acting_feedback_linearization:(s,sdot,p1,p2,u_aux)->(u) */
-static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14, a15, a16, a17, a18;
-  a00=arg[4]? arg[4][0] : 0;
-  a01=((casadi_real)8.0424771931898698e-04);
-  a02=((casadi_real)1.2000000000000000e+00);
-  a03=((casadi_real)1.4067963509103792e-04);
-  a04=arg[0]? arg[0][0] : 0;
-  a05=(a01*a04);
-  a03=(a03+a05);
-  a03=(a02/a03);
-  a05=((casadi_real)8.4148707500000004e+04);
-  a06=-((casadi_real)7.6112625170414089e-02);
-  a07=arg[2]? arg[2][0] : 0;
-  a08=((casadi_real)700000.);
-  a09=(a07/a08);
-  a10=(a06*a09);
-  a11=((casadi_real)2.0779539176582212e-01);
-  a10=(a10+a11);
-  a10=(a10*a09);
-  a12=-((casadi_real)2.1924796994497089e-01);
-  a10=(a10+a12);
-  a10=(a10*a09);
-  a13=((casadi_real)1.0843106433361922e-01);
-  a10=(a10+a13);
-  a10=(a10*a09);
-  a14=-((casadi_real)2.7798700104961809e-02);
-  a10=(a10+a14);
-  a10=(a10*a09);
-  a15=((casadi_real)4.7077911227483404e-03);
-  a10=(a10+a15);
-  a10=(a05*a10);
-  a16=arg[1]? arg[1][0] : 0;
-  a17=(a01*a16);
-  a07=(a07*a17);
-  a10=(a10-a07);
-  a10=(a03*a10);
-  a10=(a01*a10);
-  a07=-((casadi_real)6.9115038378975439e-04);
-  a17=((casadi_real)1.2258406140636070e-04);
-  a18=((casadi_real)6.9115038378975439e-04);
-  a18=(a18*a04);
-  a17=(a17-a18);
-  a02=(a02/a17);
-  a17=arg[3]? arg[3][0] : 0;
-  a08=(a17/a08);
-  a06=(a06*a08);
-  a06=(a06+a11);
-  a06=(a06*a08);
-  a06=(a06+a12);
-  a06=(a06*a08);
-  a06=(a06+a13);
-  a06=(a06*a08);
-  a06=(a06+a14);
-  a06=(a06*a08);
-  a06=(a06+a15);
-  a06=(a05*a06);
-  a16=(a07*a16);
-  a17=(a17*a16);
-  a06=(a06-a17);
-  a06=(a02*a06);
-  a06=(a07*a06);
-  a10=(a10+a06);
-  a00=(a00-a10);
-  a10=-((casadi_real)3.6450495031140229e-02);
-  a06=(a10*a09);
-  a17=((casadi_real)8.3248696212914794e-02);
-  a06=(a06+a17);
-  a06=(a06*a09);
-  a16=-((casadi_real)6.8115738507020920e-02);
-  a06=(a06+a16);
-  a06=(a06*a09);
-  a15=((casadi_real)2.0320588655423098e-02);
-  a06=(a06+a15);
-  a06=(a06*a09);
-  a14=((casadi_real)1.5811271423421477e-03);
-  a06=(a06+a14);
-  a06=(a06*a09);
-  a09=((casadi_real)1.9023772477928678e-03);
-  a06=(a06+a09);
-  a06=(a05*a06);
-  a03=(a03*a06);
-  a01=(a01*a03);
-  a10=(a10*a08);
-  a10=(a10+a17);
-  a10=(a10*a08);
-  a10=(a10+a16);
-  a10=(a10*a08);
-  a10=(a10+a15);
-  a10=(a10*a08);
-  a10=(a10+a14);
-  a10=(a10*a08);
-  a10=(a10+a09);
-  a05=(a05*a10);
-  a02=(a02*a05);
-  a07=(a07*a02);
-  a01=(a01-a07);
-  a00=(a00/a01);
-  if (res[0]!=0) res[0][0]=a00;
-  return 0;
-}
-
-int paper_double_acting_feedback_linearization(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f0(arg, res, iw, w, mem);
-}
-
-int paper_double_acting_feedback_linearization_checkout(void) {
-  return 0;
-}
-
-void paper_double_acting_feedback_linearization_release(int mem) {
-}
-
-void paper_double_acting_feedback_linearization_incref(void) {
-}
-
-void paper_double_acting_feedback_linearization_decref(void) {
-}
-
-casadi_int paper_double_acting_feedback_linearization_n_in(void) { return 5;}
-
-casadi_int paper_double_acting_feedback_linearization_n_out(void) { return 1;}
-
-casadi_real paper_double_acting_feedback_linearization_default_in(casadi_int i) {
-  switch (i) {
-    default: return 0;
-  }
-}
-
-const char* paper_double_acting_feedback_linearization_name_in(casadi_int i) {
-  switch (i) {
-    case 0: return "s";
-    case 1: return "sdot";
-    case 2: return "p1";
-    case 3: return "p2";
-    case 4: return "u_aux";
-    default: return 0;
-  }
-}
-
-const char* paper_double_acting_feedback_linearization_name_out(casadi_int i) {
-  switch (i) {
-    case 0: return "u";
-    default: return 0;
-  }
-}
-
-const casadi_int* paper_double_acting_feedback_linearization_sparsity_in(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s0;
-    case 2: return casadi_s0;
-    case 3: return casadi_s0;
-    case 4: return casadi_s0;
-    default: return 0;
-  }
-}
-
-const casadi_int* paper_double_acting_feedback_linearization_sparsity_out(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s0;
-    default: return 0;
-  }
-}
-
-int paper_double_acting_feedback_linearization_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 5;
-  if (sz_res) *sz_res = 1;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 0;
-  return 0;
-}
-
-int paper_double_acting_feedback_linearization_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 5*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 0*sizeof(casadi_real);
-  return 0;
-}
-
 /* paper_double_acting_law_and_gain:(s,sdot,p1,p2,u_aux)->(u,f2) */
-static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18;
   a00=arg[4]? arg[4][0] : 0;
@@ -348,7 +166,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 int paper_double_acting_law_and_gain(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f1(arg, res, iw, w, mem);
+  return casadi_f0(arg, res, iw, w, mem);
 }
 
 int paper_double_acting_law_and_gain_checkout(void) {
@@ -423,6 +241,94 @@ int paper_double_acting_law_and_gain_work(casadi_int *sz_arg, casadi_int* sz_res
 int paper_double_acting_law_and_gain_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 5*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* paper_double_acting_feedback_linearization:(s,sdot,p1,p2,u_aux)->(u) */
+static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  /* paper_double_acting_law_and_gain without its second output: the same u, bit for bit (pneucascade) */
+  casadi_real* res2[2];
+  res2[0] = res[0];
+  res2[1] = 0;
+  return casadi_f0(arg, res2, iw, w, mem);
+}
+
+int paper_double_acting_feedback_linearization(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f1(arg, res, iw, w, mem);
+}
+
+int paper_double_acting_feedback_linearization_checkout(void) {
+  return 0;
+}
+
+void paper_double_acting_feedback_linearization_release(int mem) {
+}
+
+void paper_double_acting_feedback_linearization_incref(void) {
+}
+
+void paper_double_acting_feedback_linearization_decref(void) {
+}
+
+casadi_int paper_double_acting_feedback_linearization_n_in(void) { return 5;}
+
+casadi_int paper_double_acting_feedback_linearization_n_out(void) { return 1;}
+
+casadi_real paper_double_acting_feedback_linearization_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+const char* paper_double_acting_feedback_linearization_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "s";
+    case 1: return "sdot";
+    case 2: return "p1";
+    case 3: return "p2";
+    case 4: return "u_aux";
+    default: return 0;
+  }
+}
+
+const char* paper_double_acting_feedback_linearization_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "u";
+    default: return 0;
+  }
+}
+
+const casadi_int* paper_double_acting_feedback_linearization_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    case 2: return casadi_s0;
+    case 3: return casadi_s0;
+    case 4: return casadi_s0;
+    default: return 0;
+  }
+}
+
+const casadi_int* paper_double_acting_feedback_linearization_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+int paper_double_acting_feedback_linearization_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 5;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+int paper_double_acting_feedback_linearization_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 5*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;

@@ -27,24 +27,6 @@
 extern "C" {
 #endif
 
-int paper_double_acting_feedback_linearization(const paper_double_acting_real_t** arg, paper_double_acting_real_t** res, int* iw, paper_double_acting_real_t* w, int mem);
-int paper_double_acting_feedback_linearization_checkout(void);
-void paper_double_acting_feedback_linearization_release(int mem);
-void paper_double_acting_feedback_linearization_incref(void);
-void paper_double_acting_feedback_linearization_decref(void);
-int paper_double_acting_feedback_linearization_n_in(void);
-int paper_double_acting_feedback_linearization_n_out(void);
-paper_double_acting_real_t paper_double_acting_feedback_linearization_default_in(int i);
-const char* paper_double_acting_feedback_linearization_name_in(int i);
-const char* paper_double_acting_feedback_linearization_name_out(int i);
-const int* paper_double_acting_feedback_linearization_sparsity_in(int i);
-const int* paper_double_acting_feedback_linearization_sparsity_out(int i);
-int paper_double_acting_feedback_linearization_work(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
-int paper_double_acting_feedback_linearization_work_bytes(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
-#define paper_double_acting_feedback_linearization_SZ_ARG 5
-#define paper_double_acting_feedback_linearization_SZ_RES 1
-#define paper_double_acting_feedback_linearization_SZ_IW 0
-#define paper_double_acting_feedback_linearization_SZ_W 0
 int paper_double_acting_law_and_gain(const paper_double_acting_real_t** arg, paper_double_acting_real_t** res, int* iw, paper_double_acting_real_t* w, int mem);
 int paper_double_acting_law_and_gain_checkout(void);
 void paper_double_acting_law_and_gain_release(int mem);
@@ -63,6 +45,24 @@ int paper_double_acting_law_and_gain_work_bytes(int *sz_arg, int* sz_res, int *s
 #define paper_double_acting_law_and_gain_SZ_RES 2
 #define paper_double_acting_law_and_gain_SZ_IW 0
 #define paper_double_acting_law_and_gain_SZ_W 0
+int paper_double_acting_feedback_linearization(const paper_double_acting_real_t** arg, paper_double_acting_real_t** res, int* iw, paper_double_acting_real_t* w, int mem);
+int paper_double_acting_feedback_linearization_checkout(void);
+void paper_double_acting_feedback_linearization_release(int mem);
+void paper_double_acting_feedback_linearization_incref(void);
+void paper_double_acting_feedback_linearization_decref(void);
+int paper_double_acting_feedback_linearization_n_in(void);
+int paper_double_acting_feedback_linearization_n_out(void);
+paper_double_acting_real_t paper_double_acting_feedback_linearization_default_in(int i);
+const char* paper_double_acting_feedback_linearization_name_in(int i);
+const char* paper_double_acting_feedback_linearization_name_out(int i);
+const int* paper_double_acting_feedback_linearization_sparsity_in(int i);
+const int* paper_double_acting_feedback_linearization_sparsity_out(int i);
+int paper_double_acting_feedback_linearization_work(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
+int paper_double_acting_feedback_linearization_work_bytes(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
+#define paper_double_acting_feedback_linearization_SZ_ARG 5
+#define paper_double_acting_feedback_linearization_SZ_RES 1
+#define paper_double_acting_feedback_linearization_SZ_IW 0
+#define paper_double_acting_feedback_linearization_SZ_W 0
 void paper_double_acting_fl_casadi_version(int* major, int* minor, int* patch);
 int paper_double_acting_fl_casadi_int_size(void);
 int paper_double_acting_fl_casadi_real_size(void);

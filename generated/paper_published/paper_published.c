@@ -707,6 +707,20 @@ uint32_t paper_published_reset_float(paper_published_t *c, paper_published_real_
 }
 #endif
 
+/* dst[i] = lo[i] + a (hi[i] - lo[i]) for i < n: set_payload's interpolation between two table rows,
+ * one copy of the loop for every table (gcc -Os would inline it into each: 40-70 B more M4 text). */
+#if defined(__GNUC__)
+__attribute__((noinline))
+#endif
+static void paper_published_lerp(paper_published_real_t *dst, const paper_published_real_t *lo, const paper_published_real_t *hi, unsigned n,
+                            paper_published_real_t a)
+{
+    unsigned i;
+    for (i = 0u; i < n; ++i) {
+        dst[i] = lo[i] + a * (hi[i] - lo[i]);
+    }
+}
+
 uint32_t paper_published_set_payload(paper_published_t *c, paper_published_real_t kg)
 {
     unsigned i;
@@ -720,15 +734,9 @@ uint32_t paper_published_set_payload(paper_published_t *c, paper_published_real_
         ++j;
     }
     a = (kg - paper_published_payload_grid[j]) / (paper_published_payload_grid[j + 1u] - paper_published_payload_grid[j]);
-    for (i = 0u; i < PAPER_PUBLISHED_HORIZON; ++i) {
-        c->gpc_ke[i] = paper_published_gpc_ke_tab[j][i] + a * (paper_published_gpc_ke_tab[j + 1u][i] - paper_published_gpc_ke_tab[j][i]);
-    }
-    for (i = 0u; i < 4u; ++i) {
-        c->gpc_c[i] = paper_published_gpc_c_tab[j][i] + a * (paper_published_gpc_c_tab[j + 1u][i] - paper_published_gpc_c_tab[j][i]);
-    }
-    for (i = 0u; i < 3u; ++i) {
-        c->gpc_r[i] = paper_published_gpc_r_tab[j][i] + a * (paper_published_gpc_r_tab[j + 1u][i] - paper_published_gpc_r_tab[j][i]);
-    }
+    paper_published_lerp(c->gpc_ke, paper_published_gpc_ke_tab[j], paper_published_gpc_ke_tab[j + 1u], PAPER_PUBLISHED_HORIZON, a);
+    paper_published_lerp(c->gpc_c, paper_published_gpc_c_tab[j], paper_published_gpc_c_tab[j + 1u], 4u, a);
+    paper_published_lerp(c->gpc_r, paper_published_gpc_r_tab[j], paper_published_gpc_r_tab[j + 1u], 3u, a);
     c->gpc_ke_sum = PAPER_PUBLISHED_K(0.0);
     for (i = 0u; i < PAPER_PUBLISHED_HORIZON; ++i) {
         c->gpc_ke_sum += c->gpc_ke[i];
