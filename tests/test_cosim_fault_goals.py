@@ -66,12 +66,11 @@ SHORTFALLS: dict[tuple[str, str], str] = {
         "after a fault of <= 50 ms mid-move (worst gap, rejoin after 0.3 s, both rails, extra rail samples): "
         "dac-hold@0.48+0.03 3.41 deg, 0.090, both rails, 19: the valve keeps the accelerating 6.45 V for 30 ms while "
         "the controller commands braking, which it cannot see; at the hold's end the arm is 0.47 deg and 65 deg/s "
-        "ahead with the chamber pressures built for acceleration, and the gap peaks 35 ms later; encoder-stuck 1.43 "
-        "deg, 0.060, no, 5 (the valve at neutral while the arm moves: this config ships the position prediction off, "
-        "codegen.sensor_predict_position = false, for its M4 text budget; with it on 0.70 deg); the pressure faults "
-        "meet the goals with the y prediction: p1/p2 dropout 0.048/0.042 deg, p1/p2-stuck 0.045/0.086 deg (at "
-        "neutral 1.43 and 2.32/2.36 deg, both rails); the 30 ms encoder dropout after the edge 0.48 deg and the "
-        "glitch 0.16 deg meet them; goal <= 1 deg, <= 0.1 deg, no rail-to-rail, <= 5 extra rail samples"),
+        "ahead with the chamber pressures built for acceleration, and the gap peaks 35 ms later; every other fault "
+        "meets the goals with the sensor prediction (both halves on since session 5): encoder-stuck 0.703 deg "
+        "(1.43 at neutral), the 30 ms encoder dropout after the edge 0.426 deg, the glitch 0.035 deg, p1/p2 "
+        "dropout 0.048/0.042 deg, p1/p2-stuck 0.045/0.086 deg (at neutral 1.43 and 2.32/2.36 deg, both rails); goal <= 1 deg, "
+        "<= 0.1 deg, no rail-to-rail, <= 5 extra rail samples"),
     ("supply", "paper_rodless"): _SUPPLY.format(moved=0.137, d=0.015, ovs=16.5, abs_deg=0.016, counts=0.9),
     ("supply", "paper_double_acting"): _SUPPLY.format(moved=0.121, d=0.061, ovs=53.7, abs_deg=0.054, counts=3.0),
 }

@@ -160,11 +160,10 @@ def loop_runs():
 
 _RECOVERY_SHORT = {   # re-measured 2026-12-21 with the sensor prediction (codegen.sensor_predict_s = 0.05)
     "paper_double_acting": shortfall(
-        "30 ms encoder dropout just after the 0.5 s edge: one sample on a valve rail after it (bound: none) and "
-        "2.37 deg from the fault-free run at most (bound 1.5; back within 0.071 deg over 1.25-2.4 s: met): the valve "
-        "at neutral through the dropout, since this config ships the position prediction off for its M4 text budget "
-        "(codegen.sensor_predict_position = false; with it on 0.672 deg, 0.027 deg, no rail sample); the first "
-        "valve change after a 50 ms encoder dropout at rest is 0.205 V (bound 0.1 V; the issue's goal, 1 V, is met)"),
+        "the first valve change after a 50 ms encoder dropout at rest is 0.205 V (bound 0.1 V; the issue's goal, "
+        "1 V, is met); the 30 ms encoder dropout just after the 0.5 s edge meets its bounds with the position "
+        "prediction, shipped on since session 5 (0.672 deg at most, 0.035 deg over 1.25-2.4 s, no rail sample; "
+        "at neutral 2.37 deg and one rail sample)"),
 }
 
 

@@ -36,7 +36,7 @@ def rodless(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def double_acting(tmp_path_factory):
-    # both halves on (the shipped double-acting config has the position half off for its M4 text budget)
+    # both halves on (as the double-acting config ships them since session 5; the override keeps this so)
     return _prepare(tmp_path_factory, "paper_double_acting", "double", "codegen.sensor_predict_position=true")
 
 

@@ -1,7 +1,7 @@
 /*
  * paper_double_acting_fl.c - the feedback-linearization law of config "paper_double_acting", emitted by the CasADi
  * 3.8.2 CodeGenerator (SX, no with_mem, so no heap) and wrapped by pneucascade 0.1.0
- * (config sha256 3e89f1db2f73e859ce1dd586ef7fd6f754b69d352ca307981aa5bfb2599fb95a). Do not edit.
+ * (config sha256 6bdde22a41accc7370397703e6d3550657cfc842843a03c6eb7e3575a1d76359). Do not edit.
  *
  * Every floating literal CasADi wrote is cast to casadi_real (= paper_double_acting_real_t) by
  * pneucascade (codegen/casadi_law.py): a compile-time conversion, so a float build computes in

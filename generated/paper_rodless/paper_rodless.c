@@ -716,8 +716,10 @@ uint32_t paper_rodless_reset_float(paper_rodless_t *c, paper_rodless_real_t posi
 #endif
 
 /* dst[i] = lo[i] + a (hi[i] - lo[i]) for i < n: set_payload's interpolation between two table rows,
- * one copy of the loop for every table (gcc -Os would inline it into each: 40-70 B more M4 text). */
-#if defined(__GNUC__)
+ * one copy of the loop for every table when optimising for size (gcc -Os would inline it into each:
+ * 56 B more M4 text); at -O2 the compiler may inline it (x86-64: vectorised, 453 instead of 718
+ * instructions per set_payload). */
+#if defined(__GNUC__) && defined(__OPTIMIZE_SIZE__)
 __attribute__((noinline))
 #endif
 static void paper_rodless_lerp(paper_rodless_real_t *dst, const paper_rodless_real_t *lo, const paper_rodless_real_t *hi, unsigned n,
