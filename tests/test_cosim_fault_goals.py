@@ -57,11 +57,6 @@ _SUPPLY = ("supply drop to 4 bar mid-plateau: the position moves {moved} deg (go
            "the fault-free run during the drop is {d} deg, and on the way back it passes that run by {ovs} % of the "
            "0.1 deg floor ({abs_deg} deg, {counts} encoder counts of 0.018 deg; goal <= 10 %, 0.01 deg)")
 SHORTFALLS: dict[tuple[str, str], str] = {
-    ("recovery_rest", "paper_double_acting"): (
-        "after a 50 ms dac-hold at rest the overshoot after recovery is 21.8 % of the 0.1 deg floor of the "
-        "displacement (0.022 deg, 1.2 encoder counts of 0.018 deg; goal 10 %); the controller cannot see a DAC "
-        "hold; every other fault meets the three goals (first change <= 0.348 V, error <= 0.022 deg, overshoot "
-        "<= 8.0 %; re-measured with the sensor prediction)"),
     ("mid_move", "paper_double_acting"): (
         "after a fault of <= 50 ms mid-move (worst gap, rejoin after 0.3 s, both rails, extra rail samples): "
         "dac-hold@0.48+0.03 3.41 deg, 0.090, both rails, 19: the valve keeps the accelerating 6.45 V for 30 ms while "

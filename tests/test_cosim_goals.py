@@ -52,7 +52,7 @@ MEASURED = {
     "paper_rodless": {"rise": 0.04095, "settling": 0.18890, "overshoot": 4.311, "pulse_sse": 0.02251,
                       "pulse_saturation": 0.0, "load_sse": 0.00885, "chirp_rms": 0.11490,
                       "unmodeled_rms": 0.10820},
-    "paper_double_acting": {"rise": 0.04104, "settling": 0.16930, "overshoot": 3.914, "pulse_sse": 0.00640,
+    "paper_double_acting": {"rise": 0.04104, "settling": 0.16930, "overshoot": 3.914, "pulse_sse": 0.03441,
                             "pulse_saturation": 0.0, "load_sse": 0.00251, "chirp_rms": 0.11930,
                             "unmodeled_rms": 0.09129},
 }

@@ -95,11 +95,17 @@ def test_pulse_valve_jumps_are_rare(config):
     assert _m(config, "pulse").valve_jump_fraction <= PULSE_JUMP_MAX    # measured 0.69 % / 0.62 % (1.2 % before rung 17)
 
 
-@shortfall("plateau TV 27.8 / 33.9 V/s (goal 10): each encoder count, as the arm creeps through the "
-           "smoothed friction at rest, moves yref for one GPC sample and the valve by about 0.4 V and back; "
-           "the bare-arm design had 17.5 / 16.8, 3.0 V/s with a perfect encoder and no pressure noise")
-@pytest.mark.parametrize("config", CONFIG_NAMES)
+_PLATEAU_SHORT = shortfall(
+    "rodless plateau TV 27.8 V/s (goal 10): each encoder count, as the arm creeps through the smoothed friction "
+    "at rest, moves yref for one GPC sample and the valve by about 0.4 V and back. The rest gains, "
+    "T_rest = (1 - 0.7 z^-1)^2 (1 - 0.65 z^-1), meet it (9.28-9.44 V/s over seeds 0-3) but are shipped off on "
+    "this config: with them the controller identified from this plant's logs misses its sse goal on the true "
+    "plant, 0.056 deg against 0.05 (tests/test_identify_goals.py; docs/design-notes.md section 9, rung 23)")
+
+
+@pytest.mark.parametrize("config", [pytest.param("paper_rodless", marks=_PLATEAU_SHORT), "paper_double_acting"])
 def test_pulse_valve_is_quiet_on_the_plateaus(config):
+    # measured: double-acting 7.81 V/s with the rest gains (1 - 0.85 z^-1)^2 (seeds 1-3: 8.18, 8.26, 7.87); 33.9 before
     assert _m(config, "pulse").plateau_valve_total_variation_V_per_s <= PULSE_PLATEAU_TV_MAX_V_PER_S
 
 

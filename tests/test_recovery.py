@@ -158,13 +158,7 @@ def loop_runs():
     return out
 
 
-_RECOVERY_SHORT = {   # re-measured 2026-12-21 with the sensor prediction (codegen.sensor_predict_s = 0.05)
-    "paper_double_acting": shortfall(
-        "the first valve change after a 50 ms encoder dropout at rest is 0.205 V (bound 0.1 V; the issue's goal, "
-        "1 V, is met); the 30 ms encoder dropout just after the 0.5 s edge meets its bounds with the position "
-        "prediction, shipped on since session 5 (0.672 deg at most, 0.035 deg over 1.25-2.4 s, no rail sample; "
-        "at neutral 2.37 deg and one rail sample)"),
-}
+_RECOVERY_SHORT: dict = {}   # both configs meet every bound since session 5 (sensor prediction, rest gains)
 
 
 @pytest.mark.parametrize("name", [pytest.param(n, marks=[_RECOVERY_SHORT[n]]) if n in _RECOVERY_SHORT else n

@@ -1,7 +1,7 @@
 /*
  * paper_double_acting_fl.c - the feedback-linearization law of config "paper_double_acting", emitted by the CasADi
  * 3.8.2 CodeGenerator (SX, no with_mem, so no heap) and wrapped by pneucascade 0.1.0
- * (config sha256 dacdc1186e6ef3dded3412e7622194bb67c86566481eba8a175e36198752cf47). Do not edit.
+ * (config sha256 aa0ae368adcd25295e4371d6eb70abc5bec9add914c64c182af39faff2238424). Do not edit.
  *
  * Every floating literal CasADi wrote is cast to casadi_real (= paper_double_acting_real_t) by
  * pneucascade (codegen/casadi_law.py): a compile-time conversion, so a float build computes in
