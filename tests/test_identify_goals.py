@@ -195,9 +195,11 @@ def test_controller_from_new_toml_meets_the_pulse_goals_on_the_true_plant(campai
 
 
 _PLATEAU_SHORT = shortfall(
-    "plateau valve total variation of the controller from NEW.toml on the true plant: 30.6 / 19.0 V/s, "
-    "rodless / double-acting, measured 2026-12-21 (goal 10 V/s; overshoot 4.5 / 3.8 % meets its 5 %); "
-    "the shipped designs miss the same cell on their own plants (tests/test_cosim_goals_smooth.py)")
+    "plateau valve total variation of the controller from NEW.toml on the true plant: 30.6 / 11.1 V/s, "
+    "rodless / double-acting, measured 2026-12-22 (goal 10 V/s; overshoot 4.5 / 3.8 % meets its 5 %). The "
+    "rodless design ships without rest gains and misses the same cell on its own plant; the double-acting one "
+    "ships them, meets it on its own plant (7.8 V/s) and was 19.0 V/s here without them "
+    "(tests/test_cosim_goals_smooth.py, docs/design-notes.md section 9, rung 23)")
 
 
 @pytest.mark.parametrize("config", [pytest.param(c, marks=_PLATEAU_SHORT) for c in CONFIG_NAMES])
@@ -207,8 +209,8 @@ def test_controller_from_new_toml_has_a_quiet_plateau_on_the_true_plant(campaign
 
 
 _JUMPS_SHORT = shortfall(
-    "double-acting: valve jumps > 1 V on 1.21 % of the samples (goal 1 %; rise 0.041 s, settling 0.185 s, "
-    "sse 0.016 deg meet their goals), measured 2026-12-21 after merging main at 2a0542f, with the load fit's soft "
+    "double-acting: valve jumps > 1 V on 1.09 % of the samples (goal 1 %; 1.21 % before its rest gains; "
+    "rise, settling and sse meet their goals), measured 2026-12-22; on 2026-12-21, with the load fit's soft "
     "velocity continuity and the spool bandwidth identified (1.01 % before the bandwidth, 1.80 % on 2026-12-18); "
     "the shipped config on its own plant has 0.62 %; the rodless controller from NEW.toml meets the goal (0.88 %)")
 
