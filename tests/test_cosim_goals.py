@@ -53,8 +53,8 @@ MEASURED = {
                       "pulse_saturation": 0.0, "load_sse": 0.00885, "chirp_rms": 0.11490,
                       "unmodeled_rms": 0.10820},
     "paper_double_acting": {"rise": 0.04104, "settling": 0.16930, "overshoot": 3.914, "pulse_sse": 0.03441,
-                            "pulse_saturation": 0.0, "load_sse": 0.00251, "chirp_rms": 0.11930,
-                            "unmodeled_rms": 0.09129},
+                            "pulse_saturation": 0.0, "load_sse": 0.00251, "chirp_rms": 0.11945,
+                            "unmodeled_rms": 0.09158},
 }
 TIME_RTOL = 0.05          # rise: 5 % (1.2 ms, about one 1 ms sample)
 SETTLING_ABS_S = 0.010    # settling: 10 ms, a few samples of the 2 % band crossing
@@ -99,7 +99,7 @@ def test_load_step_static_error(config):
 
 
 _CHIRP_SHORT = shortfall(
-    "chirp RMS 0.1149 / 0.1193 deg against 0.5 x the sliding mode's 0.2109 / 0.2096 (goal <= 0.1055 / 0.1048): "
+    "chirp RMS 0.1149 / 0.1195 deg against 0.5 x the sliding mode's 0.2109 / 0.2096 (goal <= 0.1055 / 0.1048): "
     "the error away from the chirp's abrupt end is about 0.06 deg; the end (a velocity step at 10.5 s) is "
     "rounded by the 30 ms step smoothing of the matched preview, which keeps the pulse overshoot under 5 %, "
     "and the preview matched to a heavier arm than told keeps the untold 5 kg move under 20 %; "

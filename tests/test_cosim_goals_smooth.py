@@ -171,7 +171,7 @@ def test_high_gain_step_accuracy(config):
     assert m.saturation_fraction <= HIGH_GAIN_SATURATION_MAX         # 2.8 % / 0.03 %
 
 
-@shortfall("valve TV 741 / 464 V/s (goal 300): with the 90 Hz spool and the 1 ms delay the -450 rad/s inner "
+@shortfall("valve TV 741 / 503 V/s (goal 300; double-acting 464 before its rest gains): with the 90 Hz spool and the 1 ms delay the -450 rad/s inner "
            "loop has a -5 deg phase margin (tests/test_inner_loop_margins.py) and limit-cycles rail to rail; "
            "the one-state generalized plant does not know either")
 @pytest.mark.parametrize("config", CONFIG_NAMES)
