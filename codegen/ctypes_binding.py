@@ -56,7 +56,7 @@ def struct_types(manifest: dict[str, Any], precision: Precision) -> tuple[type, 
               ("res_y", real), ("res_z", real), ("res_q", real),
               ("res_count", ctypes.c_uint32), ("res_skip", ctypes.c_uint32), ("res_wide", ctypes.c_uint32), ("res_latched", ctypes.c_uint32),
               ("res_p1", real), ("res_p2", real), ("res_n", ctypes.c_uint32),
-              ("res_enc", real), ("res_ds", real), ("res_ds2", real), ("gpc_quiet", ctypes.c_uint32)]
+              ("res_enc", real), ("res_ds", real), ("res_ds2", real), ("pred_s0", real), ("gpc_quiet", ctypes.c_uint32)]
     if "rest" in safe:
         state.append(("gpc_rest", ctypes.c_uint32))
 

@@ -25,7 +25,7 @@ from pneucascade.errors import ConfigError, ToolMissingError
 from pneucascade.jsonsafe import json_safe
 from . import build
 from .casadi_law import casadi_sources
-from .predict import SYNC_PRED, SYNC_YPRED
+from .predict import SYNC_PRED, SYNC_YPRED, pred_s_lim, pred_tol
 from .render import render
 from .spec import (FLUSH_TINY, STATUS_BAD_INPUT, STATUS_GPC_RAN, STATUS_REF_LIMITED, STATUS_SATURATED,
                    STATUS_POSITION_PREDICTED, STATUS_PRESSURE_PREDICTED, STATUS_SENSOR_FAULT, STATUS_SINGULAR, SYNC_GAP, GPC_INTERP_MAX, SYNC_POSITION, SYNC_REF,
@@ -58,6 +58,7 @@ def template_context(spec: ControllerSpec, hinf_method: str) -> dict[str, Any]:
     pl = spec.plausibility   # the sensor prediction's halves (codegen/predict.py); neither: none generated
     ctx.update(ppred=pl.pred_n > 0 and pl.pred_pos, ypred=pl.pred_n > 0 and pl.plaus_samples > 0 and pl.pred_y)
     ctx["pred_n"] = pl.pred_n if ctx["ppred"] or ctx["ypred"] else 0
+    ctx.update(pred_tol=pred_tol(pl, spec.s_per_load), pred_s_lim=pred_s_lim(spec))
     return ctx
 
 

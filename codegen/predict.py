@@ -80,3 +80,14 @@ def predict_step(p: Prediction, ts: float, s: float, v: float, y: float) -> tupl
     (the caller responds neutral when |v| <= pred_v_stick)."""
     v_new = p.pred_kb * v + p.pred_ay * y + p.pred_a0 - math.copysign(p.pred_ac, v)
     return s + ts * v_new, v_new
+
+
+def pred_tol(p: Any, s_per_load: float) -> float:
+    """PRED_TOL [m]: the largest prediction error at the resync after which the predicted velocity stays
+    (four encoder counts, ``p.plaus_enc_q`` [load unit]); beyond it the velocity comes from the measured motion."""
+    return 4.0 * p.plaus_enc_q * abs(s_per_load)
+
+
+def pred_s_lim(spec: Any) -> float:
+    """PRED_S_LIM [m]: the predicted position stops at +-S_PER_LOAD POS_LIM (there, at rest)."""
+    return abs(spec.s_per_load) * spec.position_limit

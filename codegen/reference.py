@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from .predict import STATUS_PRESSURE_PREDICTED, SYNC_PRED
-from .reference_predict import bad_pressure, predicted_position, predicted_y
+from .reference_predict import bad_pressure, pred_resync, predicted_position, predicted_y
 from .spec import (FLUSH_TINY, STATUS_BAD_INPUT, STATUS_GPC_RAN, STATUS_POSITION_PREDICTED, STATUS_REF_LIMITED, STATUS_SATURATED,
                    STATUS_SENSOR_FAULT, STATUS_SINGULAR, SYNC_GAP, SYNC_POSITION, SYNC_REF, GPC_FILL, GPC_INTERP_MAX,
                    ControllerSpec)
@@ -104,7 +104,7 @@ class ReferenceController(RestGains):
         self.hinf_x = np.zeros(sp.hinf_order)
         self.dtheta = [0.0] * sp.n_dtheta
         self.ddp = [0.0] * sp.n_ddp
-        self.s_prev = sp.s_per_load * position
+        self.s_prev = self.pred_s0 = sp.s_per_load * position
         self.velocity = 0.0
         self.theta_prev = float(position)
         self.dp_ref = 0.0
@@ -216,9 +216,8 @@ class ReferenceController(RestGains):
             d = (s - self.s_prev) / float(self.missed + 1)
             self.velocity = flush(sp.vel_ss * d)
             self.s_prev = s - d
-        elif self.sync & SYNC_PRED:   # the prediction's error is an offset: the increments stay
-            d = s - (self.s_prev + sp.step_period_s * self.velocity)
-            self.s_prev, self.theta_prev = self.s_prev + d, self.theta_prev + d / sp.s_per_load
+        elif self.sync & SYNC_PRED:   # the prediction's error: an offset, or beyond PRED_TOL the measured motion
+            pred_resync(self, s)
         if self.sync & SYNC_REF:
             self.dp_ref = self._clamp_ref(y_seed)
         self.missed, self.sync = 0, 0

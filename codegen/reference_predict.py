@@ -6,13 +6,37 @@ from __future__ import annotations
 
 from typing import Any
 
-from .predict import SYNC_YPRED, predict_step
+from .predict import SYNC_PRED, SYNC_YPRED, pred_s_lim, pred_tol, predict_step
 
 
 def predicted_position(c: Any, y: float) -> tuple[float, float]:
-    """NAME_predict: (s [m], v [m/s]) dead-reckoned (codegen/predict.py); the state unchanged."""
+    """NAME_predict: (s [m], v [m/s]) dead-reckoned (codegen/predict.py), s within +-PRED_S_LIM (there v = 0);
+    on the first predicted call pred_s0 = s_prev (the last measured s), else the state unchanged."""
     sp = c.spec
-    return predict_step(sp.plausibility, sp.step_period_s, c.s_prev, c.velocity, y)
+    if not c.sync & SYNC_PRED:
+        c.pred_s0 = c.s_prev
+    s, v = predict_step(sp.plausibility, sp.step_period_s, c.s_prev, c.velocity, y)
+    lim = pred_s_lim(sp)
+    if abs(s) > lim:
+        s, v = (lim if s > 0.0 else -lim), 0.0
+    return s, v
+
+
+def pred_resync(c: Any, s: float) -> None:
+    """The SYNC_PRED branch of NAME_resync: the error d of the prediction shifts theta_prev; within PRED_TOL
+    s_prev too (the predicted increments stay), beyond it the velocity comes from the measured motion since
+    pred_s0 over missed + 1 calls (as after a gap); res_ds = 0 (the frozen check: only measured changes)."""
+    from .reference import flush   # reference.py imports this module
+    sp = c.spec
+    d = s - (c.s_prev + sp.step_period_s * c.velocity)
+    c.theta_prev = c.theta_prev + d / sp.s_per_load
+    if abs(d) <= pred_tol(sp.plausibility, sp.s_per_load):
+        c.s_prev = c.s_prev + d
+    else:
+        dm = (s - c.pred_s0) / float(c.missed + 1)
+        c.velocity = flush(sp.vel_ss * dm)
+        c.s_prev = s - dm
+    c.res_ds = 0.0
 
 
 def bad_pressure(c: Any, theta: float, p1: float, p2: float, frozen: int) -> int:

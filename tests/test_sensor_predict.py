@@ -224,3 +224,83 @@ def test_one_bad_pressure_runs_on_the_predicted_y(double_acting, bad):
     # a bad position next: the other prediction does not take over (neutral)
     v, dp, ua, st = c.step(math.nan, 3.3e5, 3.0e5, 0.0)
     assert st == STATUS_BAD_INPUT and v == spec.neutral_V
+
+
+def _run_both(b, rows):
+    """The C and the reference on ``rows`` (position, p1, p2, ref) from reset(0): the C's outputs, the
+    reference's equal to them bit for bit (voltage and status)."""
+    c, r = b.controller(), b.reference()
+    c.reset(0.0), r.reset(0.0)
+    outs = []
+    for row in rows:
+        o, orf = c.step(*row), r.step(*row)
+        assert (o[0], o[3]) == (orf.valve_voltage, orf.status), (len(outs), o, orf)
+        outs.append(o)
+    return c, outs
+
+
+def _ramp(spec, v0, p1=4.0e5, p2=3.0e5):
+    """40 measured calls moving at v0 [m/s] from 0.3 rad (the pressures dithered a little: not frozen)."""
+    th = [0.3 + v0 * spec.step_period_s * k / spec.s_per_load for k in range(40)]
+    return [(t, p1 + 37 * (k % 3), p2 - 11 * (k % 5), t) for k, t in enumerate(th)]
+
+
+def test_an_axis_that_stopped_during_a_prediction_is_not_frozen_mid_move(rodless):
+    """Review 5's trace: moving at 0.5 m/s, 10 NaN positions (predicted), then a constant true reading
+    (the axis stopped). Only measured changes count for the frozen-position check, and the error of the
+    prediction (beyond PRED_TOL) gives the velocity from the measured motion: after a few calls no call
+    is predicted or at neutral and SENSOR_FAULT never latches, as with the prediction off (on main:
+    50 predicted calls, then SENSOR_FAULT neutral for good)."""
+    spec = rodless.spec
+    rows = _ramp(spec, 0.5)
+    p1, p2, th = rows[-1][1], rows[-1][2], rows[-1][0]
+    rows += [(math.nan, p1, p2, th)] * 10
+    stuck = th + 0.002
+    rows += [(stuck, 4.0e5 + 37 * (k % 3), 3.0e5 - 11 * (k % 5), stuck) for k in range(300)]
+    c, outs = _run_both(rodless, rows)
+    tail = [o[3] for o in outs[50:]]
+    assert not any(s & (STATUS_SENSOR_FAULT | STATUS_BAD_INPUT | PRED) for s in tail[5:]), sorted(set(tail))
+    assert not c.state.res_latched
+
+
+def test_one_good_reading_in_pred_n_calls_does_not_keep_a_stale_velocity(rodless):
+    """Review 5's trace: the axis stands; one good reading (+-1 count of noise) in every PRED_N calls.
+    The first resync finds the prediction off by far more than PRED_TOL and takes the velocity from the
+    measured motion since the last measured call, VEL_SS x (s - s0) / (missed + 1) (the gap resync's
+    law): the axis is at rest, so the later NaN calls are neutral, not predicted (on main: 980 of 1000
+    calls predicted on the stale velocity, the valve off neutral)."""
+    spec = rodless.spec
+    n = spec.plausibility.pred_n
+    rows = _ramp(spec, 0.5)
+    stop, q = rows[-1][0], spec.plausibility.plaus_enc_q
+    for cyc in range(20):
+        rows += [(math.nan, 4.0e5, 3.0e5, stop)] * (n - 1) + [(stop + (q if cyc % 2 else -q), 4.0e5, 3.0e5, stop)]
+    c, outs = _run_both(rodless, rows)
+    predicted = [k for k, o in enumerate(outs) if o[3] & STATUS_POSITION_PREDICTED]
+    assert predicted and predicted[-1] < 40 + n, (len(predicted), predicted[-1])   # the first gap only
+    assert abs(c.state.velocity) <= spec.plausibility.pred_v_stick
+    assert all(o[0] == spec.neutral_V for o, row in zip(outs[40 + n:], rows[40 + n:]) if math.isnan(row[0]))
+
+
+@pytest.mark.parametrize("which", ["rodless", "double_acting"])
+def test_the_predicted_position_stops_at_the_position_limit(which, request):
+    """Review 5's trace: a prediction accelerating towards the end (p1 6 bar, p2 1.2 bar). The predicted
+    position stays within +-POS_LIM [load unit]; at the limit the predicted velocity is 0 and the next
+    call is the neutral response (on main: 1.044 rad against POS_LIM 0.787 for the rodless axis)."""
+    b = request.getfixturevalue(which)
+    spec = b.spec
+    th = [0.5 + 0.8 * spec.step_period_s * k / spec.s_per_load for k in range(40)]   # measured, 0.8 m/s
+    rows = [(t, 6.0e5, 1.2e5, t) for t in th]
+    rows += [(math.nan, 6.0e5, 1.2e5, rows[-1][0])] * (spec.plausibility.pred_n + 2)
+    c, r = b.controller(), b.reference()
+    c.reset(0.0), r.reset(0.0)
+    at_lim = False
+    for row in rows:
+        o, orf = c.step(*row), r.step(*row)
+        assert (o[0], o[3]) == (orf.valve_voltage, orf.status)
+        th = c.state.s_prev / spec.s_per_load
+        assert abs(th) <= spec.position_limit * (1 + 1e-15), th
+        if at_lim:
+            assert o[3] == STATUS_BAD_INPUT and o[0] == spec.neutral_V, o
+        at_lim = at_lim or (o[3] & STATUS_POSITION_PREDICTED and c.state.velocity == 0.0)
+    assert which == "double_acting" or at_lim   # the rodless axis from 0.5 rad at 0.8 m/s reaches it

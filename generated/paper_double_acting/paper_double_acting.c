@@ -140,6 +140,10 @@ typedef uint32_t paper_double_acting_bits_t;
 #define PAPER_DOUBLE_ACTING_PRED_A0 PAPER_DOUBLE_ACTING_K(-0.00395111134f)
 #define PAPER_DOUBLE_ACTING_PRED_AC PAPER_DOUBLE_ACTING_K(0.00214285706f)
 #define PAPER_DOUBLE_ACTING_PRED_V_STICK PAPER_DOUBLE_ACTING_K(0.00499999989f)
+/* the resync after predicted calls: an error beyond PRED_TOL [m] (four encoder counts): the velocity from
+ * the measured motion; the predicted s stops at +-PRED_S_LIM = S_PER_LOAD POS_LIM [m] */
+#define PAPER_DOUBLE_ACTING_PRED_TOL PAPER_DOUBLE_ACTING_K(0.000251327408f)
+#define PAPER_DOUBLE_ACTING_PRED_S_LIM PAPER_DOUBLE_ACTING_K(0.167460382f)
 
 /* Plausibility check: K = RES_K implausible calls in a row latch SENSOR_FAULT; a call is
  * implausible when |r| > RES_DY_ABS + RES_DY_REL_TS |z|, r = y - y_last - TS z [N], or when
@@ -693,6 +697,7 @@ static void paper_double_acting_clear(paper_double_acting_t *c, paper_double_act
     c->res_enc = position;
     c->res_ds = PAPER_DOUBLE_ACTING_K(0.0);
     c->res_ds2 = PAPER_DOUBLE_ACTING_K(0.0);
+    c->pred_s0 = c->s_prev;
     c->gpc_quiet = 0u;
     c->gpc_rest = 0u;
 }
@@ -845,16 +850,27 @@ static void paper_double_acting_resync(paper_double_acting_t *c, paper_double_ac
         c->theta_prev = theta;
         c->velocity = PAPER_DOUBLE_ACTING_K(0.0);
         c->gpc_skipped = 0u;
-    } else if ((c->sync & PAPER_DOUBLE_ACTING_SYNC_GAP) != 0u) {
-        const paper_double_acting_real_t d = (s - c->s_prev) / (paper_double_acting_real_t)(c->missed + 1u);
-        c->velocity = paper_double_acting_flush(PAPER_DOUBLE_ACTING_VEL_SS * d);
-        c->s_prev = s - d;
-    } else if ((c->sync & PAPER_DOUBLE_ACTING_SYNC_PRED) != 0u) {
-        /* after predicted calls: the prediction's error is an offset of the absolute positions, so the
-         * increments (the velocity, the GPC history) stay those predicted, with no kick */
-        const paper_double_acting_real_t d = s - (c->s_prev + PAPER_DOUBLE_ACTING_TS * c->velocity);
-        c->s_prev += d;
-        c->theta_prev += d / PAPER_DOUBLE_ACTING_S_PER_LOAD;
+    } else {
+        bool gap = (c->sync & PAPER_DOUBLE_ACTING_SYNC_GAP) != 0u;
+        if (!gap && (c->sync & PAPER_DOUBLE_ACTING_SYNC_PRED) != 0u) {
+            /* after predicted calls: an error d within PRED_TOL is an offset of the absolute positions, so
+             * the increments (the velocity, the GPC history) stay those predicted, with no kick; beyond it
+             * the predicted velocity is stale (the axis stopped, or one reading in PRED_N calls kept it
+             * going): the velocity from the measured motion since pred_s0, as after a gap of missed calls */
+            const paper_double_acting_real_t d = s - (c->s_prev + PAPER_DOUBLE_ACTING_TS * c->velocity);
+            c->theta_prev += d / PAPER_DOUBLE_ACTING_S_PER_LOAD;
+            c->s_prev += d;
+            c->res_ds = PAPER_DOUBLE_ACTING_K(0.0);   /* the frozen check: only measured changes count */
+            if (PAPER_DOUBLE_ACTING_ABS(d) > PAPER_DOUBLE_ACTING_PRED_TOL) {
+                c->s_prev = c->pred_s0;
+                gap = true;
+            }
+        }
+        if (gap) {
+            const paper_double_acting_real_t d = (s - c->s_prev) / (paper_double_acting_real_t)(c->missed + 1u);
+            c->velocity = paper_double_acting_flush(PAPER_DOUBLE_ACTING_VEL_SS * d);
+            c->s_prev = s - d;
+        }
     }
     if ((c->sync & PAPER_DOUBLE_ACTING_SYNC_REF) != 0u) {
         c->dp_ref = paper_double_acting_clamp_ref(y_seed);
@@ -1224,8 +1240,16 @@ static uint32_t paper_double_acting_step_valid(paper_double_acting_t *c, const p
                 return fault;   /* at rest, nothing known of the motion: neutral, as without the prediction */
             }
             /* the velocity estimate below then gives VEL_A v_pred + VEL_B TS v_pred = v_pred (to rounding) */
+            if ((c->sync & PAPER_DOUBLE_ACTING_SYNC_PRED) == 0u) {
+                c->pred_s0 = c->s_prev;   /* the first predicted call: s_prev is the last measured s */
+            }
             c->velocity = v_pred;
             s = c->s_prev + PAPER_DOUBLE_ACTING_TS * v_pred;
+            if (PAPER_DOUBLE_ACTING_ABS(s) > PAPER_DOUBLE_ACTING_PRED_S_LIM) {
+                /* no prediction beyond the position limit: there, at rest (the next call: neutral) */
+                s = PAPER_DOUBLE_ACTING_COPYSIGN(PAPER_DOUBLE_ACTING_PRED_S_LIM, s);
+                c->velocity = PAPER_DOUBLE_ACTING_K(0.0);
+            }
             theta = s / PAPER_DOUBLE_ACTING_S_PER_LOAD;
             c->sync |= PAPER_DOUBLE_ACTING_SYNC_PRED;
             status = fault | PAPER_DOUBLE_ACTING_STATUS_POSITION_PREDICTED;

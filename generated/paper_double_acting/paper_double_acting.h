@@ -127,6 +127,7 @@ typedef struct {
     paper_double_acting_real_t res_enc;    /* rad, the position of the last call with in-range readings */
     paper_double_acting_real_t res_ds;     /* m, the change of s over the last accepted call */
     paper_double_acting_real_t res_ds2;    /* m, the change of s over the accepted call before it */
+    paper_double_acting_real_t pred_s0;    /* m, s of the last accepted call before the predicted ones (the resync) */
     uint32_t gpc_quiet;           /* GPC updates in a row with an increment below half a count (capped), the rest-step split */
     uint32_t gpc_rest;            /* 1: the GPC runs the rest gains (docs/firmware.md "The rest gains") */
 } paper_double_acting_t;

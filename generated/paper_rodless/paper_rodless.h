@@ -127,6 +127,7 @@ typedef struct {
     paper_rodless_real_t res_enc;    /* rad, the position of the last call with in-range readings */
     paper_rodless_real_t res_ds;     /* m, the change of s over the last accepted call */
     paper_rodless_real_t res_ds2;    /* m, the change of s over the accepted call before it */
+    paper_rodless_real_t pred_s0;    /* m, s of the last accepted call before the predicted ones (the resync) */
     uint32_t gpc_quiet;           /* GPC updates in a row with an increment below half a count (capped), the rest-step split */
 } paper_rodless_t;
 
