@@ -111,9 +111,21 @@ def law_as_call(source: str, law_name: str, both_name: str) -> str:
         if m is None:
             raise ValueError(f"unexpected CasADi output: no static body of {fn}")
         return m
+    def sizes(fn: str) -> dict[str, int]:
+        m = re.search(rf"^int {re.escape(fn)}_work\(.*?\n}}$", source, re.M | re.S)
+        found = dict(re.findall(r"if \((sz_\w+)\) \*\1 = (\d+);", m.group(0))) if m else {}
+        if set(found) != {"sz_arg", "sz_res", "sz_iw", "sz_w"}:
+            raise ValueError(f"unexpected CasADi output: no work sizes of {fn}")
+        return {k: int(v) for k, v in found.items()}
+
     law, both = body(law_name), body(both_name)
     if both.start() > law.start():
         raise ValueError(f"unexpected CasADi output: {both_name} not before {law_name}")
+    # the call hands the law's arg, iw and w arrays, which callers size by the law's own
+    # NAME_work figures, to the other body: they must be large enough for it
+    need, have = sizes(both_name), sizes(law_name)
+    if any(need[k] > have[k] for k in ("sz_arg", "sz_iw", "sz_w")):
+        raise ValueError(f"{law_name}'s work sizes {have} are smaller than {both_name}'s {need}")
     call = (f"static int {law.group(1)}({law.group(2)}) {{\n"
             f"  /* {both_name} without its second output: the same u, bit for bit (pneucascade) */\n"
             "  casadi_real* res2[2];\n  res2[0] = res[0];\n  res2[1] = 0;\n"

@@ -212,6 +212,17 @@ def test_law_as_call_shape():
     with pytest.raises(ValueError, match="not before|no static body"):
         law_as_call(swapped.replace("/* tmp:", f"/* {name}_feedback_linearization:"),
                     f"{name}_feedback_linearization", f"{name}_law_and_gain")
+    # a law_and_gain body that needs a work array the law's callers do not allocate is refused
+    # (the law's own NAME_feedback_linearization_work figures size the caller's arrays)
+    law_fn = f"{name}_feedback_linearization"
+    orig = re.sub(rf"(/\* {law_fn}:[^\n]*\*/\nstatic int casadi_f\d+\([^\n]*\) {{\n).*?^}}$",
+                  lambda m: m.group(1) + "  return 0;\n}", text, flags=re.M | re.S)
+    law_as_call(orig, law_fn, f"{name}_law_and_gain")   # today's sizes: accepted
+    bigger = re.sub(rf"(int {name}_law_and_gain_work\(.*?if \(sz_w\) \*sz_w = )\d+;", r"\g<1>7;", orig,
+                    flags=re.S)
+    assert bigger != orig
+    with pytest.raises(ValueError, match="work sizes"):
+        law_as_call(bigger, law_fn, f"{name}_law_and_gain")
 
 
 def test_static_law_keeps_helpers_static():
