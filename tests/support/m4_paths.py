@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from pneucascade.codegen import build
+from pneucascade.codegen.predict import STATUS_POSITION_PREDICTED, STATUS_PRESSURE_PREDICTED
 from pneucascade.codegen.render import render
 from pneucascade.codegen.spec import (STATUS_BAD_INPUT, STATUS_GPC_RAN, STATUS_REF_LIMITED, STATUS_SATURATED,
                                       STATUS_SINGULAR, ControllerSpec)
@@ -39,6 +40,12 @@ PATHS = {
                                    "interpolated): the gap split into 4 increments, 3 of them filtered into the history",
     "gpc anchor after a long gap": "the first GPC call after a long gap: theta_prev taken, the sample skipped",
     "gpc fill after a long gap": "the next GPC call: the history filled from one increment",
+    "position predicted": "a call without the GPC on a predicted position (a NaN encoder reading mid-move; "
+                          "codegen.sensor_predict_s)",
+    "gpc, position predicted": "a GPC call on a predicted position",
+    "pressure predicted": "a call on a predicted y (a NaN p1 mid-move), with or without the GPC",
+    "resync after a prediction": "the first call with a good encoder reading after predicted ones, with or "
+                                 "without the GPC",
 }
 _TRACE = re.compile(rb"^Trace [0-9]+: 0x[0-9a-f]+ \[[0-9a-f]+/([0-9a-f]+)/")
 
@@ -65,13 +72,19 @@ class PathCounts:
 
 def classify(label: str, phase: int, status: int) -> str:
     """The path (a key of :data:`PATHS`) of one call, or "other"."""
+    gpc = bool(status & STATUS_GPC_RAN)
+    if label == "p" and status & STATUS_POSITION_PREDICTED:
+        return "gpc, position predicted" if gpc else "position predicted"
+    if label == "u" and status & STATUS_PRESSURE_PREDICTED:
+        return "pressure predicted"
+    if label == "q":
+        return "resync after a prediction"
     if status & STATUS_BAD_INPUT:
         return "bad_input"
     if status & STATUS_SINGULAR:
         return "singular"
     if status & STATUS_REF_LIMITED:
         return "other"
-    gpc = bool(status & STATUS_GPC_RAN)
     if label == "i" and gpc:
         return "gpc after a skipped sample"
     if label == "j" and gpc:
@@ -83,6 +96,17 @@ def classify(label: str, phase: int, status: int) -> str:
     if phase == 0 and not gpc:
         return "other"
     return "gpc" if gpc else "inner"
+
+
+def has_prediction(spec: ControllerSpec) -> bool:
+    """Whether ``spec`` generates both halves of the sensor prediction (the paths of PATHS that
+    need it: position predicted, pressure predicted, resync after a prediction)."""
+    pl = spec.plausibility
+    return pl.pred_n > 0 and pl.pred_pos and pl.pred_y and pl.plaus_samples > 0
+
+
+def needs_prediction(path: str) -> bool:
+    return "predict" in path
 
 
 def _symbol(elf: Path, name: str) -> int:
@@ -117,7 +141,8 @@ def count_paths(spec: ControllerSpec, plant: Any, gen_dir: Path, out_dir: Path, 
     main.write_text(render("m4_paths_main.c.j2", "float", template_dir=TEMPLATES, name=spec.name, uname=spec.uname,
                            positions=list(rec.position), p1=list(rec.p1), p2=list(rec.p2),
                            setpoints=list(rec.setpoint), p_mid=0.5 * (plant.p_supply + plant.p_atm),
-                           far_setpoint=0.5 * spec.ref_limit, p_singular=1.4e6))
+                           far_setpoint=0.5 * spec.ref_limit, p_singular=1.4e6,
+                           predict=has_prediction(spec), ramp_per_call=0.1 * spec.ref_limit / 30.0))
     elf = build.build_qemu_image(gen_dir, main, out_dir)
     step = _symbol(elf, f"{spec.name}_step")
     ret = _return_address(elf, "m4_step", f"{spec.name}_step")
