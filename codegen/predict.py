@@ -58,10 +58,12 @@ def prediction(cfg: Config, ts: float) -> Prediction:
     kf = chamber.piston_areas(cfg)[0] if cfg.cylinder.type == "rodless" else 1.0   # y: p1 - p2, or the force
     f0 = float(gravity_force(cfg, 0.0, cfg.load.tip_mass_kg)) + atmospheric_rod_force(cfg)
     m = float(load_mass_kg(cfg, cfg.load.tip_mass_kg))
-    f = cfg.friction
-    return Prediction(pred_n=int(round(cfg.codegen.sensor_predict_s / ts)),
-                      pred_pos=bool(cfg.codegen.sensor_predict_position),
-                      pred_y=bool(cfg.codegen.sensor_predict_pressure and cfg.codegen.plausibility_samples > 0), pred_kb=1.0 - ts * f.viscous_N_s_per_m / m,
+    f, cg = cfg.friction, cfg.codegen
+    pred_pos = bool(cg.sensor_predict_position)
+    pred_y = bool(cg.sensor_predict_pressure and cg.plausibility_samples > 0)
+    # nothing to predict with both halves off: 0 calls, so that the C, the reference and the manifest agree
+    pred_n = int(round(cg.sensor_predict_s / ts)) if pred_pos or pred_y else 0
+    return Prediction(pred_n=pred_n, pred_pos=pred_pos, pred_y=pred_y, pred_kb=1.0 - ts * f.viscous_N_s_per_m / m,
                       pred_ay=ts * kf / m, pred_a0=ts * f0 / m, pred_ac=ts * f.coulomb_N / m,
                       pred_v_stick=float(cfg.controller.friction_feedforward_velocity_m_per_s))
 
