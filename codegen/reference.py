@@ -226,6 +226,7 @@ class ReferenceController(RestGains):
         """NAME_gpc_resync (the C's comment says how). Whether the GPC runs now."""
         sp = self.spec
         if self.gpc_skipped > GPC_INTERP_MAX and self.gpc_skipped != GPC_FILL:
+            self._leave_rest_at_anchor()
             self.theta_prev, self.gpc_skipped = theta, GPC_FILL
             return False
         if self.gpc_skipped == GPC_FILL:

@@ -1,5 +1,5 @@
 """The GPC's rest gains in the Python reference (:class:`codegen.reference.ReferenceController`
-mixes :class:`RestGains` in): NAME_gpc_rest_switch, NAME_gpc_skip (which leaves the rest gains after a long gap) and
+mixes :class:`RestGains` in): NAME_gpc_rest_switch, NAME_gpc_skip, the anchor of a long gap (which leaves the rest gains) and
 the rest-mode choice of NAME_step, in the same order as the C (codegen/rest_gpc.py; docs/firmware.md "The rest gains")."""
 
 from __future__ import annotations
@@ -42,11 +42,15 @@ class RestGains:
         self.ddp = [0.0] * len(self.ddp)
 
     def _gpc_skip(self) -> None:
-        """NAME_gpc_skip: one more skipped GPC sample; beyond GPC_INTERP_MAX of them it leaves the rest
-        gains (a long gap is no rest: its fill runs on the payload's gains; a short gap's resync
-        filters with the active polynomial, :meth:`_active_t`)."""
+        """NAME_gpc_skip: one more skipped GPC sample (capped at GPC_INTERP_MAX + 1). A long gap
+        leaves the rest gains at its anchor (:meth:`_leave_rest_at_anchor`), not here: a rejected
+        call or a reference fault leaves the GPC state as it was."""
         self.gpc_skipped = GPC_INTERP_MAX + 1 if self.gpc_skipped >= GPC_INTERP_MAX else self.gpc_skipped + 1
-        if self.spec.rest.rest_c_tab and self.gpc_rest and self.gpc_skipped > GPC_INTERP_MAX:
+
+    def _leave_rest_at_anchor(self) -> None:
+        """NAME_gpc_resync's anchor after a long gap: a long gap is no rest, its fill runs on the
+        payload's gains (a short gap's resync filters with the active polynomial, :meth:`_active_t`)."""
+        if self.spec.rest.rest_c_tab and self.gpc_rest:
             self._rest_switch()
 
     def _active_t(self) -> Any:

@@ -95,3 +95,20 @@ def test_seeds_exercise_bad_input_and_recovery(gen_dirs, tmp_path: Path) -> None
     for seed in build_fuzzer.seed_corpus(tmp_path / "corpus", "float"):
         proc = subprocess.run([str(exe), str(seed)], cwd=tmp_path, capture_output=True, text=True, timeout=60)
         assert proc.returncode == 0, proc.stderr[-2000:]
+
+
+REGRESSIONS = REPO / "tests" / "fuzz" / "regressions"
+
+
+@pytest.mark.parametrize("case", sorted(p.name for p in REGRESSIONS.glob("*.bin")))
+def test_fuzz_regressions_pass(case: str, gen_dirs, tmp_path: Path) -> None:
+    """Inputs the fuzzer once failed on, replayed (tests/fuzz/regressions/NAME-PRECISION-what.bin).
+    paper_double_acting-float-rest-exit-on-a-rejected-call: a long gap left the rest gains inside
+    NAME_gpc_skip, on a BAD_INPUT call, and cleared the GPC's filtered histories there (P2: a
+    rejected call changes nothing but the gap); the switch now happens at the gap's anchor."""
+    require_tool("clang")
+    name, precision = next((n, case[len(n) + 1:].split("-", 1)[0]) for n in SHIPPED if case.startswith(n + "-"))
+    exe = build_fuzzer.build_fuzzer(gen_dirs[name], precision, tmp_path)
+    proc = subprocess.run([str(exe), str(REGRESSIONS / case)], cwd=tmp_path, capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]

@@ -912,6 +912,11 @@ static bool paper_double_acting_gpc_resync(paper_double_acting_t *c, paper_doubl
     paper_double_acting_real_t d;
     uint32_t k;
     if (c->gpc_skipped > PAPER_DOUBLE_ACTING_GPC_INTERP_MAX && c->gpc_skipped != PAPER_DOUBLE_ACTING_GPC_FILL) {
+        /* a long gap is no rest: its fill runs on the payload's gains (switched here, on the accepted
+         * anchor call, so that a rejected call or a reference fault leaves the GPC state as it was) */
+        if (c->gpc_rest != 0u) {
+            paper_double_acting_gpc_rest_switch(c);
+        }
         c->theta_prev = theta;
         c->gpc_skipped = PAPER_DOUBLE_ACTING_GPC_FILL;
         return false;
@@ -957,9 +962,6 @@ static bool paper_double_acting_gpc_resync(paper_double_acting_t *c, paper_doubl
 static void paper_double_acting_gpc_skip(paper_double_acting_t *c)
 {
     c->gpc_skipped = c->gpc_skipped >= PAPER_DOUBLE_ACTING_GPC_INTERP_MAX ? PAPER_DOUBLE_ACTING_GPC_INTERP_MAX + 1u : c->gpc_skipped + 1u;
-    if (c->gpc_rest != 0u && c->gpc_skipped > PAPER_DOUBLE_ACTING_GPC_INTERP_MAX) {
-        paper_double_acting_gpc_rest_switch(c);   /* a long gap is no rest: its fill runs on the payload's gains */
-    }
 }
 
 /* A rejected call (BAD_INPUT): remember the gap for the resync. */
