@@ -15,19 +15,14 @@ from typing import Any
 import numpy as np
 
 from .predict import STATUS_PRESSURE_PREDICTED, SYNC_PRED
-from .reference_predict import bad_pressure, pred_resync, predicted_position, predicted_y
-from .spec import (FLUSH_TINY, STATUS_BAD_INPUT, STATUS_GPC_RAN, STATUS_POSITION_PREDICTED, STATUS_REF_LIMITED, STATUS_SATURATED,
+from .reference_predict import bad_pressure, flush, pred_resync, predicted_position, predicted_y  # noqa: F401 (flush: here too)
+from .spec import (STATUS_BAD_INPUT, STATUS_GPC_RAN, STATUS_POSITION_PREDICTED, STATUS_REF_LIMITED, STATUS_SATURATED,
                    STATUS_SENSOR_FAULT, STATUS_SINGULAR, SYNC_GAP, SYNC_POSITION, SYNC_REF, GPC_FILL, GPC_INTERP_MAX,
                    ControllerSpec)
 from .reference_rest import RestGains, rest_tabs
 
 SAT_UP, SAT_DOWN = 1, 2          # NAME_t.saturation bits, as the C
 MISSED_MAX = 0xFFFFFFFF          # the gap counter saturates here, as the C
-
-
-def flush(x: float) -> float:
-    """NAME_flush: 0 when |x| < FLUSH_TINY (a NaN stays NaN), else x."""
-    return 0.0 if -FLUSH_TINY < x < FLUSH_TINY else x
 
 
 @dataclass(frozen=True)

@@ -7,6 +7,12 @@ from __future__ import annotations
 from typing import Any
 
 from .predict import SYNC_PRED, SYNC_YPRED, pred_s_lim, pred_tol, predict_step
+from .spec import FLUSH_TINY
+
+
+def flush(x: float) -> float:
+    """NAME_flush: 0 when |x| < FLUSH_TINY (a NaN stays NaN), else x."""
+    return 0.0 if -FLUSH_TINY < x < FLUSH_TINY else x
 
 
 def predicted_position(c: Any, y: float) -> tuple[float, float]:
@@ -26,7 +32,6 @@ def pred_resync(c: Any, s: float) -> None:
     """The SYNC_PRED branch of NAME_resync: the error d of the prediction shifts theta_prev; within PRED_TOL
     s_prev too (the predicted increments stay), beyond it the velocity comes from the measured motion since
     pred_s0 over missed + 1 calls (as after a gap); res_ds = 0 (the frozen check: only measured changes)."""
-    from .reference import flush   # reference.py imports this module
     sp = c.spec
     d = s - (c.s_prev + sp.step_period_s * c.velocity)
     c.theta_prev = c.theta_prev + d / sp.s_per_load
