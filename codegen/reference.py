@@ -15,7 +15,8 @@ from typing import Any
 import numpy as np
 
 from .predict import STATUS_PRESSURE_PREDICTED, SYNC_PRED
-from .reference_predict import bad_pressure, flush, pred_resync, predicted_position, predicted_y  # noqa: F401 (flush: here too)
+from .reference_predict import (bad_pressure, flush, pred_resync, predicted_position, predicted_y,  # noqa: F401 (flush: here too)
+                                resync_over_gap)
 from .spec import (STATUS_BAD_INPUT, STATUS_GPC_RAN, STATUS_POSITION_PREDICTED, STATUS_REF_LIMITED, STATUS_SATURATED,
                    STATUS_SENSOR_FAULT, STATUS_SINGULAR, SYNC_GAP, SYNC_POSITION, SYNC_REF, GPC_FILL, GPC_INTERP_MAX,
                    ControllerSpec)
@@ -204,13 +205,10 @@ class ReferenceController(RestGains):
 
     def _resync(self, theta: float, s: float, y_seed: float) -> None:
         """NAME_resync: the first plausible sample after init, reset or rejected calls."""
-        sp = self.spec
         if self.sync & SYNC_POSITION:
             self.s_prev, self.theta_prev, self.velocity, self.gpc_skipped = s, theta, 0.0, 0
         elif self.sync & SYNC_GAP:
-            d = (s - self.s_prev) / float(self.missed + 1)
-            self.velocity = flush(sp.vel_ss * d)
-            self.s_prev = s - d
+            resync_over_gap(self, s, self.s_prev)
         elif self.sync & SYNC_PRED:   # the prediction's error: an offset, or beyond PRED_TOL the measured motion
             pred_resync(self, s)
         if self.sync & SYNC_REF:

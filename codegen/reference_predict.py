@@ -1,6 +1,6 @@
-"""The position and pressure predictions of the Python reference (NAME_predict, NAME_bad_pressure, NAME_predict_y
-of the C; docs/firmware.md "Faults"): helpers of :class:`codegen.reference.ReferenceController`, kept apart so that
-reference.py stays within the module size limit."""
+"""The position and pressure predictions of the Python reference (NAME_predict and NAME_can_predict of the C,
+and the bad-pressure choice and predicted y that NAME_step does inline; docs/firmware.md "Faults"): helpers of
+:class:`codegen.reference.ReferenceController`, kept apart so that reference.py stays within the module size limit."""
 
 from __future__ import annotations
 
@@ -38,14 +38,20 @@ def pred_resync(c: Any, s: float) -> None:
     if abs(d) <= pred_tol(sp.plausibility, sp.s_per_load):
         c.s_prev = c.s_prev + d
     else:
-        dm = (s - c.pred_s0) / float(c.missed + 1)
-        c.velocity = flush(sp.vel_ss * dm)
-        c.s_prev = s - dm
+        resync_over_gap(c, s, c.pred_s0)
     c.res_ds = 0.0
 
 
+def resync_over_gap(c: Any, s: float, s0: float) -> None:
+    """NAME_resync's gap law: the motion from ``s0`` (the last measured s) to ``s`` spread evenly over the
+    missed + 1 calls; the velocity from one such increment, and s_prev one increment before s."""
+    d = (s - s0) / float(c.missed + 1)
+    c.velocity = flush(c.spec.vel_ss * d)
+    c.s_prev = s - d
+
+
 def bad_pressure(c: Any, theta: float, p1: float, p2: float, frozen: int) -> int:
-    """NAME_bad_pressure: 1 (p1) or 2 (p2) when that pressure alone is bad (out of range, or frozen:
+    """The bad-pressure choice of NAME_step: 1 (p1) or 2 (p2) when that pressure alone is bad (out of range, or frozen:
     ``frozen`` 2 or 3 from NAME_frozen) with the position in range and the y model available, and the
     prediction may run (fewer than pred_n calls predicted, nothing but SYNC_YPRED to resync); else 0."""
     sp = c.spec
@@ -61,7 +67,7 @@ def bad_pressure(c: Any, theta: float, p1: float, p2: float, frozen: int) -> int
 
 
 def predicted_y(c: Any, ybad: int, p1: float, p2: float) -> tuple[float, float, float]:
-    """NAME_predict_y: a predicted call counts; y = y_last + TS z (the plausibility check's model, the
+    """The predicted y of NAME_step: a predicted call counts; y = y_last + TS z (the plausibility check's model, the
     dy/dt the commands achieve) and the bad pressure from y and the good one: (y, p1, p2)."""
     sp = c.spec
     c.sync, c.missed = c.sync | SYNC_YPRED, c.missed + 1

@@ -105,10 +105,6 @@ def has_prediction(spec: ControllerSpec) -> bool:
     return pl.pred_n > 0 and pl.pred_pos and pl.pred_y and pl.plaus_samples > 0
 
 
-def needs_prediction(path: str) -> bool:
-    return "predict" in path
-
-
 def _symbol(elf: Path, name: str) -> int:
     res = subprocess.run([build.tool("arm-none-eabi-nm"), str(elf)], cwd=elf.parent, check=True,
                          capture_output=True, text=True)
