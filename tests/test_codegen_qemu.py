@@ -71,8 +71,8 @@ M4_WORST_GOAL, M4_MEAN_GOAL = 400, 250
 
 
 @shortfall("measured on 2026-12-21 (session 5, with issue 16's sensor prediction), paper_rodless, `benchmarks/run "
-           "m4_paths`: GPC call 499, saturated GPC 542, SINGULAR 563, GPC after 3 skipped samples 596 instructions against "
-           "the goal worst <= 400, and a closed-loop mean of 323.0 against <= 250 (double-acting with its rest gains: 542, 586, 603, 635, "
+           "m4_paths`: GPC call 499, saturated GPC 550, SINGULAR 564, GPC after 3 skipped samples 596 instructions against "
+           "the goal worst <= 400, and a closed-loop mean of 323.0 against <= 250 (double-acting with its rest gains: 542, 594, 603, 634, "
            "342.8; before the prediction 491 / 506 GPC, 315.6 / 326.7 mean). A GPC call is the 284-instruction inner call plus 123 for the 50-term preview and about 90 for the rest of the GPC; issue 16's "
            "checks cost about 85-90 per call; spreading the preview was measured and not shipped (docs/benchmarks.md)")
 def test_m4_worst_call_and_mean_meet_the_issue_18_goal(rodless_m4_paths):
